@@ -1,0 +1,1 @@
+//! Trajectory evaluation (KITTI odometry metrics, ATE/RPE, plots). Filled by issue #3.

@@ -1,0 +1,82 @@
+//! `vo-synth`: render a synthetic drive as a KITTI-like sequence directory.
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use std::path::PathBuf;
+use std::time::Instant;
+use vo_io::synth::{Drive, SynthConfig};
+
+/// Render a synthetic drive (camera on a car through a procedural city) into DIR:
+/// image_2/000000.png..., poses.txt (KITTI, first pose identity), times.txt (10 Hz), calib.txt.
+#[derive(Parser, Debug)]
+#[command(version, about, long_about = None)]
+struct Args {
+    /// Output sequence directory (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// Number of frames (10 per second of driving).
+    #[arg(long)]
+    frames: usize,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 640)]
+    width: u32,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 192)]
+    height: u32,
+    /// Seed: each seed is a different city and path.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Render threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn main() -> Result<()> {
+    vo_io::logging::init();
+    let args = Args::parse();
+    let cfg = SynthConfig {
+        width: args.width,
+        height: args.height,
+        frames: args.frames,
+        seed: args.seed,
+    };
+    let start = Instant::now();
+    let drive = Drive::generate(cfg).context("cannot generate the drive")?;
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(cfg.frames as u64).with_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames  {per_sec}  eta {eta}")
+                .expect("template"),
+        )
+    };
+    drive
+        .write_sequence(&args.out, threads, &|| bar.inc(1))
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
+    bar.finish_and_clear();
+    let secs = start.elapsed().as_secs_f64();
+    let length: f64 = drive
+        .poses
+        .windows(2)
+        .map(|w| vo_io::geometry::relative_pose(&w[0], &w[1]).translation_norm())
+        .sum();
+    tracing::info!(
+        "wrote {} frames {}x{} (seed {}, {:.0} m driven) to {} in {:.2} s: {:.1} frames/s on {} threads",
+        cfg.frames,
+        cfg.width,
+        cfg.height,
+        cfg.seed,
+        length,
+        args.out.display(),
+        secs,
+        cfg.frames as f64 / secs,
+        threads
+    );
+    Ok(())
+}

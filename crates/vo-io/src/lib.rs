@@ -1,0 +1,24 @@
+//! The DeepVO data layer: everything that knows about files, formats and coordinates.
+//!
+//! - [`geometry`]: SE(3) poses in f64, the Euler convention, quaternions, relative poses by
+//!   SE(3) composition and the 6-vector the network learns ([`PoseVector`]).
+//! - [`poses`]: KITTI and TUM pose files, read and written exactly.
+//! - [`dataset`]: sequence directories, the KITTI odometry tree, camera directories.
+//! - [`frame`]: decode, resize and normalise an image into a caller-provided CHW f32 slice.
+//! - [`samples`]: sub-sequences and their relative-pose targets for training.
+//! - [`synth`]: procedurally rendered road drives with exact ground truth (`vo-synth`).
+//!
+//! Compute crates (vo-cnn, vo-lstm) never see a path: they get the tensors this crate fills.
+
+pub mod dataset;
+pub mod error;
+pub mod frame;
+pub mod geometry;
+pub mod logging;
+pub mod poses;
+pub mod rng;
+pub mod samples;
+pub mod synth;
+
+pub use error::{Error, Result};
+pub use geometry::{PoseVector, Se3};

@@ -1,0 +1,285 @@
+//! Synthetic drives: a camera on a car through a procedural city, with exact ground truth.
+//!
+//! Deterministic per seed (the world, the path and every pixel), so the tests, the training
+//! checks and the demo stand on data the project makes itself.
+
+mod noise;
+mod path;
+mod world;
+
+pub use path::{CAMERA_HEIGHT, FRAME_DT};
+
+use crate::geometry::relative_pose;
+use crate::poses::{fmt_f64, format_kitti_row};
+use crate::rng::SplitMix64;
+use crate::{Error, Result, Se3};
+use image::ImageEncoder;
+use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+use path::{CarPath, Grid, drive_poses};
+use std::path::Path;
+use world::World;
+
+/// KITTI odometry's left camera (1241 x 376): fx = fy = 718.856, cx = 607.1928, cy = 185.2157.
+const KITTI_SIZE: (f64, f64) = (1241.0, 376.0);
+const KITTI_K: (f64, f64, f64, f64) = (718.856, 718.856, 607.1928, 185.2157);
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct SynthConfig {
+    pub width: u32,
+    pub height: u32,
+    pub frames: usize,
+    pub seed: u64,
+}
+
+impl Default for SynthConfig {
+    fn default() -> Self {
+        Self {
+            width: 640,
+            height: 192,
+            frames: 100,
+            seed: 0,
+        }
+    }
+}
+
+/// Pinhole intrinsics in pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Intrinsics {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+}
+
+impl Intrinsics {
+    /// KITTI's camera scaled to `width x height`.
+    pub fn kitti_like(width: u32, height: u32) -> Self {
+        let (sx, sy) = (width as f64 / KITTI_SIZE.0, height as f64 / KITTI_SIZE.1);
+        Self {
+            fx: KITTI_K.0 * sx,
+            fy: KITTI_K.1 * sy,
+            cx: KITTI_K.2 * sx,
+            cy: KITTI_K.3 * sy,
+        }
+    }
+
+    /// The 3 x 4 projection `[K | 0]`, row-major (a `calib.txt` row).
+    pub fn projection(&self) -> [f64; 12] {
+        [
+            self.fx, 0.0, self.cx, 0.0, 0.0, self.fy, self.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
+        ]
+    }
+}
+
+/// A generated drive: world, intrinsics and the camera poses (first pose = identity).
+pub struct Drive {
+    pub config: SynthConfig,
+    pub intrinsics: Intrinsics,
+    /// Camera-to-world in the frame of the first camera (KITTI convention).
+    pub poses: Vec<Se3>,
+    world_poses: Vec<Se3>,
+    world: World,
+}
+
+impl Drive {
+    pub fn generate(config: SynthConfig) -> Result<Self> {
+        if config.width < 16 || config.height < 16 || config.width > 8192 || config.height > 8192 {
+            return Err(Error::Invalid(format!(
+                "synthetic frame size {}x{} is outside 16..=8192",
+                config.width, config.height
+            )));
+        }
+        if config.frames == 0 {
+            return Err(Error::Invalid("a drive needs at least one frame".into()));
+        }
+        let mut rng = SplitMix64::new(config.seed);
+        let pitch = rng.range(45.0, 75.0);
+        let grid = Grid {
+            pitch,
+            z0: pitch * rng.range(0.35, 0.85),
+            half_width: rng.range(6.5, 7.5),
+        };
+        let path = CarPath::generate(&grid, &mut rng, config.frames as f64 * 1.5 + 20.0);
+        let world_poses = drive_poses(&path, config.frames, &mut rng);
+        let (mut x0, mut x1, mut z0, mut z1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for p in &world_poses {
+            x0 = x0.min(p.t[0]);
+            x1 = x1.max(p.t[0]);
+            z0 = z0.min(p.t[2]);
+            z1 = z1.max(p.t[2]);
+        }
+        let world = World::new(config.seed, grid, (x0, x1, z0, z1), &mut rng);
+        let first = world_poses[0];
+        let mut poses: Vec<Se3> = world_poses.iter().map(|p| relative_pose(&first, p)).collect();
+        poses[0] = Se3::IDENTITY;
+        Ok(Self {
+            config,
+            intrinsics: Intrinsics::kitti_like(config.width, config.height),
+            poses,
+            world_poses,
+            world,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.poses.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.poses.is_empty()
+    }
+
+    /// Timestamp of frame `k` (10 Hz from 0).
+    pub fn time(&self, k: usize) -> f64 {
+        k as f64 * FRAME_DT
+    }
+
+    /// Renders frame `k` as interleaved RGB8 into `rgb` (`3 * W * H` bytes).
+    pub fn render_rgb(&self, k: usize, rgb: &mut [u8]) {
+        let (w, h) = (self.config.width as usize, self.config.height as usize);
+        assert_eq!(rgb.len(), 3 * w * h, "render buffer size");
+        let pose = &self.world_poses[k];
+        let Intrinsics { fx, fy, cx, cy } = self.intrinsics;
+        let px_angle = 1.0 / fx;
+        for v in 0..h {
+            for u in 0..w {
+                let dc = [(u as f64 + 0.5 - cx) / fx, (v as f64 + 0.5 - cy) / fy, 1.0];
+                let n = (dc[0] * dc[0] + dc[1] * dc[1] + 1.0).sqrt();
+                let r = &pose.r;
+                let d = [
+                    (r[0][0] * dc[0] + r[0][1] * dc[1] + r[0][2]) / n,
+                    (r[1][0] * dc[0] + r[1][1] * dc[1] + r[1][2]) / n,
+                    (r[2][0] * dc[0] + r[2][1] * dc[1] + r[2][2]) / n,
+                ];
+                let c = self.world.shade(pose.t, d, px_angle);
+                let o = 3 * (v * w + u);
+                for (ch, val) in c.iter().enumerate() {
+                    rgb[o + ch] = (val.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
+                }
+            }
+        }
+    }
+
+    /// Renders frame `k` into a PNG file (fast compression: decoding speed matters more).
+    pub fn write_png(&self, k: usize, path: &Path, rgb: &mut Vec<u8>) -> Result<()> {
+        let (w, h) = (self.config.width, self.config.height);
+        rgb.resize(3 * w as usize * h as usize, 0);
+        self.render_rgb(k, rgb);
+        let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+        let enc = PngEncoder::new_with_quality(std::io::BufWriter::new(file), CompressionType::Fast, FilterType::Sub);
+        enc.write_image(rgb, w, h, image::ExtendedColorType::Rgb8)
+            .map_err(|e| Error::io(path, std::io::Error::other(e)))
+    }
+
+    /// Writes the sequence directory: `image_2/NNNNNN.png`, `poses.txt`, `times.txt`,
+    /// `calib.txt`, `synth.json`. Renders on `threads` threads; `on_frame` runs after each.
+    pub fn write_sequence(&self, dir: &Path, threads: usize, on_frame: &(dyn Fn() + Sync)) -> Result<()> {
+        let img_dir = dir.join("image_2");
+        std::fs::create_dir_all(&img_dir).map_err(|e| Error::io(&img_dir, e))?;
+        self.write_metadata(dir)?;
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let threads = threads.clamp(1, self.len());
+        std::thread::scope(|s| {
+            let workers: Vec<_> = (0..threads)
+                .map(|_| {
+                    s.spawn(|| -> Result<()> {
+                        let mut buf = Vec::new();
+                        loop {
+                            let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                            if k >= self.len() {
+                                return Ok(());
+                            }
+                            self.write_png(k, &img_dir.join(frame_name(k)), &mut buf)?;
+                            on_frame();
+                        }
+                    })
+                })
+                .collect();
+            workers
+                .into_iter()
+                .try_for_each(|w| w.join().expect("render thread panicked"))
+        })
+    }
+
+    /// `poses.txt`, `times.txt`, `calib.txt` and `synth.json` (no images).
+    pub fn write_metadata(&self, dir: &Path) -> Result<()> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        let write = |name: &str, text: String| {
+            let p = dir.join(name);
+            std::fs::write(&p, text).map_err(|e| Error::io(&p, e))
+        };
+        write(
+            "poses.txt",
+            self.poses.iter().map(|p| format_kitti_row(p) + "\n").collect(),
+        )?;
+        write(
+            "times.txt",
+            (0..self.len()).map(|k| fmt_f64(self.time(k)) + "\n").collect(),
+        )?;
+        let proj: Vec<String> = self.intrinsics.projection().iter().map(|v| fmt_f64(*v)).collect();
+        write("calib.txt", format!("P0: {}\nP2: {}\n", proj.join(" "), proj.join(" ")))?;
+        let meta = serde_json::json!({
+            "generator": "vo-synth",
+            "version": env!("CARGO_PKG_VERSION"),
+            "config": self.config,
+            "frame_rate_hz": 1.0 / FRAME_DT,
+        });
+        write("synth.json", serde_json::to_string_pretty(&meta).expect("json") + "\n")
+    }
+}
+
+/// KITTI-style frame file name: `000042.png`.
+pub fn frame_name(k: usize) -> String {
+    format!("{k:06}.png")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn deterministic_and_seed_dependent() {
+        let cfg = SynthConfig {
+            width: 64,
+            height: 32,
+            frames: 5,
+            seed: 3,
+        };
+        let a = Drive::generate(cfg).unwrap();
+        let b = Drive::generate(cfg).unwrap();
+        let c = Drive::generate(SynthConfig { seed: 4, ..cfg }).unwrap();
+        let (mut ia, mut ib, mut ic) = (vec![0; 64 * 32 * 3], vec![0; 64 * 32 * 3], vec![0; 64 * 32 * 3]);
+        a.render_rgb(4, &mut ia);
+        b.render_rgb(4, &mut ib);
+        c.render_rgb(4, &mut ic);
+        assert_eq!(ia, ib);
+        assert_ne!(ia, ic);
+        assert_eq!(a.poses, b.poses);
+        assert_ne!(a.poses[4], c.poses[4]);
+        assert!(a.poses[0].max_abs_diff(&Se3::IDENTITY) < 1e-12);
+    }
+
+    #[test]
+    fn consecutive_frames_differ_and_have_texture() {
+        let d = Drive::generate(SynthConfig {
+            width: 128,
+            height: 64,
+            frames: 12,
+            seed: 1,
+        })
+        .unwrap();
+        let (mut a, mut b) = (vec![0; 128 * 64 * 3], vec![0; 128 * 64 * 3]);
+        d.render_rgb(10, &mut a);
+        d.render_rgb(11, &mut b);
+        let mad = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (*x as f64 - *y as f64).abs())
+            .sum::<f64>()
+            / a.len() as f64;
+        assert!(mad > 1.0, "frames barely differ: {mad}");
+        let mean = a.iter().map(|&v| v as f64).sum::<f64>() / a.len() as f64;
+        let var = a.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / a.len() as f64;
+        assert!(var.sqrt() > 15.0, "flat image: std {}", var.sqrt());
+    }
+}
