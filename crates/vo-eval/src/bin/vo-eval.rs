@@ -1,0 +1,348 @@
+//! `vo-eval`: KITTI odometry metrics (devkit semantics), APE/RPE (evo semantics), tables, plots.
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use vo_eval::align::{Alignment, align};
+use vo_eval::ape::ape;
+use vo_eval::kitti::{self, KittiResult};
+use vo_eval::rpe::{DeltaUnit, RpePart, rpe};
+use vo_eval::trajectory::{Trajectory, load_pair, pair_kitti};
+use vo_eval::{ErrorStats, plot};
+use vo_io::poses::PoseFormat;
+
+#[derive(Parser, Debug)]
+#[command(
+    version,
+    about = "Evaluate visual-odometry trajectories: KITTI t_rel/r_rel, APE, RPE, tables, plots"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// KITTI odometry metric (t_rel %, r_rel deg/100 m over 100..800 m) plus ATE, on KITTI files.
+    Kitti {
+        /// Ground truth, KITTI format (12 values a row, or 13 with a frame index).
+        #[arg(long)]
+        gt: PathBuf,
+        /// Estimate, KITTI format.
+        #[arg(long)]
+        est: PathBuf,
+        /// Align the estimate before evaluating (the devkit aligns nothing).
+        #[arg(long, default_value = "none")]
+        align: Alignment,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+        /// Write trajectory and error plots (PNG + SVG) into this folder.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+    },
+    /// Absolute pose error (translation, metres), as evo_ape.
+    Ape {
+        #[arg(long, default_value = "kitti")]
+        format: PoseFormat,
+        #[arg(long)]
+        gt: PathBuf,
+        #[arg(long)]
+        est: PathBuf,
+        /// none | scale | se3 | sim3 (Umeyama on positions).
+        #[arg(long, default_value = "none")]
+        align: Alignment,
+        /// TUM association: largest timestamp difference (s).
+        #[arg(long, default_value_t = 0.01)]
+        t_max_diff: f64,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Relative pose error over a delta in frames or metres, as evo_rpe.
+    Rpe {
+        #[arg(long, default_value = "kitti")]
+        format: PoseFormat,
+        #[arg(long)]
+        gt: PathBuf,
+        #[arg(long)]
+        est: PathBuf,
+        #[arg(long, default_value_t = 1.0)]
+        delta: f64,
+        /// frames | m
+        #[arg(long, default_value = "frames")]
+        delta_unit: DeltaUnit,
+        /// Rotation error in degrees instead of translation in metres.
+        #[arg(long)]
+        rotation: bool,
+        #[arg(long, default_value = "none")]
+        align: Alignment,
+        #[arg(long, default_value_t = 0.01)]
+        t_max_diff: f64,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Markdown table like DeepVO's Table II: t_rel / r_rel per sequence, then the mean.
+    Table {
+        /// Folder with ground truth NN.txt files.
+        #[arg(long)]
+        gt_dir: PathBuf,
+        /// Folders with estimates NN.txt (comma-separated or repeated); column name = folder name.
+        #[arg(long, value_delimiter = ',', required = true)]
+        est_dir: Vec<PathBuf>,
+        /// Sequences, e.g. 03,04,05,06,07,10.
+        #[arg(long, value_delimiter = ',', required = true)]
+        seqs: Vec<String>,
+        #[arg(long, default_value = "none")]
+        align: Alignment,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn main() {
+    vo_io::logging::init();
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("vo-eval: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.cmd {
+        Cmd::Kitti {
+            gt,
+            est,
+            align: mode,
+            json,
+            plot: plot_dir,
+        } => cmd_kitti(&gt, &est, mode, json, plot_dir.as_deref()),
+        Cmd::Ape {
+            format,
+            gt,
+            est,
+            align: mode,
+            t_max_diff,
+            json,
+        } => {
+            let pair = load_pair(&gt, &est, format, t_max_diff)?;
+            let a = ape(&pair.gt, &pair.est, mode)?;
+            print_stats(
+                &format!("APE translation [m], alignment {mode}, {} poses", pair.gt.len()),
+                &a.stats,
+                json,
+                &[
+                    ("alignment", serde_json::json!(mode)),
+                    ("scale", serde_json::json!(a.transform.s)),
+                ],
+            );
+            Ok(())
+        }
+        Cmd::Rpe {
+            format,
+            gt,
+            est,
+            delta,
+            delta_unit,
+            rotation,
+            align: mode,
+            t_max_diff,
+            json,
+        } => {
+            let pair = load_pair(&gt, &est, format, t_max_diff)?;
+            let (est_aligned, _) = align(&pair.gt, &pair.est, mode)?;
+            let part = if rotation {
+                RpePart::Rotation
+            } else {
+                RpePart::Translation
+            };
+            let (stats, _) = rpe(&pair.gt, &est_aligned, delta, delta_unit, part)?;
+            let unit = if rotation { "deg" } else { "m" };
+            let du = match delta_unit {
+                DeltaUnit::Frames => "frames",
+                DeltaUnit::Meters => "m",
+            };
+            print_stats(
+                &format!("RPE {part:?} [{unit}], delta {delta} {du}, {} pairs", stats.count),
+                &stats,
+                json,
+                &[
+                    ("delta", serde_json::json!(delta)),
+                    ("delta_unit", serde_json::json!(delta_unit)),
+                    ("part", serde_json::json!(part)),
+                ],
+            );
+            Ok(())
+        }
+        Cmd::Table {
+            gt_dir,
+            est_dir,
+            seqs,
+            align: mode,
+            json,
+        } => cmd_table(&gt_dir, &est_dir, &seqs, mode, json),
+    }
+}
+
+fn print_stats(title: &str, s: &ErrorStats, json: bool, extra: &[(&str, serde_json::Value)]) {
+    if json {
+        let mut v = serde_json::to_value(s).expect("stats serialise");
+        for (k, x) in extra {
+            v[*k] = x.clone();
+        }
+        println!("{}", serde_json::to_string_pretty(&v).expect("json"));
+    } else {
+        println!("{title}");
+        for (k, x) in [
+            ("rmse", s.rmse),
+            ("mean", s.mean),
+            ("median", s.median),
+            ("std", s.std),
+            ("min", s.min),
+            ("max", s.max),
+            ("sse", s.sse),
+        ] {
+            println!("  {k:>7}  {x:.6}");
+        }
+    }
+}
+
+/// Loads and pairs a KITTI GT/estimate and evaluates the segment metric after alignment.
+fn evaluate_files(
+    gt: &Path,
+    est: &Path,
+    mode: Alignment,
+) -> Result<(KittiResult, f64, Vec<vo_io::Se3>, Vec<vo_io::Se3>)> {
+    let g = Trajectory::load(gt, PoseFormat::Kitti)?;
+    let e = Trajectory::load(est, PoseFormat::Kitti)?;
+    let pair = pair_kitti(&g, &e)?;
+    let (aligned, _) = align(&pair.gt, &pair.est, mode)?;
+    let r = kitti::evaluate(&pair.gt, &aligned, gt).with_context(|| format!("evaluating {}", est.display()))?;
+    let ate = ape(&pair.gt, &aligned, Alignment::None)?.stats.rmse;
+    Ok((r, ate, pair.gt, aligned))
+}
+
+fn cmd_kitti(gt: &Path, est: &Path, mode: Alignment, json: bool, plot_dir: Option<&Path>) -> Result<()> {
+    let (r, ate, g, e) = evaluate_files(gt, est, mode)?;
+    let mut written = Vec::new();
+    if let Some(dir) = plot_dir {
+        let name = est
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "estimate".into());
+        let title = format!(
+            "{name}: t_rel {:.2} %, r_rel {:.2} deg/100m",
+            r.t_rel_pct, r.r_rel_deg_per_100m
+        );
+        written.extend(plot::trajectory(&dir.join("trajectory"), &title, &g, &[(&name, &e)])?);
+        written.extend(plot::error_vs_length(&dir.join("error_vs_length"), &[(&name, &r)])?);
+        written.extend(plot::error_vs_speed(&dir.join("error_vs_speed"), &[(&name, &r)])?);
+    }
+    if json {
+        let mut v = serde_json::to_value(&r)?;
+        v["ate_rmse_m"] = serde_json::json!(ate);
+        v["alignment"] = serde_json::json!(mode);
+        v["plots"] = serde_json::json!(written);
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "KITTI odometry metric ({} frames, {:.1} m, alignment {mode})",
+            r.frames, r.path_length_m
+        );
+        println!("  t_rel      {:.4} %", r.t_rel_pct);
+        println!("  r_rel      {:.4} deg/100m", r.r_rel_deg_per_100m);
+        println!("  segments   {}", r.segments);
+        println!("  ATE rmse   {ate:.4} m");
+        println!(
+            "  by length:  {:>6} {:>9} {:>13} {:>6}",
+            "m", "t_rel %", "r_rel deg/100m", "n"
+        );
+        for b in &r.by_length {
+            println!(
+                "              {:>6.0} {:>9.4} {:>13.4} {:>6}",
+                b.at, b.t_rel_pct, b.r_rel_deg_per_100m, b.segments
+            );
+        }
+        for p in &written {
+            println!("  wrote {}", p.display());
+        }
+    }
+    Ok(())
+}
+
+fn cmd_table(gt_dir: &Path, est_dirs: &[PathBuf], seqs: &[String], mode: Alignment, json: bool) -> Result<()> {
+    if seqs.is_empty() {
+        bail!("--seqs is empty");
+    }
+    let names: Vec<String> = est_dirs
+        .iter()
+        .map(|d| {
+            d.file_name()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| d.display().to_string())
+        })
+        .collect();
+    // results[method][seq]
+    let mut results: Vec<Vec<KittiResult>> = Vec::new();
+    for dir in est_dirs {
+        let mut per = Vec::new();
+        for s in seqs {
+            let (r, _, _, _) = evaluate_files(&gt_dir.join(format!("{s}.txt")), &dir.join(format!("{s}.txt")), mode)?;
+            per.push(r);
+        }
+        results.push(per);
+    }
+    let combined: Vec<kitti::MultiSequence> = results
+        .iter()
+        .map(|per| kitti::combine(&per.iter().collect::<Vec<_>>()).expect("at least one sequence"))
+        .collect();
+    if json {
+        let v: Vec<serde_json::Value> = names
+            .iter()
+            .zip(&results)
+            .zip(&combined)
+            .map(|((n, per), c)| {
+                serde_json::json!({
+                    "name": n,
+                    "sequences": seqs.iter().zip(per).map(|(s, r)| serde_json::json!({
+                        "seq": s, "t_rel_pct": r.t_rel_pct, "r_rel_deg_per_100m": r.r_rel_deg_per_100m, "segments": r.segments
+                    })).collect::<Vec<_>>(),
+                    "combined": c,
+                })
+            })
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    let mut head = String::from("| Seq |");
+    let mut rule = String::from("|---|");
+    for n in &names {
+        head.push_str(&format!(" {n} t_rel (%) | {n} r_rel (deg/100m) |"));
+        rule.push_str("---:|---:|");
+    }
+    println!("{head}\n{rule}");
+    for (k, s) in seqs.iter().enumerate() {
+        let mut row = format!("| {s} |");
+        for per in &results {
+            row.push_str(&format!(
+                " {:.2} | {:.2} |",
+                per[k].t_rel_pct, per[k].r_rel_deg_per_100m
+            ));
+        }
+        println!("{row}");
+    }
+    let mut mean = String::from("| Mean (of sequences) |");
+    let mut pooled = String::from("| Pooled (devkit stats.txt) |");
+    for c in &combined {
+        mean.push_str(&format!(
+            " {:.2} | {:.2} |",
+            c.mean_t_rel_pct, c.mean_r_rel_deg_per_100m
+        ));
+        pooled.push_str(&format!(
+            " {:.2} | {:.2} |",
+            c.pooled_t_rel_pct, c.pooled_r_rel_deg_per_100m
+        ));
+    }
+    println!("{mean}\n{pooled}");
+    println!("\nalignment: {mode}; t_rel, r_rel over 100..800 m segments (KITTI devkit)");
+    Ok(())
+}
