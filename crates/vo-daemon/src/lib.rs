@@ -1,2 +1,5 @@
-//! The streaming pipeline and its supervisor. Nothing is implemented yet: issue #6 brings the
-//! stage processes, the iceoryx2 service contract and `vo-daemon run`.
+//! DeepVO end to end. Today: [`engine`], the encoder and LSTM loaded from a model directory
+//! and run in one process (the reference path behind `vo-infer`), and `vo-model` to create and
+//! inspect model directories. The multi-process pipeline (#6) will build on the same engine.
+
+pub mod engine;

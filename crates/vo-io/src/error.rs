@@ -28,6 +28,8 @@ pub enum Error {
     },
     #[error("output slice holds {found} floats, {expected} needed")]
     BufferLen { expected: usize, found: usize },
+    #[error(transparent)]
+    Tensor(#[from] crate::tensors::TensorError),
     #[error("{0}")]
     Invalid(String),
 }

@@ -2,7 +2,9 @@
 
 use crate::{Error, Result};
 
-/// Network input size; both sides must be positive multiples of 64 (conv6 has stride 64).
+/// Network input size. New models use multiples of 64 (conv6 has stride 64; the paper's rule,
+/// enforced by [`FrameSize::new`]); weights trained elsewhere at other sizes, such as
+/// DeepVO-pytorch's 608 x 184, load through [`FrameSize::any`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub struct FrameSize {
     pub width: usize,
@@ -20,6 +22,18 @@ impl FrameSize {
         }
         if width > 8192 || height > 8192 {
             return bad("width and height must be at most 8192");
+        }
+        Ok(Self { width, height })
+    }
+
+    /// Any size from 64 to 8192 a side: the encoder's arithmetic is defined there.
+    pub fn any(width: usize, height: usize) -> Result<Self> {
+        if !(64..=8192).contains(&width) || !(64..=8192).contains(&height) {
+            return Err(Error::FrameSize {
+                width,
+                height,
+                reason: "width and height must be between 64 and 8192",
+            });
         }
         Ok(Self { width, height })
     }

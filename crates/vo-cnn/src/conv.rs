@@ -1,0 +1,296 @@
+//! 2-D convolution as GEMM: `out[cout, pixels] = W[cout, cin·k·k] · col[cin·k·k, pixels]`.
+//!
+//! The column matrix is built a tile of output pixels at a time so that it stays in L2 while
+//! the GEMM consumes it, and bias + activation are applied to each tile right after its GEMM.
+//! Many pixels: threads take whole tiles. Few pixels (late layers): one column matrix, threads
+//! split the output channels.
+
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Activation {
+    None,
+    Relu,
+    LeakyRelu(f32),
+}
+
+impl Activation {
+    #[inline]
+    pub fn apply(self, v: f32) -> f32 {
+        match self {
+            Activation::None => v,
+            Activation::Relu => v.max(0.0),
+            Activation::LeakyRelu(a) => {
+                if v >= 0.0 {
+                    v
+                } else {
+                    a * v
+                }
+            }
+        }
+    }
+}
+
+/// A convolution with its (folded) weights.
+#[derive(Clone, Debug)]
+pub struct Conv2d {
+    pub cin: usize,
+    pub cout: usize,
+    pub kernel: usize,
+    pub stride: usize,
+    pub padding: usize,
+    /// `cout x (cin · k · k)`, row-major, PyTorch's `[cout, cin, k, k]` flattened.
+    pub weight: Vec<f32>,
+    pub bias: Vec<f32>,
+    pub activation: Activation,
+}
+
+/// Per-thread column buffers, reused across layers and frames.
+#[derive(Default)]
+pub struct ConvScratch {
+    cols: Vec<Vec<f32>>,
+}
+
+/// Column-tile budget: 1 MiB of f32 per thread keeps the tile in L2 next to faer's packing.
+fn tile_floats() -> usize {
+    std::env::var("VO_CNN_TILE_FLOATS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1 << 18)
+}
+
+struct SendPtr(*mut f32);
+// SAFETY: the pointer is only used to write disjoint column ranges of one output buffer, each
+// range owned by exactly one thread for the duration of a `thread::scope`.
+unsafe impl Send for SendPtr {}
+unsafe impl Sync for SendPtr {}
+
+impl Conv2d {
+    pub fn out_hw(&self, h: usize, w: usize) -> (usize, usize) {
+        (
+            (h + 2 * self.padding - self.kernel) / self.stride + 1,
+            (w + 2 * self.padding - self.kernel) / self.stride + 1,
+        )
+    }
+
+    fn depth(&self) -> usize {
+        self.cin * self.kernel * self.kernel
+    }
+
+    /// `input`: `cin x h x w`; `out`: `cout x oh x ow`.
+    pub fn forward(
+        &self,
+        input: &[f32],
+        h: usize,
+        w: usize,
+        out: &mut [f32],
+        scratch: &mut ConvScratch,
+        threads: usize,
+    ) {
+        let (oh, ow) = self.out_hw(h, w);
+        let n = oh * ow;
+        let kk = self.depth();
+        assert_eq!(input.len(), self.cin * h * w, "conv input length");
+        assert_eq!(out.len(), self.cout * n, "conv output length");
+        let threads = threads.max(1);
+        let tile = (tile_floats() / kk).clamp(16, 4096) / 16 * 16;
+        if scratch.cols.len() < threads {
+            scratch.cols.resize_with(threads, Vec::new);
+        }
+        let weight = MatRef::from_row_major_slice(&self.weight, self.cout, kk);
+        let tiles = n.div_ceil(tile);
+        if tiles >= 2 * threads || threads == 1 {
+            // Pixel tiles, dealt out round-robin.
+            let ptr = SendPtr(out.as_mut_ptr());
+            let ptr = &ptr;
+            std::thread::scope(|s| {
+                for (t, col) in scratch.cols.iter_mut().take(threads).enumerate() {
+                    let mut run = move || {
+                        col.resize(kk * tile, 0.0);
+                        for ti in (t..tiles).step_by(threads) {
+                            let (p0, p1) = (ti * tile, ((ti + 1) * tile).min(n));
+                            let tn = p1 - p0;
+                            self.im2col(input, h, w, ow, p0, p1, &mut col[..kk * tn]);
+                            let rhs = MatRef::from_row_major_slice(&col[..kk * tn], kk, tn);
+                            // SAFETY: columns p0..p1 of the `cout x n` row-major output belong
+                            // to this tile alone; the view stays inside `out`.
+                            let dst =
+                                unsafe { MatMut::from_raw_parts_mut(ptr.0.add(p0), self.cout, tn, n as isize, 1) };
+                            matmul(dst, Accum::Replace, weight, rhs, 1.0f32, Par::Seq);
+                            for co in 0..self.cout {
+                                // SAFETY: as above, row co of this tile's columns.
+                                let row = unsafe { std::slice::from_raw_parts_mut(ptr.0.add(co * n + p0), tn) };
+                                let (b, act) = (self.bias[co], self.activation);
+                                row.iter_mut().for_each(|v| *v = act.apply(*v + b));
+                            }
+                        }
+                    };
+                    if t + 1 == threads {
+                        run();
+                    } else {
+                        s.spawn(run);
+                    }
+                }
+            });
+        } else {
+            // Few pixels: one column matrix, output channels split across threads.
+            let col = &mut scratch.cols[0];
+            col.resize(kk * n, 0.0);
+            self.im2col(input, h, w, ow, 0, n, &mut col[..kk * n]);
+            let col = &scratch.cols[0][..kk * n];
+            let rhs = MatRef::from_row_major_slice(col, kk, n);
+            let rows_per = self.cout.div_ceil(threads);
+            std::thread::scope(|s| {
+                for (t, chunk) in out.chunks_mut(rows_per * n).enumerate() {
+                    let r0 = t * rows_per;
+                    let rows = chunk.len() / n;
+                    let mut run = move || {
+                        let lhs = MatRef::from_row_major_slice(&self.weight[r0 * kk..(r0 + rows) * kk], rows, kk);
+                        let dst = MatMut::from_row_major_slice_mut(chunk, rows, n);
+                        matmul(dst, Accum::Replace, lhs, rhs, 1.0f32, Par::Seq);
+                        for (r, row) in chunk.chunks_mut(n).enumerate() {
+                            let (b, act) = (self.bias[r0 + r], self.activation);
+                            row.iter_mut().for_each(|v| *v = act.apply(*v + b));
+                        }
+                    };
+                    if (t + 1) * rows_per >= self.cout {
+                        run();
+                    } else {
+                        s.spawn(run);
+                    }
+                }
+            });
+        }
+    }
+
+    /// Columns for output pixels `p0..p1`: `col[r * (p1 - p0) + j]`, r = (ci, ky, kx).
+    #[allow(clippy::too_many_arguments)]
+    fn im2col(&self, input: &[f32], h: usize, w: usize, ow: usize, p0: usize, p1: usize, col: &mut [f32]) {
+        let (k, s, pad) = (self.kernel, self.stride, self.padding as isize);
+        let tn = p1 - p0;
+        for ci in 0..self.cin {
+            let plane = &input[ci * h * w..(ci + 1) * h * w];
+            for ky in 0..k {
+                for kx in 0..k {
+                    let r = (ci * k + ky) * k + kx;
+                    let dst = &mut col[r * tn..(r + 1) * tn];
+                    let mut j = 0;
+                    let mut p = p0;
+                    while p < p1 {
+                        let (oy, ox0) = (p / ow, p % ow);
+                        let run = (ow - ox0).min(p1 - p);
+                        let iy = (oy * s) as isize + ky as isize - pad;
+                        let seg = &mut dst[j..j + run];
+                        if iy < 0 || iy >= h as isize {
+                            seg.fill(0.0);
+                        } else {
+                            let src = &plane[iy as usize * w..(iy as usize + 1) * w];
+                            for (q, d) in seg.iter_mut().enumerate() {
+                                let ix = ((ox0 + q) * s) as isize + kx as isize - pad;
+                                *d = if ix >= 0 && ix < w as isize {
+                                    src[ix as usize]
+                                } else {
+                                    0.0
+                                };
+                            }
+                        }
+                        j += run;
+                        p += run;
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use vo_io::rng::SplitMix64;
+
+    /// Direct convolution in f64, the oracle for the GEMM path.
+    pub fn naive(c: &Conv2d, input: &[f32], h: usize, w: usize) -> Vec<f64> {
+        let (oh, ow) = c.out_hw(h, w);
+        let mut out = vec![0.0f64; c.cout * oh * ow];
+        for co in 0..c.cout {
+            for oy in 0..oh {
+                for ox in 0..ow {
+                    let mut acc = c.bias[co] as f64;
+                    for ci in 0..c.cin {
+                        for ky in 0..c.kernel {
+                            for kx in 0..c.kernel {
+                                let iy = (oy * c.stride + ky) as isize - c.padding as isize;
+                                let ix = (ox * c.stride + kx) as isize - c.padding as isize;
+                                if iy < 0 || ix < 0 || iy >= h as isize || ix >= w as isize {
+                                    continue;
+                                }
+                                let wv = c.weight[((co * c.cin + ci) * c.kernel + ky) * c.kernel + kx] as f64;
+                                acc += wv * input[(ci * h + iy as usize) * w + ix as usize] as f64;
+                            }
+                        }
+                    }
+                    let a = match c.activation {
+                        Activation::None => acc,
+                        Activation::Relu => acc.max(0.0),
+                        Activation::LeakyRelu(s) => {
+                            if acc >= 0.0 {
+                                acc
+                            } else {
+                                s as f64 * acc
+                            }
+                        }
+                    };
+                    out[(co * oh + oy) * ow + ox] = a;
+                }
+            }
+        }
+        out
+    }
+
+    pub fn random(rng: &mut SplitMix64, n: usize, scale: f64) -> Vec<f32> {
+        (0..n).map(|_| rng.range(-scale, scale) as f32).collect()
+    }
+
+    #[test]
+    fn matches_direct_convolution_for_odd_shapes() {
+        let mut rng = SplitMix64::new(9);
+        // (cin, cout, k, stride, pad, h, w, act)
+        let cases = [
+            (3, 5, 3, 1, 1, 7, 9, Activation::None),
+            (2, 4, 5, 2, 2, 11, 13, Activation::Relu),
+            (6, 8, 7, 2, 3, 17, 23, Activation::LeakyRelu(0.1)),
+            (4, 3, 3, 2, 1, 5, 4, Activation::Relu),
+            (5, 7, 1, 1, 0, 6, 6, Activation::None),
+            (3, 70, 3, 1, 0, 40, 45, Activation::LeakyRelu(0.2)),
+        ];
+        for (cin, cout, k, s, p, h, w, act) in cases {
+            let c = Conv2d {
+                cin,
+                cout,
+                kernel: k,
+                stride: s,
+                padding: p,
+                weight: random(&mut rng, cout * cin * k * k, 0.5),
+                bias: random(&mut rng, cout, 0.5),
+                activation: act,
+            };
+            let x = random(&mut rng, cin * h * w, 1.0);
+            let want = naive(&c, &x, h, w);
+            for threads in [1, 2, 3] {
+                let (oh, ow) = c.out_hw(h, w);
+                let mut out = vec![f32::NAN; cout * oh * ow];
+                c.forward(&x, h, w, &mut out, &mut ConvScratch::default(), threads);
+                let worst = out
+                    .iter()
+                    .zip(&want)
+                    .map(|(a, b)| (*a as f64 - b).abs())
+                    .fold(0.0, f64::max);
+                assert!(
+                    worst < 1e-5,
+                    "case {cin} {cout} {k} {s} {p} {h}x{w} threads {threads}: {worst}"
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,15 @@
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error(transparent)]
+    Weights(#[from] vo_io::Error),
+    #[error("{what}: {found} floats, {expected} expected")]
+    BufferLen {
+        what: &'static str,
+        expected: usize,
+        found: usize,
+    },
+    #[error("LSTM state does not fit this model: {0}")]
+    State(String),
+}

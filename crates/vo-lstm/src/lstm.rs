@@ -1,0 +1,312 @@
+//! Stacked LSTM + Linear head, PyTorch semantics.
+
+use crate::matvec::matvec;
+use crate::{Error, Result};
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
+use vo_io::rng::SplitMix64;
+use vo_io::tensors::{Tensor, TensorMap};
+
+/// One LSTM layer: `gates = W_ih x + b_ih + W_hh h + b_hh`, gates ordered i, f, g, o.
+#[derive(Clone, Debug)]
+pub struct LstmLayer {
+    pub input: usize,
+    pub hidden: usize,
+    /// `4H x input`, row-major.
+    pub w_ih: Vec<f32>,
+    /// `4H x H`, row-major.
+    pub w_hh: Vec<f32>,
+    pub b_ih: Vec<f32>,
+    pub b_hh: Vec<f32>,
+}
+
+/// Hidden and cell state of every layer; serialisable for hand-over and persistence.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LstmState {
+    pub h: Vec<Vec<f32>>,
+    pub c: Vec<Vec<f32>>,
+}
+
+/// The pose regressor: stacked LSTM layers and `linear` (6 x H).
+#[derive(Clone, Debug)]
+pub struct PoseLstm {
+    pub layers: Vec<LstmLayer>,
+    pub linear_w: Vec<f32>,
+    pub linear_b: Vec<f32>,
+}
+
+#[inline]
+fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+impl LstmLayer {
+    /// Combines precomputed `W_ih x` with the recurrent term and advances `h`, `c`.
+    fn cell(&self, wx: &[f32], h: &mut [f32], c: &mut [f32], gates: &mut [f32], threads: usize) {
+        let hs = self.hidden;
+        matvec(&self.w_hh, 4 * hs, hs, h, gates, threads);
+        for j in 0..hs {
+            let g = |k: usize| wx[k * hs + j] + self.b_ih[k * hs + j] + (gates[k * hs + j] + self.b_hh[k * hs + j]);
+            let (i, f, gg, o) = (sigmoid(g(0)), sigmoid(g(1)), g(2).tanh(), sigmoid(g(3)));
+            c[j] = f * c[j] + i * gg;
+            h[j] = o * c[j].tanh();
+        }
+    }
+}
+
+impl PoseLstm {
+    /// Takes `rnn.*_l{k}` and `linear.*` out of `tensors`.
+    pub fn from_tensors(tensors: &mut TensorMap, input: usize, hidden: usize, layers: usize) -> Result<Self> {
+        let mut out = Vec::with_capacity(layers);
+        let mut inp = input;
+        for l in 0..layers {
+            out.push(LstmLayer {
+                input: inp,
+                hidden,
+                w_ih: tensors.take(&format!("rnn.weight_ih_l{l}"), &[4 * hidden, inp])?,
+                w_hh: tensors.take(&format!("rnn.weight_hh_l{l}"), &[4 * hidden, hidden])?,
+                b_ih: tensors.take(&format!("rnn.bias_ih_l{l}"), &[4 * hidden])?,
+                b_hh: tensors.take(&format!("rnn.bias_hh_l{l}"), &[4 * hidden])?,
+            });
+            inp = hidden;
+        }
+        Ok(Self {
+            layers: out,
+            linear_w: tensors.take("linear.weight", &[6, hidden])?,
+            linear_b: tensors.take("linear.bias", &[6])?,
+        })
+    }
+
+    /// PyTorch's default initialisation (uniform ±1/√H) with the forget-gate bias at 1, as
+    /// DeepVO-pytorch sets it; written into `tensors` under the state-dict names.
+    pub fn init_tensors(tensors: &mut TensorMap, input: usize, hidden: usize, layers: usize, rng: &mut SplitMix64) {
+        let k = 1.0 / (hidden as f64).sqrt();
+        let mut uni = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.range(-k, k) as f32).collect() };
+        let mut inp = input;
+        for l in 0..layers {
+            tensors.insert(
+                format!("rnn.weight_ih_l{l}"),
+                Tensor::new(vec![4 * hidden, inp], uni(4 * hidden * inp)),
+            );
+            tensors.insert(
+                format!("rnn.weight_hh_l{l}"),
+                Tensor::new(vec![4 * hidden, hidden], uni(4 * hidden * hidden)),
+            );
+            let mut b = uni(4 * hidden);
+            b[hidden..2 * hidden].iter_mut().for_each(|v| *v = 1.0);
+            tensors.insert(format!("rnn.bias_ih_l{l}"), Tensor::new(vec![4 * hidden], b));
+            tensors.insert(
+                format!("rnn.bias_hh_l{l}"),
+                Tensor::new(vec![4 * hidden], uni(4 * hidden)),
+            );
+            inp = hidden;
+        }
+        tensors.insert("linear.weight", Tensor::new(vec![6, hidden], uni(6 * hidden)));
+        tensors.insert("linear.bias", Tensor::new(vec![6], uni(6)));
+    }
+
+    pub fn input_len(&self) -> usize {
+        self.layers[0].input
+    }
+
+    pub fn hidden(&self) -> usize {
+        self.layers[0].hidden
+    }
+
+    pub fn zero_state(&self) -> LstmState {
+        let n = self.layers.len();
+        let h = self.hidden();
+        LstmState {
+            h: vec![vec![0.0; h]; n],
+            c: vec![vec![0.0; h]; n],
+        }
+    }
+
+    /// Checks that `state` was made for this model's shape.
+    pub fn check_state(&self, state: &LstmState) -> Result<()> {
+        let h = self.hidden();
+        let ok = state.h.len() == self.layers.len()
+            && state.c.len() == self.layers.len()
+            && state
+                .h
+                .iter()
+                .chain(&state.c)
+                .all(|v| v.len() == h && v.iter().all(|x| x.is_finite()));
+        if ok {
+            Ok(())
+        } else {
+            Err(Error::State(format!(
+                "expected {} layers of {h} finite values for h and c",
+                self.layers.len()
+            )))
+        }
+    }
+
+    fn head(&self, h: &[f32]) -> [f32; 6] {
+        let hs = self.hidden();
+        std::array::from_fn(|r| {
+            let row = &self.linear_w[r * hs..(r + 1) * hs];
+            row.iter().zip(h).map(|(w, x)| w * x).sum::<f32>() + self.linear_b[r]
+        })
+    }
+
+    /// One step of the stream: feature (conv6 flattened) → 6-vector; `state` advances.
+    pub fn step(&self, feature: &[f32], state: &mut LstmState, threads: usize) -> Result<[f32; 6]> {
+        if feature.len() != self.input_len() {
+            return Err(Error::BufferLen {
+                what: "LSTM input",
+                expected: self.input_len(),
+                found: feature.len(),
+            });
+        }
+        self.check_state(state)?;
+        let hs = self.hidden();
+        let mut wx = vec![0.0f32; 4 * hs];
+        let mut gates = vec![0.0f32; 4 * hs];
+        let mut x: Vec<f32> = Vec::new();
+        for (l, layer) in self.layers.iter().enumerate() {
+            let input: &[f32] = if l == 0 { feature } else { &x };
+            matvec(&layer.w_ih, 4 * hs, layer.input, input, &mut wx, threads);
+            layer.cell(&wx, &mut state.h[l], &mut state.c[l], &mut gates, threads);
+            x.clone_from(&state.h[l]);
+        }
+        Ok(self.head(&state.h[self.layers.len() - 1]))
+    }
+
+    /// `steps` features (row-major `steps x input`) → one 6-vector per step. The first layer's
+    /// input projection for all steps is one GEMM; the recurrence then runs step by step.
+    pub fn seq(&self, features: &[f32], steps: usize, state: &mut LstmState, threads: usize) -> Result<Vec<[f32; 6]>> {
+        let inp = self.input_len();
+        if features.len() != steps * inp {
+            return Err(Error::BufferLen {
+                what: "LSTM sequence input",
+                expected: steps * inp,
+                found: features.len(),
+            });
+        }
+        self.check_state(state)?;
+        let hs = self.hidden();
+        let mut layer_in = features.to_vec();
+        let mut layer_out = vec![0.0f32; steps * hs];
+        let mut gates = vec![0.0f32; 4 * hs];
+        for (l, layer) in self.layers.iter().enumerate() {
+            // wx[t, :] = W_ih · x_t for all t: (steps x in) · (in x 4H).
+            let mut wx = vec![0.0f32; steps * 4 * hs];
+            let x = MatRef::from_row_major_slice(&layer_in, steps, layer.input);
+            let w = MatRef::from_row_major_slice(&layer.w_ih, 4 * hs, layer.input);
+            let dst = MatMut::from_row_major_slice_mut(&mut wx, steps, 4 * hs);
+            let par = Par::Seq;
+            matmul(dst, Accum::Replace, x, w.transpose(), 1.0f32, par);
+            for t in 0..steps {
+                layer.cell(
+                    &wx[t * 4 * hs..(t + 1) * 4 * hs],
+                    &mut state.h[l],
+                    &mut state.c[l],
+                    &mut gates,
+                    threads,
+                );
+                layer_out[t * hs..(t + 1) * hs].copy_from_slice(&state.h[l]);
+            }
+            std::mem::swap(&mut layer_in, &mut layer_out);
+            layer_out.resize(steps * hs, 0.0);
+        }
+        Ok((0..steps).map(|t| self.head(&layer_in[t * hs..(t + 1) * hs])).collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model(input: usize, hidden: usize, layers: usize, seed: u64) -> PoseLstm {
+        let mut t = TensorMap::new("random");
+        PoseLstm::init_tensors(&mut t, input, hidden, layers, &mut SplitMix64::new(seed));
+        let m = PoseLstm::from_tensors(&mut t, input, hidden, layers).unwrap();
+        t.finish().unwrap();
+        m
+    }
+
+    /// Hand-written reference in f64: PyTorch's equations, gate by gate.
+    fn reference_step(m: &PoseLstm, x: &[f32], h: &mut [Vec<f64>], c: &mut [Vec<f64>]) -> [f64; 6] {
+        let mut inp: Vec<f64> = x.iter().map(|v| *v as f64).collect();
+        for (l, layer) in m.layers.iter().enumerate() {
+            let hs = layer.hidden;
+            let pre = |k: usize, j: usize| -> f64 {
+                let r = k * hs + j;
+                let mut a = layer.b_ih[r] as f64 + layer.b_hh[r] as f64;
+                for (q, v) in inp.iter().enumerate() {
+                    a += layer.w_ih[r * layer.input + q] as f64 * v;
+                }
+                for (q, v) in h[l].iter().enumerate() {
+                    a += layer.w_hh[r * hs + q] as f64 * v;
+                }
+                a
+            };
+            let s = |v: f64| 1.0 / (1.0 + (-v).exp());
+            let new: Vec<(f64, f64)> = (0..hs)
+                .map(|j| {
+                    let (i, f, g, o) = (s(pre(0, j)), s(pre(1, j)), pre(2, j).tanh(), s(pre(3, j)));
+                    let cn = f * c[l][j] + i * g;
+                    (o * cn.tanh(), cn)
+                })
+                .collect();
+            for (j, (hn, cn)) in new.into_iter().enumerate() {
+                h[l][j] = hn;
+                c[l][j] = cn;
+            }
+            inp = h[l].clone();
+        }
+        let hs = m.hidden();
+        std::array::from_fn(|r| {
+            (0..hs).map(|q| m.linear_w[r * hs + q] as f64 * inp[q]).sum::<f64>() + m.linear_b[r] as f64
+        })
+    }
+
+    #[test]
+    fn step_matches_hand_written_reference() {
+        let m = model(40, 16, 2, 3);
+        let mut rng = SplitMix64::new(8);
+        let mut st = m.zero_state();
+        let mut h = vec![vec![0.0; 16]; 2];
+        let mut c = vec![vec![0.0; 16]; 2];
+        for _ in 0..5 {
+            let x: Vec<f32> = (0..40).map(|_| rng.range(-2.0, 2.0) as f32).collect();
+            let y = m.step(&x, &mut st, 2).unwrap();
+            let want = reference_step(&m, &x, &mut h, &mut c);
+            for (a, b) in y.iter().zip(want) {
+                assert!((*a as f64 - b).abs() < 1e-5, "{a} vs {b}");
+            }
+            for (a, b) in st.c[1].iter().zip(&c[1]) {
+                assert!((*a as f64 - b).abs() < 1e-5);
+            }
+        }
+    }
+
+    #[test]
+    fn sequence_equals_single_steps_and_state_round_trips() {
+        let m = model(33, 12, 2, 4);
+        let mut rng = SplitMix64::new(5);
+        let t = 7;
+        let xs: Vec<f32> = (0..t * 33).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+        let mut s1 = m.zero_state();
+        let steps: Vec<[f32; 6]> = (0..t)
+            .map(|k| m.step(&xs[k * 33..(k + 1) * 33], &mut s1, 1).unwrap())
+            .collect();
+        let mut s2 = m.zero_state();
+        let seq = m.seq(&xs, t, &mut s2, 2).unwrap();
+        for (a, b) in steps.iter().flatten().zip(seq.iter().flatten()) {
+            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+        }
+        // Hand-over: serialise the state mid-stream, continue from the copy, same outputs.
+        let json = serde_json::to_string(&s1).unwrap();
+        let mut restored: LstmState = serde_json::from_str(&json).unwrap();
+        assert_eq!(restored, s1);
+        let x = &xs[..33];
+        assert_eq!(m.step(x, &mut s1, 1).unwrap(), m.step(x, &mut restored, 2).unwrap());
+        let bad = LstmState {
+            h: vec![vec![0.0; 3]],
+            c: vec![vec![0.0; 3]],
+        };
+        assert!(m.check_state(&bad).is_err());
+    }
+}

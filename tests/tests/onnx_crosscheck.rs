@@ -1,0 +1,111 @@
+//! The engine against an independent runtime: the same model.safetensors built as an ONNX graph
+//! (tools/crosscheck/deepvo_onnx.py, ONNX's i, o, f, c gate order) and run by onnxruntime.
+//! Conv6 features and 6-vectors over several steps (LSTM state carried) must agree to 1e-4,
+//! for both presets. Small config in CI; `VO_CROSSCHECK_FULL=1` adds 608 x 184, hidden 1000.
+
+use std::process::Command;
+use vo_daemon::engine::{DeepVo, config};
+use vo_io::model::{ModelDir, Preset};
+use vo_io::rng::SplitMix64;
+use vo_io::tensors::StoreAs;
+use vo_tests::{python_with, root};
+
+fn read_f32(p: &std::path::Path) -> Vec<f32> {
+    std::fs::read(p)
+        .unwrap()
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect()
+}
+
+/// max |a - b| / max |b|.
+fn rel_diff(a: &[f32], b: &[f32]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let num = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (*x as f64 - *y as f64).abs())
+        .fold(0.0, f64::max);
+    let den = b.iter().map(|y| (*y as f64).abs()).fold(0.0, f64::max).max(1e-30);
+    num / den
+}
+
+fn check(preset: Preset, height: usize, width: usize, hidden: usize, steps: usize) {
+    let Some(py) = python_with("onnxruntime, onnx, safetensors, numpy") else {
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    let cfg = config(preset, height, width, hidden);
+    let tensors = DeepVo::init_tensors(&cfg, 42, true);
+    let mdir = d.path().join("model");
+    ModelDir::write(&mdir, &cfg, &tensors, StoreAs::F32).unwrap();
+    let model = DeepVo::load(&mdir).unwrap();
+    let mut rng = SplitMix64::new(7);
+    let n = model.encoder.input_len();
+    let pairs: Vec<f32> = (0..steps * n).map(|_| rng.range(-1.5, 1.5) as f32).collect();
+    let pairs_path = d.path().join("pairs.f32");
+    std::fs::write(
+        &pairs_path,
+        pairs.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>(),
+    )
+    .unwrap();
+    let (fo, po) = (d.path().join("feat.f32"), d.path().join("pose.f32"));
+    let out = Command::new(&py)
+        .arg(root().join("tools/crosscheck/deepvo_onnx.py"))
+        .args([
+            "run",
+            mdir.to_str().unwrap(),
+            pairs_path.to_str().unwrap(),
+            &steps.to_string(),
+        ])
+        .args([fo.to_str().unwrap(), po.to_str().unwrap(), "2"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "onnxruntime side failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (ort_feat, ort_pose) = (read_f32(&fo), read_f32(&po));
+    let f = model.encoder.feature_len();
+    let mut scratch = model.encoder.scratch();
+    let mut feat = vec![0.0; f];
+    let mut state = model.lstm.zero_state();
+    let (mut worst_f, mut worst_p) = (0.0f64, 0.0f64);
+    for t in 0..steps {
+        model
+            .encoder
+            .forward(&pairs[t * n..(t + 1) * n], &mut feat, &mut scratch, 2)
+            .unwrap();
+        let df = rel_diff(&feat, &ort_feat[t * f..(t + 1) * f]);
+        let pose = model.lstm.step(&feat, &mut state, 2).unwrap();
+        let dp = rel_diff(&pose, &ort_pose[t * 6..(t + 1) * 6]);
+        println!(
+            "{preset:?} {width}x{height} hidden {hidden} step {t}: features {df:.2e}, pose {dp:.2e} (max|a-b|/max|b|); pose {pose:?}"
+        );
+        worst_f = worst_f.max(df);
+        worst_p = worst_p.max(dp);
+    }
+    assert!(worst_f <= 1e-4, "features differ by {worst_f:e}");
+    assert!(worst_p <= 1e-4, "poses differ by {worst_p:e}");
+}
+
+#[test]
+fn paper_preset_small() {
+    check(Preset::Paper, 64, 128, 32, 4);
+}
+
+#[test]
+fn deepvo_pytorch_preset_small() {
+    check(Preset::DeepVoPytorch, 64, 128, 32, 4);
+}
+
+#[test]
+fn full_size_when_asked() {
+    if std::env::var_os("VO_CROSSCHECK_FULL").is_none() {
+        eprintln!("SKIP: set VO_CROSSCHECK_FULL=1 for the 608 x 184, hidden 1000 cross-check");
+        return;
+    }
+    check(Preset::Paper, 184, 608, 1000, 3);
+    check(Preset::DeepVoPytorch, 184, 608, 1000, 3);
+}
