@@ -60,6 +60,18 @@ fn tile_floats() -> usize {
         .unwrap_or(1 << 18)
 }
 
+/// `v = act(v + b)` over a row, the activation chosen once per row.
+fn epilogue(row: &mut [f32], b: f32, act: Activation) {
+    match act {
+        Activation::None => row.iter_mut().for_each(|v| *v += b),
+        Activation::Relu => row.iter_mut().for_each(|v| *v = (*v + b).max(0.0)),
+        Activation::LeakyRelu(a) => row.iter_mut().for_each(|v| {
+            let x = *v + b;
+            *v = if x >= 0.0 { x } else { a * x };
+        }),
+    }
+}
+
 struct SendPtr(*mut f32);
 // SAFETY: the pointer is only used to write disjoint column ranges of one output buffer, each
 // range owned by exactly one thread for the duration of a `thread::scope`.
@@ -121,8 +133,7 @@ impl Conv2d {
                             for co in 0..self.cout {
                                 // SAFETY: as above, row co of this tile's columns.
                                 let row = unsafe { std::slice::from_raw_parts_mut(ptr.0.add(co * n + p0), tn) };
-                                let (b, act) = (self.bias[co], self.activation);
-                                row.iter_mut().for_each(|v| *v = act.apply(*v + b));
+                                epilogue(row, self.bias[co], self.activation);
                             }
                         }
                     };
@@ -150,8 +161,7 @@ impl Conv2d {
                         let dst = MatMut::from_row_major_slice_mut(chunk, rows, n);
                         matmul(dst, Accum::Replace, lhs, rhs, 1.0f32, Par::Seq);
                         for (r, row) in chunk.chunks_mut(n).enumerate() {
-                            let (b, act) = (self.bias[r0 + r], self.activation);
-                            row.iter_mut().for_each(|v| *v = act.apply(*v + b));
+                            epilogue(row, self.bias[r0 + r], self.activation);
                         }
                     };
                     if (t + 1) * rows_per >= self.cout {
@@ -186,13 +196,23 @@ impl Conv2d {
                             seg.fill(0.0);
                         } else {
                             let src = &plane[iy as usize * w..(iy as usize + 1) * w];
-                            for (q, d) in seg.iter_mut().enumerate() {
-                                let ix = ((ox0 + q) * s) as isize + kx as isize - pad;
-                                *d = if ix >= 0 && ix < w as isize {
-                                    src[ix as usize]
+                            // Output columns q whose input column ox·s + kx - pad lies in 0..w.
+                            let off = kx as isize - pad;
+                            let ceil_div = |a: isize, b: isize| (a + b - 1).div_euclid(b);
+                            let (si, x0) = (s as isize, ox0 as isize);
+                            let qa = (ceil_div(-off, si) - x0).clamp(0, run as isize) as usize;
+                            let qb = (ceil_div(w as isize - off, si) - x0).clamp(qa as isize, run as isize) as usize;
+                            seg[..qa].fill(0.0);
+                            seg[qb..].fill(0.0);
+                            if qb > qa {
+                                let start = (((ox0 + qa) * s) as isize + off) as usize;
+                                if s == 1 {
+                                    seg[qa..qb].copy_from_slice(&src[start..start + (qb - qa)]);
                                 } else {
-                                    0.0
-                                };
+                                    for (d, v) in seg[qa..qb].iter_mut().zip(src[start..].iter().step_by(s)) {
+                                        *d = *v;
+                                    }
+                                }
                             }
                         }
                         j += run;
