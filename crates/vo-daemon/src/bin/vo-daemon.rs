@@ -1,0 +1,132 @@
+//! `vo-daemon`: the streaming DeepVO pipeline on a camera directory.
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::time::Duration;
+use vo_daemon::supervisor::{self, RunOptions};
+use vo_io::poses::PoseFormat;
+
+#[derive(Parser, Debug)]
+#[command(
+    version,
+    about = "Streaming DeepVO: decode, CNN and LSTM as separate processes over iceoryx2"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Process the images already in the camera directory, then new ones as they appear, until
+    /// SIGINT/SIGTERM (drains what is in flight, exits 0) or --exit-after-idle.
+    Run {
+        /// Folder the camera writes into; natural sort order of names is capture order.
+        #[arg(long)]
+        camera_dir: PathBuf,
+        #[arg(long)]
+        model: PathBuf,
+        /// Trajectory file (appended, flushed per pose).
+        #[arg(long)]
+        out: PathBuf,
+        /// kitti | tum (TUM uses each file's modification time as its timestamp).
+        #[arg(long, default_value = "kitti")]
+        format: PoseFormat,
+        /// JSON-lines event log: per frame timings, or the error of a bad file.
+        #[arg(long)]
+        events: Option<PathBuf>,
+        /// Stop once nothing arrived for this many seconds and everything is written.
+        #[arg(long)]
+        exit_after_idle: Option<f64>,
+        /// Compute threads of the CNN and LSTM stages.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// A file in place is complete once its size is stable this long (ms).
+        #[arg(long, default_value_t = 100)]
+        settle_ms: u64,
+        /// Where `vo-daemon status` finds this run.
+        #[arg(long)]
+        status_file: Option<PathBuf>,
+    },
+    /// Per-stage frames/s, latency p50/p99, backlog and lag of the running (or last) daemon.
+    Status {
+        #[arg(long)]
+        status_file: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn main() {
+    vo_io::logging::init();
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("vo-daemon: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.cmd {
+        Cmd::Run {
+            camera_dir,
+            model,
+            out,
+            format,
+            events,
+            exit_after_idle,
+            threads,
+            settle_ms,
+            status_file,
+        } => {
+            let events = events.unwrap_or_else(|| out.with_extension("events.jsonl"));
+            supervisor::run(&RunOptions {
+                camera_dir,
+                model,
+                out,
+                format,
+                events,
+                status: status_file.unwrap_or_else(supervisor::default_status_path),
+                exit_after_idle: exit_after_idle.map(Duration::from_secs_f64),
+                threads,
+                settle_ms,
+            })
+        }
+        Cmd::Status { status_file, json } => {
+            let p = status_file.unwrap_or_else(supervisor::default_status_path);
+            let text = std::fs::read_to_string(&p).with_context(|| format!("no daemon status at {}", p.display()))?;
+            if json {
+                println!("{text}");
+                return Ok(());
+            }
+            let v: serde_json::Value = serde_json::from_str(&text)?;
+            println!(
+                "daemon pid {}  camera {}  -> {}\n  written {}  errors {}  files {}  lag {} files  latency p50 {:.1} ms p99 {:.1} ms",
+                v["pid"],
+                v["camera_dir"],
+                v["out"],
+                v["frames_written"],
+                v["errors"],
+                v["files_in_camera_dir"],
+                v["lag_files"],
+                v["end_to_end_latency_ms_p50"].as_f64().unwrap_or(0.0),
+                v["end_to_end_latency_ms_p99"].as_f64().unwrap_or(0.0)
+            );
+            println!(
+                "  {:<8} {:>7} {:>10} {:>10} {:>10}",
+                "stage", "pid", "frames/s", "p50 ms", "p99 ms"
+            );
+            for s in v["stages"].as_array().into_iter().flatten() {
+                println!(
+                    "  {:<8} {:>7} {:>10.2} {:>10.2} {:>10.2}",
+                    s["stage"].as_str().unwrap_or("?"),
+                    s["pid"],
+                    s["frames_per_s"].as_f64().unwrap_or(0.0),
+                    s["latency_ms_p50"].as_f64().unwrap_or(0.0),
+                    s["latency_ms_p99"].as_f64().unwrap_or(0.0)
+                );
+            }
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,89 @@
+//! `vo-stage`: one stage of the pipeline as its own process (normally started by vo-daemon).
+//! See `vo_daemon::contract` for what an implementation must read and write.
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::time::Duration;
+use vo_daemon::contract::Names;
+use vo_daemon::link;
+use vo_daemon::stages;
+
+#[derive(Parser, Debug)]
+#[command(version, about = "One DeepVO pipeline stage (decode, cnn or lstm) over iceoryx2")]
+struct Cli {
+    /// Daemon id: services live under deepvo/<id>/.
+    #[arg(long)]
+    id: String,
+    #[command(subcommand)]
+    stage: Stage,
+}
+
+#[derive(Subcommand, Debug)]
+enum Stage {
+    /// Watch a camera directory, decode complete images into shared memory.
+    Decode {
+        #[arg(long)]
+        camera_dir: PathBuf,
+        #[arg(long)]
+        model: PathBuf,
+        /// Stream id written into every header.
+        #[arg(long, default_value_t = 0)]
+        sequence: u64,
+        /// A file is complete once its size has not changed for this long (ms); files renamed
+        /// into place are complete at once after this wait.
+        #[arg(long, default_value_t = 100)]
+        settle_ms: u64,
+    },
+    /// Pair frames and run the encoder.
+    Cnn {
+        #[arg(long)]
+        model: PathBuf,
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+    },
+    /// Run the stateful LSTM and integrate poses.
+    Lstm {
+        #[arg(long)]
+        model: PathBuf,
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+    },
+}
+
+fn main() {
+    vo_io::logging::init();
+    let cli = Cli::parse();
+    let names = Names::new(&cli.id);
+    let res: Result<()> = (|| match cli.stage {
+        Stage::Decode {
+            camera_dir,
+            model,
+            sequence,
+            settle_ms,
+        } => {
+            // Decode reacts to SIGTERM/SIGINT by draining; the others end with the stream.
+            let node = link::node(&format!("decode-{}", cli.id), true)?;
+            stages::run_decode(
+                &node,
+                &names,
+                sequence,
+                &camera_dir,
+                &model,
+                Duration::from_millis(settle_ms),
+            )
+        }
+        Stage::Cnn { model, threads } => {
+            let node = link::node(&format!("cnn-{}", cli.id), false)?;
+            stages::run_cnn(&node, &names, &model, threads)
+        }
+        Stage::Lstm { model, threads } => {
+            let node = link::node(&format!("lstm-{}", cli.id), false)?;
+            stages::run_lstm(&node, &names, &model, threads)
+        }
+    })();
+    if let Err(e) = res {
+        eprintln!("vo-stage: error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,191 @@
+//! Both ends of a lossless link (see [`crate::contract`]), with the ready handshake.
+
+use crate::contract::{FrameHeader, LINK_BUFFER, Names};
+use anyhow::{Context, Result, anyhow};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+use iceoryx2::service::port_factory::PortFactory as _;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
+use std::fmt::Debug;
+use std::time::{Duration, Instant};
+
+pub type Node = iceoryx2::node::Node<ipc::Service>;
+
+/// A node with iceoryx2's own logging quiet (we log through tracing).
+pub fn node(name: &str, handle_signals: bool) -> Result<Node> {
+    set_log_level(LogLevel::Error);
+    NodeBuilder::new()
+        .name(&NodeName::new(name).map_err(|e| anyhow!("node name {name:?}: {e:?}"))?)
+        .signal_handling_mode(if handle_signals {
+            SignalHandlingMode::HandleTerminationRequests
+        } else {
+            SignalHandlingMode::Disabled
+        })
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow!("cannot create iceoryx2 node {name}: {e:?}"))
+}
+
+fn service_name(s: &str) -> Result<ServiceName> {
+    ServiceName::new(s).map_err(|e| anyhow!("service name {s:?}: {e:?}"))
+}
+
+fn event(node: &Node, name: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>> {
+    node.service_builder(&service_name(name)?)
+        .event()
+        .max_notifiers(4)
+        .max_listeners(4)
+        .open_or_create()
+        .map_err(|e| anyhow!("event service {name}: {e:?}"))
+}
+
+fn pubsub<T: Debug + ZeroCopySend + 'static>(
+    node: &Node,
+    name: &str,
+) -> Result<PortFactory<ipc::Service, [T], FrameHeader>> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<[T]>()
+        .user_header::<FrameHeader>()
+        .enable_safe_overflow(false)
+        .subscriber_max_buffer_size(LINK_BUFFER)
+        .history_size(0)
+        .max_publishers(2)
+        .max_subscribers(2)
+        .open_or_create()
+        .map_err(|e| anyhow!("service {name}: {e:?}"))
+}
+
+/// The sending end of a link of `[T]` samples.
+pub struct Output<T: Debug + ZeroCopySend + 'static> {
+    pub service: PortFactory<ipc::Service, [T], FrameHeader>,
+    pub publisher: Publisher<ipc::Service, [T], FrameHeader>,
+    wake: Notifier<ipc::Service>,
+    ready: Listener<ipc::Service>,
+    pub link: String,
+}
+
+impl<T: Debug + ZeroCopySend + 'static> Output<T> {
+    /// A link carrying up to `max_len` elements per sample.
+    pub fn open(node: &Node, names: &Names, link: &str, max_len: usize) -> Result<Self> {
+        let service = pubsub::<T>(node, &names.link(link))?;
+        // The ready listener exists before the publisher, so no notification can be missed.
+        let ready = event(node, &names.ready(link))?
+            .listener_builder()
+            .create()
+            .map_err(|e| anyhow!("{e:?}"))?;
+        let publisher = service
+            .publisher_builder()
+            .initial_max_slice_len(max_len.max(1))
+            .allocation_strategy(AllocationStrategy::PowerOfTwo)
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .max_loaned_samples(2)
+            .create()
+            .map_err(|e| anyhow!("publisher on {link}: {e:?}"))?;
+        let wake = event(node, &names.wake(link))?
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow!("{e:?}"))?;
+        Ok(Self {
+            service,
+            publisher,
+            wake,
+            ready,
+            link: link.to_owned(),
+        })
+    }
+
+    /// Blocks until the subscriber says it is connected to this publisher (or `timeout`).
+    pub fn wait_ready(&self, node: &Node, timeout: Duration) -> Result<()> {
+        let start = Instant::now();
+        loop {
+            let mut got = false;
+            self.ready
+                .timed_wait(|_| got = true, Duration::from_millis(50))
+                .map_err(|e| anyhow!("waiting for the {} subscriber: {e:?}", self.link))?;
+            if got {
+                return Ok(());
+            }
+            if node.wait(Duration::ZERO).is_err() {
+                anyhow::bail!("terminated while waiting for the {} subscriber", self.link);
+            }
+            if start.elapsed() > timeout {
+                anyhow::bail!("no subscriber connected to {} within {timeout:?}", self.link);
+            }
+        }
+    }
+
+    /// Wakes the subscriber after a send.
+    pub fn notify(&self) {
+        let _ = self.wake.notify();
+    }
+}
+
+/// The receiving end.
+pub struct Input<T: Debug + ZeroCopySend + 'static> {
+    pub service: PortFactory<ipc::Service, [T], FrameHeader>,
+    pub subscriber: Subscriber<ipc::Service, [T], FrameHeader>,
+    wake: Listener<ipc::Service>,
+    ready: Notifier<ipc::Service>,
+    publishers_seen: usize,
+    pub link: String,
+}
+
+impl<T: Debug + ZeroCopySend + 'static> Input<T> {
+    pub fn open(node: &Node, names: &Names, link: &str) -> Result<Self> {
+        let service = pubsub::<T>(node, &names.link(link)).with_context(|| format!("opening {link}"))?;
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(LINK_BUFFER)
+            .create()
+            .map_err(|e| anyhow!("subscriber on {link}: {e:?}"))?;
+        let wake = event(node, &names.wake(link))?
+            .listener_builder()
+            .create()
+            .map_err(|e| anyhow!("{e:?}"))?;
+        let ready = event(node, &names.ready(link))?
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow!("{e:?}"))?;
+        Ok(Self {
+            service,
+            subscriber,
+            wake,
+            ready,
+            publishers_seen: 0,
+            link: link.to_owned(),
+        })
+    }
+
+    /// Connects to publishers that appeared since the last call and tells them we are ready.
+    pub fn handshake(&mut self) {
+        let n = self.service.dynamic_config().number_of_publishers();
+        if n != self.publishers_seen {
+            let _ = self.subscriber.update_connections();
+            if n > self.publishers_seen {
+                let _ = self.ready.notify();
+            }
+            self.publishers_seen = n;
+        }
+    }
+
+    /// Next sample, waiting up to `timeout` for a wake-up.
+    pub fn next(&mut self, timeout: Duration) -> Result<Option<Sample<ipc::Service, [T], FrameHeader>>> {
+        self.handshake();
+        if let Some(s) = self
+            .subscriber
+            .receive()
+            .map_err(|e| anyhow!("receive on {}: {e:?}", self.link))?
+        {
+            return Ok(Some(s));
+        }
+        let _ = self.wake.timed_wait(|_| {}, timeout);
+        self.handshake();
+        self.subscriber
+            .receive()
+            .map_err(|e| anyhow!("receive on {}: {e:?}", self.link))
+    }
+}

@@ -1,0 +1,304 @@
+//! The three stage processes. Each is a loop: take a sample from its input link, compute, write
+//! the result straight into a sample loaned from its output link, send, wake the next stage.
+
+use crate::contract::{
+    FEATURES, FRAMES, FrameHeader, Kind, Names, POSES, PoseMsg, STAGE_CNN, STAGE_DECODE, STAGE_LSTM, now_ns, put_text,
+};
+use crate::engine::DeepVo;
+use crate::link::{Input, Node, Output};
+use anyhow::{Context, Result, anyhow};
+use std::collections::{HashMap, HashSet};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use vo_io::Se3;
+use vo_io::dataset::{is_image_name, natural_cmp};
+use vo_io::geometry::PoseVector;
+use vo_io::model::ModelDir;
+
+/// How long a link waits for its subscriber at start.
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(60);
+
+/// Sends `hdr` with an empty payload (errors and end of stream).
+fn send_marker<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Default + Copy + 'static>(
+    out: &Output<T>,
+    hdr: FrameHeader,
+) -> Result<()> {
+    let mut s = out
+        .publisher
+        .loan_slice(0)
+        .map_err(|e| anyhow!("loan on {}: {e:?}", out.link))?;
+    *s.user_header_mut() = hdr;
+    s.send().map_err(|e| anyhow!("send on {}: {e:?}", out.link))?;
+    out.notify();
+    Ok(())
+}
+
+/// After the end of stream: keep the samples alive until the subscriber has gone.
+fn linger<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static>(out: &Output<T>) {
+    use iceoryx2::service::port_factory::PortFactory as _;
+    let start = Instant::now();
+    while out.service.dynamic_config().number_of_subscribers() > 0 && start.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn producer(name: &str) -> [u8; 32] {
+    let mut p = [0u8; 32];
+    put_text(&mut p, &format!("{name}/{}", env!("CARGO_PKG_VERSION")));
+    p
+}
+
+/// A file in the camera directory waiting to be complete.
+struct Pending {
+    size: u64,
+    since: Instant,
+}
+
+fn mtime_ns(meta: &std::fs::Metadata) -> u64 {
+    meta.modified()
+        .ok()
+        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// Decode: watches `camera` and publishes each complete image, in natural-sort order of the
+/// names that became complete together, as one normalised CHW frame.
+pub fn run_decode(
+    node: &Node,
+    names: &Names,
+    sequence: u64,
+    camera: &Path,
+    model: &Path,
+    settle: Duration,
+) -> Result<()> {
+    let md = ModelDir::read(model)?;
+    let size = md.config.frame_size()?;
+    drop(md.tensors);
+    let mut decoder = vo_io::frame::FrameDecoder::new(size, md.config.normalization()?);
+    let out = Output::<f32>::open(node, names, FRAMES, size.frame_len())?;
+    out.wait_ready(node, CONNECT_TIMEOUT)?;
+    tracing::info!("decode: watching {} ({size})", camera.display());
+    let mut done: HashSet<String> = HashSet::new();
+    let mut pending: HashMap<String, Pending> = HashMap::new();
+    let mut frame = 0u64;
+    let mut stopping = false;
+    while !stopping {
+        if node.wait(Duration::from_millis(15)).is_err() {
+            stopping = true; // drain what is complete, then end the stream
+        }
+        let mut ready = Vec::new();
+        let entries = std::fs::read_dir(camera).with_context(|| format!("cannot list {}", camera.display()))?;
+        for e in entries.flatten() {
+            let Some(name) = e.file_name().to_str().map(str::to_owned) else {
+                continue;
+            };
+            if !is_image_name(&name) || done.contains(&name) {
+                continue;
+            }
+            let Ok(meta) = std::fs::metadata(e.path()) else {
+                continue;
+            };
+            if !meta.is_file() {
+                continue;
+            }
+            let p = pending.entry(name.clone()).or_insert(Pending {
+                size: meta.len(),
+                since: Instant::now(),
+            });
+            if p.size != meta.len() {
+                *p = Pending {
+                    size: meta.len(),
+                    since: Instant::now(),
+                };
+            } else if p.since.elapsed() >= settle {
+                ready.push((name, meta));
+            }
+        }
+        ready.sort_by(|a, b| natural_cmp(&a.0, &b.0));
+        for (name, meta) in ready {
+            let path = camera.join(&name);
+            pending.remove(&name);
+            done.insert(name.clone());
+            let t0 = Instant::now();
+            let mut hdr = FrameHeader {
+                sequence,
+                frame,
+                capture_ns: mtime_ns(&meta),
+                arrival_ns: now_ns(),
+                producer: producer("decode"),
+                ..Default::default()
+            };
+            put_text(&mut hdr.name, &name);
+            frame += 1;
+            let bytes = std::fs::read(&path);
+            let mut sample = out
+                .publisher
+                .loan_slice(size.frame_len())
+                .map_err(|e| anyhow!("loan on frames: {e:?}"))?;
+            let res = match &bytes {
+                Ok(b) => decoder.decode_bytes(&path, b, sample.payload_mut()).map(|_| ()),
+                Err(e) => Err(vo_io::Error::io(&path, std::io::Error::new(e.kind(), e.to_string()))),
+            };
+            match res {
+                Ok(()) => {
+                    hdr.shape = [3, size.height as u32, size.width as u32, 0];
+                    hdr.stage_ns[STAGE_DECODE] = t0.elapsed().as_nanos() as u64;
+                    *sample.user_header_mut() = hdr;
+                    sample.send().map_err(|e| anyhow!("send on frames: {e:?}"))?;
+                    out.notify();
+                }
+                Err(e) => {
+                    drop(sample);
+                    tracing::warn!("decode: {e}");
+                    hdr.kind = Kind::Error as u32;
+                    put_text(&mut hdr.error, &e.to_string());
+                    send_marker(&out, hdr)?;
+                }
+            }
+        }
+    }
+    let hdr = FrameHeader {
+        sequence,
+        frame,
+        kind: Kind::End as u32,
+        producer: producer("decode"),
+        ..Default::default()
+    };
+    send_marker(&out, hdr)?;
+    tracing::info!("decode: end of stream after {frame} files");
+    linger(&out);
+    Ok(())
+}
+
+/// CNN: pairs each good frame with the previous good one and publishes the conv6 feature,
+/// computed straight into the loaned sample. The first good frame yields an empty feature
+/// (there is no pair yet). A bad frame is passed on as an error and does not break the
+/// pairing: the next good frame pairs with the last good one.
+pub fn run_cnn(node: &Node, names: &Names, model: &Path, threads: usize) -> Result<()> {
+    let m = DeepVo::load(model)?;
+    let mut input = Input::<f32>::open(node, names, FRAMES)?;
+    let out = Output::<f32>::open(node, names, FEATURES, m.encoder.feature_len())?;
+    out.wait_ready(node, CONNECT_TIMEOUT)?;
+    let frame_len = m.encoder.input_len() / 2;
+    let mut prev: Option<Vec<f32>> = None;
+    let mut pair = vec![0.0f32; m.encoder.input_len()];
+    let mut scratch = m.encoder.scratch();
+    loop {
+        let Some(sample) = input.next(Duration::from_millis(100))? else {
+            continue;
+        };
+        let mut hdr = *sample.user_header();
+        hdr.producer = producer("cnn-faer");
+        match hdr.kind() {
+            Some(Kind::Data) => {
+                let t0 = Instant::now();
+                let frame = sample.payload();
+                if frame.len() != frame_len {
+                    return Err(anyhow!(
+                        "frame {} has {} floats, {frame_len} expected",
+                        hdr.frame,
+                        frame.len()
+                    ));
+                }
+                match prev.as_mut() {
+                    None => {
+                        prev = Some(frame.to_vec());
+                        drop(sample);
+                        hdr.shape = [0; 4];
+                        hdr.stage_ns[STAGE_CNN] = t0.elapsed().as_nanos() as u64;
+                        send_marker(&out, hdr)?;
+                    }
+                    Some(p) => {
+                        pair[..frame_len].copy_from_slice(p);
+                        pair[frame_len..].copy_from_slice(frame);
+                        p.copy_from_slice(frame);
+                        drop(sample);
+                        let mut o = out
+                            .publisher
+                            .loan_slice(m.encoder.feature_len())
+                            .map_err(|e| anyhow!("loan on features: {e:?}"))?;
+                        m.encoder.forward(&pair, o.payload_mut(), &mut scratch, threads)?;
+                        let (h, w) = (m.config.height.div_ceil(64) as u32, m.config.width.div_ceil(64) as u32);
+                        hdr.shape = [1024, h, w, 0];
+                        hdr.stage_ns[STAGE_CNN] = t0.elapsed().as_nanos() as u64;
+                        *o.user_header_mut() = hdr;
+                        o.send().map_err(|e| anyhow!("send on features: {e:?}"))?;
+                        out.notify();
+                    }
+                }
+            }
+            Some(Kind::Error) => {
+                drop(sample);
+                send_marker(&out, hdr)?;
+            }
+            Some(Kind::End) => {
+                drop(sample);
+                send_marker(&out, hdr)?;
+                linger(&out);
+                return Ok(());
+            }
+            None => return Err(anyhow!("frame {}: unknown sample kind {}", hdr.frame, hdr.kind)),
+        }
+    }
+}
+
+/// LSTM: the stateful pose regressor. Publishes the 6-vector and the absolute pose (f64,
+/// composed exactly as `vo-infer` composes it).
+pub fn run_lstm(node: &Node, names: &Names, model: &Path, threads: usize) -> Result<()> {
+    let m = DeepVo::load(model)?;
+    let mut input = Input::<f32>::open(node, names, FEATURES)?;
+    let out = Output::<PoseMsg>::open(node, names, POSES, 1)?;
+    out.wait_ready(node, CONNECT_TIMEOUT)?;
+    let mut state = m.lstm.zero_state();
+    let mut pose = Se3::IDENTITY;
+    loop {
+        let Some(sample) = input.next(Duration::from_millis(100))? else {
+            continue;
+        };
+        let mut hdr = *sample.user_header();
+        hdr.producer = producer("lstm-faer");
+        match hdr.kind() {
+            Some(Kind::Data) => {
+                let t0 = Instant::now();
+                let relative = if sample.payload().is_empty() {
+                    [0.0f32; 6]
+                } else {
+                    let v = m.lstm.step(sample.payload(), &mut state, threads)?;
+                    pose = pose.compose(&PoseVector::from_f32(&v).to_se3());
+                    v
+                };
+                drop(sample);
+                let mut o = out
+                    .publisher
+                    .loan_slice(1)
+                    .map_err(|e| anyhow!("loan on poses: {e:?}"))?;
+                o.payload_mut()[0] = PoseMsg {
+                    relative,
+                    absolute: pose.to_kitti_row(),
+                };
+                hdr.shape = [1, 0, 0, 0];
+                hdr.stage_ns[STAGE_LSTM] = t0.elapsed().as_nanos() as u64;
+                *o.user_header_mut() = hdr;
+                o.send().map_err(|e| anyhow!("send on poses: {e:?}"))?;
+                out.notify();
+            }
+            Some(Kind::Error) => {
+                drop(sample);
+                send_marker(&out, hdr)?;
+            }
+            Some(Kind::End) => {
+                drop(sample);
+                send_marker(&out, hdr)?;
+                linger(&out);
+                return Ok(());
+            }
+            None => return Err(anyhow!("frame {}: unknown sample kind {}", hdr.frame, hdr.kind)),
+        }
+    }
+}
+
+/// Where the stage executables are: next to the running one.
+pub fn stage_exe() -> Result<PathBuf> {
+    let me = std::env::current_exe()?;
+    Ok(me.with_file_name("vo-stage"))
+}

@@ -1,0 +1,327 @@
+//! `vo-daemon run`: starts the stage processes, writes what comes out (the sink), watches the
+//! children, and stops cleanly on SIGINT/SIGTERM or after an idle period.
+
+use crate::contract::{Kind, Names, POSES, PoseMsg, STAGE_CNN, STAGE_DECODE, STAGE_LSTM, now_ns};
+use crate::link::{self, Input};
+use anyhow::{Context, Result, anyhow, bail};
+use std::io::Write;
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+use vo_io::Se3;
+use vo_io::poses::{PoseFormat, TumPose, format_kitti_row, format_tum_row};
+
+pub struct RunOptions {
+    pub camera_dir: PathBuf,
+    pub model: PathBuf,
+    pub out: PathBuf,
+    pub format: PoseFormat,
+    pub events: PathBuf,
+    pub status: PathBuf,
+    pub exit_after_idle: Option<Duration>,
+    pub threads: usize,
+    pub settle_ms: u64,
+}
+
+/// Running statistics for `vo-daemon status`.
+#[derive(Default, serde::Serialize)]
+struct Status {
+    pid: u32,
+    camera_dir: String,
+    out: String,
+    frames_written: u64,
+    errors: u64,
+    files_in_camera_dir: u64,
+    lag_files: u64,
+    stages: Vec<StageStatus>,
+    end_to_end_latency_ms_p50: f64,
+    end_to_end_latency_ms_p99: f64,
+    updated_unix_s: f64,
+}
+
+#[derive(Default, serde::Serialize)]
+struct StageStatus {
+    stage: String,
+    pid: u32,
+    frames_per_s: f64,
+    latency_ms_p50: f64,
+    latency_ms_p99: f64,
+}
+
+fn percentile(v: &[f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mut s = v.to_vec();
+    s.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
+    s[((s.len() - 1) as f64 * q).round() as usize]
+}
+
+struct Stage {
+    name: &'static str,
+    child: Child,
+}
+
+fn spawn(exe: &Path, id: &str, args: &[String]) -> Result<Child> {
+    Command::new(exe)
+        .arg("--id")
+        .arg(id)
+        .args(args)
+        // Own process group: a terminal's Ctrl-C reaches the daemon only, which then drains.
+        .process_group(0)
+        .spawn()
+        .with_context(|| format!("cannot start {}", exe.display()))
+}
+
+fn terminate(child: &Child) {
+    // SAFETY: plain kill(2) on our own child's pid.
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGTERM);
+    }
+}
+
+pub fn run(opt: &RunOptions) -> Result<()> {
+    if !opt.camera_dir.is_dir() {
+        bail!("camera directory {} does not exist", opt.camera_dir.display());
+    }
+    // Validate the model here so that a bad one is one clear error at start.
+    crate::engine::DeepVo::load(&opt.model)?;
+    let exe = crate::stages::stage_exe()?;
+    if !exe.exists() {
+        bail!(
+            "stage executable {} not found (build the vo-daemon package)",
+            exe.display()
+        );
+    }
+    let id = format!("{}", std::process::id());
+    let names = Names::new(&id);
+    let node = link::node(&format!("daemon-{id}"), true)?;
+    let mut poses = Input::<PoseMsg>::open(&node, &names, POSES)?;
+    let model = opt.model.display().to_string();
+    let threads = opt.threads.to_string();
+    let mut stages = vec![
+        Stage {
+            name: "lstm",
+            child: spawn(
+                &exe,
+                &id,
+                &[
+                    "lstm".into(),
+                    "--model".into(),
+                    model.clone(),
+                    "--threads".into(),
+                    threads.clone(),
+                ],
+            )?,
+        },
+        Stage {
+            name: "cnn",
+            child: spawn(
+                &exe,
+                &id,
+                &[
+                    "cnn".into(),
+                    "--model".into(),
+                    model.clone(),
+                    "--threads".into(),
+                    threads,
+                ],
+            )?,
+        },
+        Stage {
+            name: "decode",
+            child: spawn(
+                &exe,
+                &id,
+                &[
+                    "decode".into(),
+                    "--camera-dir".into(),
+                    opt.camera_dir.display().to_string(),
+                    "--model".into(),
+                    model,
+                    "--sequence".into(),
+                    id.clone(),
+                    "--settle-ms".into(),
+                    opt.settle_ms.to_string(),
+                ],
+            )?,
+        },
+    ];
+    tracing::info!(
+        "vo-daemon {id}: stages lstm={} cnn={} decode={}, camera {} -> {}",
+        stages[0].child.id(),
+        stages[1].child.id(),
+        stages[2].child.id(),
+        opt.camera_dir.display(),
+        opt.out.display()
+    );
+    let res = sink_loop(opt, &node, &mut poses, &mut stages);
+    if res.is_err() {
+        for s in &mut stages {
+            let _ = s.child.kill();
+        }
+    }
+    for s in &mut stages {
+        let st = s.child.wait()?;
+        if res.is_ok() && !st.success() {
+            bail!("stage {} exited with {st}", s.name);
+        }
+    }
+    drop(poses);
+    drop(node);
+    res
+}
+
+fn sink_loop(opt: &RunOptions, node: &link::Node, poses: &mut Input<PoseMsg>, stages: &mut [Stage]) -> Result<()> {
+    let open = |p: &Path| {
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(p)
+            .with_context(|| format!("cannot open {}", p.display()))
+    };
+    let mut traj = open(&opt.out)?;
+    let mut events = open(&opt.events)?;
+    if opt.format == PoseFormat::Tum && traj.metadata()?.len() == 0 {
+        writeln!(traj, "# timestamp tx ty tz qx qy qz qw")?;
+    }
+    let mut last_activity = Instant::now();
+    let mut stopping = false;
+    let mut status = Status {
+        pid: std::process::id(),
+        camera_dir: opt.camera_dir.display().to_string(),
+        out: opt.out.display().to_string(),
+        ..Default::default()
+    };
+    let mut lat: Vec<f64> = Vec::new();
+    let mut stage_ms: [Vec<f64>; 3] = Default::default();
+    let started = Instant::now();
+    let mut last_status = Instant::now() - Duration::from_secs(10);
+    loop {
+        if let Some(sample) = poses.next(Duration::from_millis(50))? {
+            last_activity = Instant::now();
+            let hdr = *sample.user_header();
+            let name = hdr.name();
+            match hdr.kind() {
+                Some(Kind::Data) => {
+                    let msg = sample
+                        .payload()
+                        .first()
+                        .copied()
+                        .ok_or_else(|| anyhow!("empty pose sample"))?;
+                    drop(sample);
+                    let pose = Se3::from_kitti_row(&msg.absolute);
+                    let row = match opt.format {
+                        PoseFormat::Kitti => format_kitti_row(&pose),
+                        PoseFormat::Tum => format_tum_row(&TumPose::from_se3(hdr.capture_ns as f64 * 1e-9, &pose)),
+                    };
+                    writeln!(traj, "{row}").with_context(|| format!("cannot write {}", opt.out.display()))?;
+                    traj.flush()?;
+                    let written = now_ns();
+                    let latency = (written.saturating_sub(hdr.arrival_ns)) as f64 * 1e-6;
+                    let ms = |i: usize| hdr.stage_ns[i] as f64 * 1e-6;
+                    let rec = serde_json::json!({
+                        "frame": hdr.frame, "file": name, "decode_ms": ms(STAGE_DECODE), "cnn_ms": ms(STAGE_CNN),
+                        "lstm_ms": ms(STAGE_LSTM), "latency_ms": latency, "producer": hdr.producer(),
+                    });
+                    writeln!(events, "{rec}")?;
+                    lat.push(latency);
+                    for (v, i) in stage_ms.iter_mut().zip([STAGE_DECODE, STAGE_CNN, STAGE_LSTM]) {
+                        v.push(ms(i));
+                    }
+                    status.frames_written += 1;
+                }
+                Some(Kind::Error) => {
+                    drop(sample);
+                    let rec = serde_json::json!({"frame": hdr.frame, "file": name, "error": hdr.error()});
+                    tracing::warn!("frame {} ({name}): {}", hdr.frame, hdr.error());
+                    writeln!(events, "{rec}")?;
+                    status.errors += 1;
+                }
+                Some(Kind::End) => {
+                    drop(sample);
+                    events.flush()?;
+                    traj.sync_all()?;
+                    tracing::info!(
+                        "end of stream: {} poses, {} errors",
+                        status.frames_written,
+                        status.errors
+                    );
+                    write_status(opt, &mut status, &lat, &stage_ms, started, stages);
+                    return Ok(());
+                }
+                None => bail!("unknown sample kind {}", hdr.kind),
+            }
+        }
+        if !stopping && node.wait(Duration::ZERO).is_err() {
+            tracing::info!("termination requested: draining");
+            stopping = true;
+        }
+        if !stopping
+            && let Some(idle) = opt.exit_after_idle
+            && last_activity.elapsed() >= idle
+        {
+            tracing::info!("idle for {idle:?}: draining");
+            stopping = true;
+        }
+        if stopping && let Some(d) = stages.iter().find(|s| s.name == "decode") {
+            terminate(&d.child);
+        }
+        for s in stages.iter_mut() {
+            if let Some(st) = s.child.try_wait()? {
+                if !st.success() {
+                    bail!("stage {} (pid {}) died: {st}", s.name, s.child.id());
+                }
+                if s.name != "decode" {
+                    bail!("stage {} ended before the end of the stream", s.name);
+                }
+            }
+        }
+        if last_status.elapsed() >= Duration::from_secs(1) {
+            last_status = Instant::now();
+            write_status(opt, &mut status, &lat, &stage_ms, started, stages);
+        }
+    }
+}
+
+fn write_status(
+    opt: &RunOptions,
+    st: &mut Status,
+    lat: &[f64],
+    stage_ms: &[Vec<f64>; 3],
+    started: Instant,
+    stages: &[Stage],
+) {
+    let tail = |v: &[f64]| v[v.len().saturating_sub(200)..].to_vec();
+    st.files_in_camera_dir = vo_io::dataset::list_images(&opt.camera_dir).map_or(0, |v| v.len() as u64);
+    st.lag_files = st.files_in_camera_dir.saturating_sub(st.frames_written + st.errors);
+    st.end_to_end_latency_ms_p50 = percentile(&tail(lat), 0.5);
+    st.end_to_end_latency_ms_p99 = percentile(&tail(lat), 0.99);
+    let elapsed = started.elapsed().as_secs_f64().max(1e-9);
+    st.stages = ["decode", "cnn", "lstm"]
+        .iter()
+        .zip(stage_ms.iter())
+        .map(|(name, v)| StageStatus {
+            stage: name.to_string(),
+            pid: stages.iter().find(|s| s.name == *name).map_or(0, |s| s.child.id()),
+            frames_per_s: v.len() as f64 / elapsed,
+            latency_ms_p50: percentile(&tail(v), 0.5),
+            latency_ms_p99: percentile(&tail(v), 0.99),
+        })
+        .collect();
+    st.updated_unix_s = now_ns() as f64 * 1e-9;
+    if let Some(d) = opt.status.parent() {
+        let _ = std::fs::create_dir_all(d);
+    }
+    let tmp = opt.status.with_extension("json.tmp");
+    if std::fs::write(&tmp, serde_json::to_string_pretty(st).unwrap_or_default()).is_ok() {
+        let _ = std::fs::rename(&tmp, &opt.status);
+    }
+}
+
+/// Default place of the status file, shared by `run` and `status`.
+pub fn default_status_path() -> PathBuf {
+    let uid = unsafe { libc::getuid() };
+    std::env::temp_dir().join(format!("deepvo-{uid}")).join("status.json")
+}
