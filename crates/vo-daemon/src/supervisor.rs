@@ -157,6 +157,8 @@ pub fn run(opt: &RunOptions) -> Result<()> {
         opt.out.display()
     );
     let res = sink_loop(opt, &node, &mut poses, &mut stages);
+    // Our subscriber going away is what lets the stages, lingering on their last samples, exit.
+    drop(poses);
     if res.is_err() {
         for s in &mut stages {
             let _ = s.child.kill();
@@ -168,7 +170,6 @@ pub fn run(opt: &RunOptions) -> Result<()> {
             bail!("stage {} exited with {st}", s.name);
         }
     }
-    drop(poses);
     drop(node);
     res
 }

@@ -1,0 +1,322 @@
+//! The pipeline with real processes: vo-daemon spawns vo-stage decode, cnn and lstm, which talk
+//! over iceoryx2. Checked against `vo-infer` (the in-process reference) byte for byte.
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output};
+use std::time::{Duration, Instant};
+use vo_daemon::engine::{DeepVo, config};
+use vo_io::model::{ModelDir, Preset};
+use vo_io::synth::{Drive, SynthConfig};
+use vo_io::tensors::StoreAs;
+
+fn model(dir: &Path) -> PathBuf {
+    let cfg = config(Preset::DeepVoPytorch, 64, 128, 16);
+    let m = dir.join("model");
+    ModelDir::write(&m, &cfg, &DeepVo::init_tensors(&cfg, 11, true), StoreAs::F32).unwrap();
+    m
+}
+
+fn drive(frames: usize, seed: u64) -> Drive {
+    Drive::generate(SynthConfig {
+        width: 192,
+        height: 64,
+        frames,
+        seed,
+    })
+    .unwrap()
+}
+
+fn vo_infer(model: &Path, images: &Path, out: &Path) {
+    let o = Command::new(env!("CARGO_BIN_EXE_vo-infer"))
+        .args(["--model", model.to_str().unwrap(), "--images", images.to_str().unwrap()])
+        .args(["--out", out.to_str().unwrap(), "--threads", "2"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "vo-infer: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn daemon(camera: &Path, model: &Path, out: &Path, idle_s: f64, extra: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_vo-daemon"));
+    c.args([
+        "run",
+        "--camera-dir",
+        camera.to_str().unwrap(),
+        "--model",
+        model.to_str().unwrap(),
+    ])
+    .args([
+        "--out",
+        out.to_str().unwrap(),
+        "--threads",
+        "2",
+        "--exit-after-idle",
+        &idle_s.to_string(),
+    ])
+    .args(["--status-file", out.with_extension("status.json").to_str().unwrap()])
+    .args(extra)
+    .stdout(std::process::Stdio::piped())
+    .stderr(std::process::Stdio::piped());
+    c
+}
+
+fn finish(child: Child, limit: Duration) -> Output {
+    let start = Instant::now();
+    let mut child = child;
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            return child.wait_with_output().unwrap();
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            panic!("daemon did not finish within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn entries(dir: &Path) -> HashSet<String> {
+    std::fs::read_dir(dir)
+        .map(|r| {
+            r.flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// What iceoryx2 leaves on disk: shared memory and its node/service folders.
+fn ipc_footprint() -> HashSet<String> {
+    let mut s: HashSet<String> = entries(Path::new("/dev/shm"))
+        .into_iter()
+        .filter(|n| !n.ends_with(".global_mgmt"))
+        .map(|n| format!("shm:{n}"))
+        .collect();
+    for sub in ["nodes", "services"] {
+        s.extend(
+            entries(&std::env::temp_dir().join("iceoryx2").join(sub))
+                .into_iter()
+                .map(|n| format!("{sub}:{n}")),
+        );
+    }
+    s
+}
+
+#[test]
+fn pipeline_equals_vo_infer_and_leaves_nothing_behind() {
+    let d = tempfile::tempdir().unwrap();
+    let m = model(d.path());
+    let cam = d.path().join("cam");
+    std::fs::create_dir_all(&cam).unwrap();
+    let dr = drive(40, 21);
+    let mut buf = Vec::new();
+    for k in 0..dr.len() {
+        dr.write_png(k, &cam.join(vo_io::synth::frame_name(k)), &mut buf)
+            .unwrap();
+    }
+    let reference = d.path().join("ref.txt");
+    vo_infer(&m, &cam, &reference);
+    let before = ipc_footprint();
+    let out = d.path().join("traj.txt");
+    let child = daemon(&cam, &m, &out, 1.5, &[]).spawn().unwrap();
+    let o = finish(child, Duration::from_secs(120));
+    assert!(o.status.success(), "daemon: {}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        std::fs::read_to_string(&reference).unwrap()
+    );
+    let events = std::fs::read_to_string(out.with_extension("events.jsonl")).unwrap();
+    assert_eq!(events.lines().count(), 40);
+    let first: serde_json::Value = serde_json::from_str(events.lines().nth(1).unwrap()).unwrap();
+    assert!(
+        first["cnn_ms"].as_f64().unwrap() > 0.0 && first["file"] == "000001.png",
+        "{first}"
+    );
+    let after = ipc_footprint();
+    let leaked: Vec<&String> = after.difference(&before).collect();
+    assert!(leaked.is_empty(), "left behind: {leaked:?}");
+    // Status of the finished run.
+    let st = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
+        .args([
+            "status",
+            "--status-file",
+            out.with_extension("status.json").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&st.stdout);
+    assert!(
+        st.status.success() && text.contains("written 40") && text.contains("cnn"),
+        "{text}"
+    );
+}
+
+#[test]
+fn live_feed_at_10_hz_by_rename_and_slow_writes() {
+    let d = tempfile::tempdir().unwrap();
+    let m = model(d.path());
+    let cam = d.path().join("cam");
+    std::fs::create_dir_all(&cam).unwrap();
+    let n = 30;
+    let dr = drive(n, 22);
+    let out = d.path().join("traj.txt");
+    let child = daemon(&cam, &m, &out, 2.5, &["--settle-ms", "150"]).spawn().unwrap();
+    let mut buf = Vec::new();
+    let staging = d.path().join("staging");
+    std::fs::create_dir_all(&staging).unwrap();
+    let t0 = Instant::now();
+    for k in 0..n {
+        let name = vo_io::synth::frame_name(k);
+        let tmp = staging.join(&name);
+        dr.write_png(k, &tmp, &mut buf).unwrap();
+        if k % 2 == 0 {
+            // Write-then-rename: the file appears complete.
+            std::fs::rename(&tmp, cam.join(&name)).unwrap();
+        } else {
+            // Written slowly in place: the reader must wait for a stable size.
+            let bytes = std::fs::read(&tmp).unwrap();
+            use std::io::Write;
+            let mut f = std::fs::File::create(cam.join(&name)).unwrap();
+            let half = bytes.len() / 2;
+            f.write_all(&bytes[..half]).unwrap();
+            f.flush().unwrap();
+            std::thread::sleep(Duration::from_millis(40));
+            f.write_all(&bytes[half..]).unwrap();
+        }
+        let next = t0 + Duration::from_millis(100 * (k as u64 + 1));
+        std::thread::sleep(next.saturating_duration_since(Instant::now()));
+    }
+    let o = finish(child, Duration::from_secs(120));
+    assert!(o.status.success(), "daemon: {}", String::from_utf8_lossy(&o.stderr));
+    let reference = d.path().join("ref.txt");
+    vo_infer(&m, &cam, &reference);
+    let got = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(got.lines().count(), n, "one pose per frame");
+    assert_eq!(
+        got,
+        std::fs::read_to_string(&reference).unwrap(),
+        "in order, same numbers"
+    );
+    let events: Vec<serde_json::Value> = std::fs::read_to_string(out.with_extension("events.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let lat: Vec<f64> = events.iter().map(|e| e["latency_ms"].as_f64().unwrap()).collect();
+    println!(
+        "file arrival → pose written: max {:.0} ms",
+        lat.iter().cloned().fold(0.0, f64::max)
+    );
+}
+
+#[test]
+fn bad_files_give_one_error_record_each_and_the_stream_goes_on() {
+    let d = tempfile::tempdir().unwrap();
+    let m = model(d.path());
+    let cam = d.path().join("cam");
+    let good = d.path().join("good");
+    std::fs::create_dir_all(&cam).unwrap();
+    std::fs::create_dir_all(&good).unwrap();
+    let dr = drive(12, 23);
+    let mut buf = Vec::new();
+    for k in 0..dr.len() {
+        dr.write_png(k, &good.join(vo_io::synth::frame_name(k)), &mut buf)
+            .unwrap();
+        std::fs::copy(
+            good.join(vo_io::synth::frame_name(k)),
+            cam.join(format!("{:06}.png", 2 * k)),
+        )
+        .unwrap();
+    }
+    let png = std::fs::read(good.join("000003.png")).unwrap();
+    let bad = [
+        ("000003.png", png[..png.len() / 2].to_vec()),
+        ("000007.png", Vec::new()),
+        ("000011.png", b"not an image at all".to_vec()),
+        ("000013.jpg", vec![0xFF, 0xD8, 0xFF, 0x00, 0x13, 0x37]),
+    ];
+    for (name, bytes) in &bad {
+        std::fs::write(cam.join(name), bytes).unwrap();
+    }
+    // Same good files under the names they have in `cam`, for the reference run.
+    let good_named = d.path().join("good_named");
+    std::fs::create_dir_all(&good_named).unwrap();
+    for k in 0..dr.len() {
+        std::fs::copy(
+            good.join(vo_io::synth::frame_name(k)),
+            good_named.join(format!("{:06}.png", 2 * k)),
+        )
+        .unwrap();
+    }
+    let reference = d.path().join("ref.txt");
+    vo_infer(&m, &good_named, &reference);
+    let out = d.path().join("traj.txt");
+    let o = finish(
+        daemon(&cam, &m, &out, 1.5, &[]).spawn().unwrap(),
+        Duration::from_secs(120),
+    );
+    assert!(o.status.success(), "daemon: {}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        std::fs::read_to_string(&reference).unwrap()
+    );
+    let errors: Vec<serde_json::Value> = std::fs::read_to_string(out.with_extension("events.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|e| e.get("error").is_some())
+        .collect();
+    assert_eq!(errors.len(), bad.len(), "{errors:?}");
+    for (name, _) in &bad {
+        let e = errors
+            .iter()
+            .find(|e| e["file"] == *name)
+            .unwrap_or_else(|| panic!("no record for {name}"));
+        assert!(e["error"].as_str().unwrap().contains(name), "{e}");
+    }
+}
+
+#[test]
+fn missing_camera_dir_or_model_is_a_clear_error() {
+    let d = tempfile::tempdir().unwrap();
+    let m = model(d.path());
+    let o = daemon(&d.path().join("nope"), &m, &d.path().join("t.txt"), 1.0, &[])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("camera directory")
+            && String::from_utf8_lossy(&o.stderr).contains("nope")
+    );
+    let o = daemon(d.path(), &d.path().join("no-model"), &d.path().join("t.txt"), 1.0, &[])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("no-model"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+#[test]
+fn kitti06_clip_when_present() {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/kitti06-clip/image_l");
+    if !data.is_dir() {
+        eprintln!("SKIP: {} is absent", data.display());
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let m = model(d.path());
+    let reference = d.path().join("ref.txt");
+    vo_infer(&m, &data, &reference);
+    let out = d.path().join("traj.txt");
+    let o = finish(
+        daemon(&data, &m, &out, 1.5, &[]).spawn().unwrap(),
+        Duration::from_secs(180),
+    );
+    assert!(o.status.success(), "daemon: {}", String::from_utf8_lossy(&o.stderr));
+    let got = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(got.lines().count(), 51);
+    assert_eq!(got, std::fs::read_to_string(&reference).unwrap());
+}
