@@ -224,7 +224,8 @@ fn sink_loop(opt: &RunOptions, node: &link::Node, poses: &mut Input<PoseMsg>, st
                     let ms = |i: usize| hdr.stage_ns[i] as f64 * 1e-6;
                     let rec = serde_json::json!({
                         "frame": hdr.frame, "file": name, "decode_ms": ms(STAGE_DECODE), "cnn_ms": ms(STAGE_CNN),
-                        "lstm_ms": ms(STAGE_LSTM), "latency_ms": latency, "producer": hdr.producer(),
+                        "lstm_ms": ms(STAGE_LSTM), "latency_ms": latency, "written_ns": written,
+                        "producer": hdr.producer(),
                     });
                     writeln!(events, "{rec}")?;
                     lat.push(latency);
