@@ -176,7 +176,7 @@ impl Conv2d {
 
     /// Columns for output pixels `p0..p1`: `col[r * (p1 - p0) + j]`, r = (ci, ky, kx).
     #[allow(clippy::too_many_arguments)]
-    fn im2col(&self, input: &[f32], h: usize, w: usize, ow: usize, p0: usize, p1: usize, col: &mut [f32]) {
+    pub fn im2col(&self, input: &[f32], h: usize, w: usize, ow: usize, p0: usize, p1: usize, col: &mut [f32]) {
         let (k, s, pad) = (self.kernel, self.stride, self.padding as isize);
         let tn = p1 - p0;
         for ci in 0..self.cin {
@@ -217,6 +217,38 @@ impl Conv2d {
                         }
                         j += run;
                         p += run;
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl Conv2d {
+    /// The adjoint of [`Conv2d::im2col`] over all output pixels: scatters `col` (K x N) back
+    /// onto the input grid, summing overlaps. Training uses it for the input gradient.
+    pub fn col2im(&self, col: &[f32], h: usize, w: usize, grad_input: &mut [f32]) {
+        let (oh, ow) = self.out_hw(h, w);
+        let n = oh * ow;
+        let (k, s, pad) = (self.kernel, self.stride as isize, self.padding as isize);
+        grad_input.fill(0.0);
+        for ci in 0..self.cin {
+            let plane = &mut grad_input[ci * h * w..(ci + 1) * h * w];
+            for ky in 0..k {
+                for kx in 0..k {
+                    let row = &col[((ci * k + ky) * k + kx) * n..((ci * k + ky) * k + kx + 1) * n];
+                    for oy in 0..oh {
+                        let iy = oy as isize * s + ky as isize - pad;
+                        if iy < 0 || iy >= h as isize {
+                            continue;
+                        }
+                        let dst = &mut plane[iy as usize * w..(iy as usize + 1) * w];
+                        for ox in 0..ow {
+                            let ix = ox as isize * s + kx as isize - pad;
+                            if ix >= 0 && ix < w as isize {
+                                dst[ix as usize] += row[oy * ow + ox];
+                            }
+                        }
                     }
                 }
             }
@@ -270,6 +302,34 @@ pub(crate) mod tests {
 
     pub fn random(rng: &mut SplitMix64, n: usize, scale: f64) -> Vec<f32> {
         (0..n).map(|_| rng.range(-scale, scale) as f32).collect()
+    }
+
+    #[test]
+    fn col2im_is_the_adjoint_of_im2col() {
+        // <im2col(x), c> == <x, col2im(c)> for random x and c.
+        let mut rng = SplitMix64::new(4);
+        let c = Conv2d {
+            cin: 3,
+            cout: 2,
+            kernel: 5,
+            stride: 2,
+            padding: 2,
+            weight: vec![0.0; 2 * 3 * 25],
+            bias: vec![0.0; 2],
+            activation: Activation::None,
+        };
+        let (h, w) = (9, 11);
+        let (oh, ow) = c.out_hw(h, w);
+        let n = oh * ow;
+        let x = random(&mut rng, 3 * h * w, 1.0);
+        let cv = random(&mut rng, 75 * n, 1.0);
+        let mut col = vec![0.0; 75 * n];
+        c.im2col(&x, h, w, ow, 0, n, &mut col);
+        let mut back = vec![0.0; 3 * h * w];
+        c.col2im(&cv, h, w, &mut back);
+        let a: f64 = col.iter().zip(&cv).map(|(p, q)| *p as f64 * *q as f64).sum();
+        let b: f64 = x.iter().zip(&back).map(|(p, q)| *p as f64 * *q as f64).sum();
+        assert!((a - b).abs() < 1e-4 * a.abs().max(1.0), "{a} vs {b}");
     }
 
     #[test]
