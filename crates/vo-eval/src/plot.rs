@@ -247,3 +247,69 @@ pub fn error_vs_speed(base: &Path, results: &[(&str, &KittiResult)]) -> Result<V
     let s: Vec<(&str, Vec<ErrorBin>)> = results.iter().map(|(n, r)| (*n, r.by_speed.clone())).collect();
     error_panels(base, "Error vs. speed", "speed [km/h]", 3.6, &s)
 }
+
+/// A training curve like the paper's Fig. 4: loss per epoch, training and validation.
+pub fn loss_curve(base: &Path, train: &[f64], val: &[f64]) -> Result<Vec<PathBuf>> {
+    let bins = |v: &[f64]| -> Vec<ErrorBin> {
+        v.iter()
+            .enumerate()
+            .map(|(i, l)| ErrorBin {
+                at: (i + 1) as f64,
+                t_rel_pct: *l,
+                r_rel_deg_per_100m: *l,
+                segments: 1,
+            })
+            .collect()
+    };
+    let series = [("training", bins(train)), ("validation", bins(val))];
+    let xs = train.len().max(val.len()).max(1) as f64;
+    let top = train.iter().chain(val).cloned().fold(0.0f64, f64::max).max(1e-9) * 1.1;
+    let fig = CurveFigure {
+        series: &series,
+        x: (0.5, xs + 0.5),
+        ymax: top,
+    };
+    both(base, (900, 500), &fig)
+}
+
+struct CurveFigure<'a> {
+    series: &'a [(&'a str, Vec<ErrorBin>)],
+    x: (f64, f64),
+    ymax: f64,
+}
+
+impl Figure for CurveFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
+            .caption("Training and validation loss", ("sans-serif", 22))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d(self.x.0..self.x.1, 0.0..self.ymax)?;
+        chart
+            .configure_mesh()
+            .x_desc("epoch")
+            .y_desc("loss, eq. (5)")
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        for (k, (name, bins)) in self.series.iter().enumerate() {
+            let c = PALETTE[k % PALETTE.len()];
+            let pts: Vec<(f64, f64)> = bins.iter().map(|b| (b.at, b.t_rel_pct)).collect();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?
+                .label(*name)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 4, c.filled())))?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()?;
+        Ok(())
+    }
+}

@@ -66,7 +66,11 @@ impl TrainNet {
         let mut out = Vec::new();
         for (c, spec) in self.convs.iter().zip(vo_cnn::TABLE_I) {
             let n = &spec.name[4..];
-            out.push((format!("conv{n}.0.weight"), vec![c.cout, c.cin, c.kernel, c.kernel], &c.weight));
+            out.push((
+                format!("conv{n}.0.weight"),
+                vec![c.cout, c.cin, c.kernel, c.kernel],
+                &c.weight,
+            ));
             out.push((format!("conv{n}.0.bias"), vec![c.cout], &c.bias));
         }
         for (l, layer) in self.lstm.layers.iter().enumerate() {
@@ -132,7 +136,11 @@ impl TrainNet {
         let mut dy = dfeat;
         for l in (0..self.convs.len()).rev() {
             let c = &self.convs[l];
-            let (ih, iw) = if l == 0 { (self.height, self.width) } else { (shapes[l - 1].1, shapes[l - 1].2) };
+            let (ih, iw) = if l == 0 {
+                (self.height, self.width)
+            } else {
+                (shapes[l - 1].1, shapes[l - 1].2)
+            };
             let (_, oh, ow) = shapes[l];
             let n = oh * ow;
             let k = c.cin * c.kernel * c.kernel;
@@ -141,7 +149,13 @@ impl TrainNet {
                 *d *= match c.activation {
                     Activation::None => 1.0,
                     Activation::Relu => (*yv > 0.0) as u8 as f32,
-                    Activation::LeakyRelu(a) => if *yv > 0.0 { 1.0 } else { a },
+                    Activation::LeakyRelu(a) => {
+                        if *yv > 0.0 {
+                            1.0
+                        } else {
+                            a
+                        }
+                    }
                 };
             }
             let input: &[f32] = if l == 0 { pair } else { &acts[l - 1] };
@@ -181,7 +195,13 @@ impl TrainNet {
     /// Loss of eq. (5) over a sub-sequence (`frames`: T + 1 CHW frames, `targets`: T vectors
     /// `[rx ry rz tx ty tz]`), and its gradient added into `grads` when given. `rng` drives
     /// dropout; `None` evaluates without dropout.
-    pub fn loss(&self, frames: &[&[f32]], targets: &[[f32; 6]], mut grads: Option<&mut Grads>, rng: Option<&mut SplitMix64>) -> f64 {
+    pub fn loss(
+        &self,
+        frames: &[&[f32]],
+        targets: &[[f32; 6]],
+        mut grads: Option<&mut Grads>,
+        rng: Option<&mut SplitMix64>,
+    ) -> f64 {
         let t_len = targets.len();
         assert_eq!(frames.len(), t_len + 1, "T + 1 frames for T targets");
         let fl = frames[0].len();
@@ -233,7 +253,9 @@ impl TrainNet {
                 x = hn;
             }
             let mask: Vec<f32> = match rng.as_deref_mut() {
-                Some(r) if self.dropout > 0.0 => (0..hs).map(|_| if r.next_f64() < keep as f64 { 1.0 / keep } else { 0.0 }).collect(),
+                Some(r) if self.dropout > 0.0 => (0..hs)
+                    .map(|_| if r.next_f64() < keep as f64 { 1.0 / keep } else { 0.0 })
+                    .collect(),
                 _ => vec![1.0; hs],
             };
             let hd: Vec<f32> = x.iter().zip(&mask).map(|(a, m)| a * m).collect();
@@ -249,12 +271,8 @@ impl TrainNet {
             dys.push(dy);
             if let Some(g) = grads.as_deref_mut() {
                 let lw = g.0.len() - 2;
-                for r in 0..6 {
-                    for q in 0..hs {
-                        g.0[lw][r * hs + q] += dy[r] * hd[q];
-                    }
-                    g.0[lw + 1][r] += dy[r];
-                }
+                outer_add(&mut g.0[lw], &dy, &hd);
+                g.0[lw + 1].iter_mut().zip(&dy).for_each(|(b, d)| *b += d);
             }
         }
         let loss = loss / t_len as f64;
@@ -277,7 +295,12 @@ impl TrainNet {
                 let cc = &caches[l][t];
                 let mut da = vec![0.0f32; 4 * hs];
                 for j in 0..hs {
-                    let (i, f, g, o) = (cc.gates[j], cc.gates[hs + j], cc.gates[2 * hs + j], cc.gates[3 * hs + j]);
+                    let (i, f, g, o) = (
+                        cc.gates[j],
+                        cc.gates[hs + j],
+                        cc.gates[2 * hs + j],
+                        cc.gates[3 * hs + j],
+                    );
                     let tc = cc.c[j].tanh();
                     let dh = dh_above[t][j] + dh_next[j];
                     let dc = dc_next[j] + dh * o * (1.0 - tc * tc);
@@ -356,8 +379,12 @@ mod tests {
     }
 
     fn data(rng: &mut SplitMix64, t: usize) -> (Vec<Vec<f32>>, Vec<[f32; 6]>) {
-        let frames = (0..=t).map(|_| (0..3 * 64 * 64).map(|_| rng.range(-1.0, 1.0) as f32).collect()).collect();
-        let targets = (0..t).map(|_| std::array::from_fn(|_| rng.range(-0.1, 0.1) as f32)).collect();
+        let frames = (0..=t)
+            .map(|_| (0..3 * 64 * 64).map(|_| rng.range(-1.0, 1.0) as f32).collect())
+            .collect();
+        let targets = (0..t)
+            .map(|_| std::array::from_fn(|_| rng.range(-0.1, 0.1) as f32))
+            .collect();
         (frames, targets)
     }
 

@@ -1,0 +1,312 @@
+//! `vo-train`: train DeepVO (paper preset) end to end on sequence directories.
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use vo_daemon::engine::DeepVo;
+use vo_io::model::{ModelConfig, ModelDir, Preset};
+use vo_io::rng::SplitMix64;
+use vo_io::samples::SubsequenceSpec;
+use vo_io::tensors::{StoreAs, read_safetensors};
+use vo_train::net::TrainNet;
+use vo_train::optim::{Kind, Optimizer};
+use vo_train::{data, trainer};
+
+/// Train DeepVO on sequence directories (image_2/ + poses.txt, e.g. from vo-synth or KITTI).
+/// Writes the best model (by validation loss) to --out, a checkpoint every epoch to
+/// --out/checkpoint, the loss curve to --out/loss.csv and --out/loss.png.
+#[derive(Parser, Debug)]
+#[command(version, about, long_about)]
+struct Args {
+    /// Training sequence directories, comma-separated.
+    #[arg(long, value_delimiter = ',', required = true)]
+    train: Vec<PathBuf>,
+    /// Validation sequence directories, comma-separated (split by sequence).
+    #[arg(long, value_delimiter = ',', required = true)]
+    val: Vec<PathBuf>,
+    /// Only `paper` is trainable (BatchNorm training is not implemented).
+    #[arg(long, default_value = "paper")]
+    preset: Preset,
+    /// Input height (multiple of 64).
+    #[arg(long, default_value_t = 64)]
+    height: usize,
+    /// Input width (multiple of 64).
+    #[arg(long, default_value_t = 192)]
+    width: usize,
+    /// LSTM hidden size (paper: 1000).
+    #[arg(long, default_value_t = 1000)]
+    hidden: usize,
+    #[arg(long, default_value_t = 200)]
+    epochs: usize,
+    #[arg(long)]
+    out: PathBuf,
+    /// adagrad (paper) | adam
+    #[arg(long, default_value = "adagrad")]
+    optimizer: Kind,
+    #[arg(long, default_value_t = 0.001)]
+    lr: f32,
+    /// Weight of the angle error in eq. (5).
+    #[arg(long, default_value_t = 100.0)]
+    kappa: f32,
+    /// Dropout on the LSTM output.
+    #[arg(long, default_value_t = 0.5)]
+    dropout: f32,
+    /// Sub-sequence length in frames, `N` or `MIN-MAX` (DeepVO-pytorch: 5-7).
+    #[arg(long, default_value = "5-7")]
+    seq_len: String,
+    /// Frames between sub-sequence starts.
+    #[arg(long, default_value_t = 3)]
+    stride: usize,
+    #[arg(long, default_value_t = 4)]
+    batch: usize,
+    /// Stop after this many epochs without a better validation loss.
+    #[arg(long, default_value_t = 10)]
+    patience: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Continue from --out/checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// Initialise the convolutions from this safetensors file (e.g. a FlowNetS export).
+    #[arg(long)]
+    init_cnn: Option<PathBuf>,
+    /// Name mapping for --init-cnn: `theirs=ours,...` (default: the same names).
+    #[arg(long, value_delimiter = ',')]
+    init_map: Vec<String>,
+}
+
+#[derive(serde::Serialize, serde::Deserialize)]
+struct TrainState {
+    epoch: usize,
+    best_val: f64,
+    bad_epochs: usize,
+    train_loss: Vec<f64>,
+    val_loss: Vec<f64>,
+    optimizer: Optimizer,
+    rng: u64,
+    config: ModelConfig,
+}
+
+fn main() {
+    vo_io::logging::init();
+    if let Err(e) = run(Args::parse()) {
+        eprintln!("vo-train: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn parse_len(s: &str) -> Result<(usize, usize)> {
+    let (a, b) = s.split_once('-').unwrap_or((s, s));
+    Ok((
+        a.trim().parse().context("--seq-len")?,
+        b.trim().parse().context("--seq-len")?,
+    ))
+}
+
+fn run(a: Args) -> Result<()> {
+    if a.preset != Preset::Paper {
+        bail!("only the paper preset is trainable (BatchNorm training is not implemented)");
+    }
+    let size = vo_io::frame::FrameSize::new(a.width, a.height)?;
+    let (lo, hi) = parse_len(&a.seq_len)?;
+    let spec = SubsequenceSpec {
+        min_len: lo,
+        max_len: hi,
+        stride: a.stride,
+    };
+    spec.validate()?;
+    let bar = indicatif::ProgressBar::new(0).with_style(
+        indicatif::ProgressStyle::with_template("{msg} {bar:30} {pos}/{len} {per_sec} eta {eta}").expect("template"),
+    );
+    bar.set_message("decoding");
+    let mut train = data::load(&a.train, size, &|| bar.inc(1))?;
+    let mut val = data::load(&a.val, size, &|| bar.inc(1))?;
+    let px = size.pixels();
+    let ckpt = a.out.join("checkpoint");
+    let (mut net, mut st) = if a.resume {
+        let m = DeepVo::load(&ckpt).with_context(|| format!("cannot resume from {}", ckpt.display()))?;
+        let st: TrainState = serde_json::from_str(
+            &std::fs::read_to_string(ckpt.join("train_state.json")).context("checkpoint has no train_state.json")?,
+        )?;
+        let c = &st.config;
+        if (c.height, c.width, c.hidden, c.preset) != (a.height, a.width, a.hidden, a.preset) {
+            bail!(
+                "checkpoint {} is for {}x{} hidden {} ({:?}), not {}x{} hidden {} ({:?})",
+                ckpt.display(),
+                c.width,
+                c.height,
+                c.hidden,
+                c.preset,
+                a.width,
+                a.height,
+                a.hidden,
+                a.preset
+            );
+        }
+        (TrainNet::new(m.encoder, m.lstm, a.kappa, a.dropout), st)
+    } else {
+        let mut rng = SplitMix64::new(a.seed);
+        let _ = rng.next_u64();
+        let (mean, std) = data::channel_stats(&train, px);
+        let mut cfg = vo_daemon::engine::config(Preset::Paper, a.height, a.width, a.hidden);
+        (cfg.mean, cfg.std) = (mean, std);
+        cfg.notes
+            .insert("trained_by".into(), format!("vo-train {}", env!("CARGO_PKG_VERSION")));
+        cfg.notes
+            .insert("command".into(), std::env::args().collect::<Vec<_>>().join(" "));
+        let mut t = DeepVo::init_tensors(&cfg, a.seed, false);
+        if let Some(f) = &a.init_cnn {
+            init_cnn(&mut t, f, &a.init_map)?;
+        }
+        let m = DeepVo::from_tensors(cfg.clone(), &mut t)?;
+        let net = TrainNet::new(m.encoder, m.lstm, a.kappa, a.dropout);
+        let shapes: Vec<usize> = net.params().iter().map(|(_, _, p)| p.len()).collect();
+        let st = TrainState {
+            epoch: 0,
+            best_val: f64::INFINITY,
+            bad_epochs: 0,
+            train_loss: Vec::new(),
+            val_loss: Vec::new(),
+            optimizer: Optimizer::new(a.optimizer, a.lr, &shapes),
+            rng: a.seed ^ 0x5EED,
+            config: cfg,
+        };
+        (net, st)
+    };
+    data::normalise(&mut train, px, st.config.mean, st.config.std);
+    data::normalise(&mut val, px, st.config.mean, st.config.std);
+    let train_s = data::samples(&train, spec, a.seed)?;
+    let val_s = data::samples(&val, spec, a.seed + 1)?;
+    if train_s.is_empty() {
+        bail!("the training set yields no sub-sequence of {} frames", spec.min_len);
+    }
+    if val_s.is_empty() {
+        bail!("the validation set yields no sub-sequence of {} frames", spec.min_len);
+    }
+    tracing::info!(
+        "{} training and {} validation sub-sequences",
+        train_s.len(),
+        val_s.len()
+    );
+    std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
+    let mut rng = SplitMix64::new(st.rng);
+    while st.epoch < a.epochs {
+        let t0 = Instant::now();
+        let mut order: Vec<usize> = (0..train_s.len()).collect();
+        rng.shuffle(&mut order);
+        bar.reset();
+        bar.set_length(order.len() as u64);
+        let mut sum = 0.0;
+        let mut seen = 0usize;
+        for chunk in order.chunks(a.batch.max(1)) {
+            let batch: Vec<&data::Sample<'_>> = chunk.iter().map(|&i| &train_s[i]).collect();
+            let l = trainer::step(&mut net, &mut st.optimizer, &batch, a.threads, &mut rng);
+            sum += l * batch.len() as f64;
+            seen += batch.len();
+            bar.set_message(format!("epoch {} loss {:.4}", st.epoch + 1, sum / seen as f64));
+            bar.inc(batch.len() as u64);
+        }
+        let train_loss = sum / seen as f64;
+        let val_loss = trainer::evaluate(&net, &val_s, a.threads);
+        st.epoch += 1;
+        st.train_loss.push(train_loss);
+        st.val_loss.push(val_loss);
+        let secs = t0.elapsed().as_secs_f64();
+        let improved = val_loss < st.best_val;
+        if improved {
+            st.best_val = val_loss;
+            st.bad_epochs = 0;
+            ModelDir::write(&a.out, &st.config, &net.to_tensors(), StoreAs::F32)?;
+        } else {
+            st.bad_epochs += 1;
+        }
+        st.rng = rng.next_u64();
+        rng = SplitMix64::new(st.rng);
+        ModelDir::write(&ckpt, &st.config, &net.to_tensors(), StoreAs::F32)?;
+        std::fs::write(ckpt.join("train_state.json"), serde_json::to_string(&st)?)?;
+        write_curve(&a.out, &st, secs, train_s.len())?;
+        bar.suspend(|| {
+            tracing::info!(
+                "epoch {}: train {train_loss:.5}, val {val_loss:.5}{} ({secs:.1} s, {:.1} samples/s)",
+                st.epoch,
+                if improved { " (best)" } else { "" },
+                train_s.len() as f64 / secs
+            )
+        });
+        if st.bad_epochs >= a.patience {
+            tracing::info!("early stop: no better validation loss for {} epochs", a.patience);
+            break;
+        }
+    }
+    bar.finish_and_clear();
+    println!("best validation loss {:.5}; model in {}", st.best_val, a.out.display());
+    Ok(())
+}
+
+fn write_curve(out: &Path, st: &TrainState, secs: f64, n: usize) -> Result<()> {
+    let csv = out.join("loss.csv");
+    let new = st.epoch == 1 || !csv.exists();
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(!new)
+        .write(true)
+        .truncate(new)
+        .open(&csv)?;
+    if new {
+        writeln!(f, "epoch,train_loss,val_loss,seconds,samples_per_s")?;
+    }
+    writeln!(
+        f,
+        "{},{},{},{secs:.2},{:.2}",
+        st.epoch,
+        st.train_loss[st.epoch - 1],
+        st.val_loss[st.epoch - 1],
+        n as f64 / secs
+    )?;
+    vo_eval::plot::loss_curve(&out.join("loss"), &st.train_loss, &st.val_loss)?;
+    Ok(())
+}
+
+/// Copies convolution weights from a file by name (`theirs=ours` pairs map names).
+fn init_cnn(t: &mut vo_io::tensors::TensorMap, file: &Path, map: &[String]) -> Result<()> {
+    let src = read_safetensors(file)?;
+    let mut pairs: Vec<(String, String)> = map
+        .iter()
+        .map(|m| {
+            let (a, b) = m.split_once('=').unwrap_or((m, m));
+            (a.to_string(), b.to_string())
+        })
+        .collect();
+    if pairs.is_empty() {
+        pairs = src
+            .names()
+            .filter(|n| n.starts_with("conv"))
+            .map(|n| (n.to_string(), n.to_string()))
+            .collect();
+    }
+    let mut copied = 0;
+    for (theirs, ours) in pairs {
+        let s = src
+            .get(&theirs)
+            .with_context(|| format!("{}: no tensor {theirs:?}", file.display()))?;
+        let d = t
+            .get(&ours)
+            .with_context(|| format!("the model has no tensor {ours:?}"))?;
+        if s.shape != d.shape {
+            bail!(
+                "{}: tensor {theirs:?} has shape {:?}, {ours:?} needs {:?}",
+                file.display(),
+                s.shape,
+                d.shape
+            );
+        }
+        t.insert(ours, s.clone());
+        copied += 1;
+    }
+    tracing::info!("initialised {copied} convolution tensors from {}", file.display());
+    Ok(())
+}

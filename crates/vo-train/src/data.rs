@@ -1,0 +1,97 @@
+//! Training data: sequence directories decoded once into memory, cut into sub-sequences.
+
+use anyhow::{Context, Result, bail};
+use std::path::PathBuf;
+use vo_io::Se3;
+use vo_io::dataset::SequenceDir;
+use vo_io::frame::{FrameDecoder, FrameSize, Normalization};
+use vo_io::samples::{Subsequence, SubsequenceSpec, split, targets};
+
+pub struct Sequence {
+    pub dir: PathBuf,
+    /// Decoded frames, `p / 255` per channel (normalised later with the training-set mean).
+    pub frames: Vec<Vec<f32>>,
+    pub poses: Vec<Se3>,
+}
+
+/// Decodes every frame of every directory at `size`. A frame that cannot be decoded is an
+/// error naming it: training on a silently shortened sequence would corrupt its targets.
+pub fn load(dirs: &[PathBuf], size: FrameSize, on_frame: &dyn Fn()) -> Result<Vec<Sequence>> {
+    if dirs.is_empty() {
+        bail!("no sequence directories given");
+    }
+    let mut out = Vec::new();
+    for d in dirs {
+        let seq = SequenceDir::open(d, None)?;
+        let poses = seq.require_poses()?.to_vec();
+        if seq.len() < 2 {
+            bail!("{}: a sequence needs at least 2 frames", d.display());
+        }
+        let mut dec = FrameDecoder::new(size, Normalization::UNIT);
+        let mut frames = Vec::with_capacity(seq.len());
+        for p in &seq.images {
+            let mut f = vec![0.0f32; size.frame_len()];
+            dec.decode_file(p, &mut f)
+                .with_context(|| format!("training data {}", d.display()))?;
+            frames.push(f);
+            on_frame();
+        }
+        out.push(Sequence {
+            dir: d.clone(),
+            frames,
+            poses,
+        });
+    }
+    Ok(out)
+}
+
+/// Per-channel mean and std of `p / 255` over all frames (the paper subtracts the mean RGB).
+pub fn channel_stats(seqs: &[Sequence], pixels: usize) -> ([f32; 3], [f32; 3]) {
+    let (mut s, mut s2, mut n) = ([0.0f64; 3], [0.0f64; 3], 0.0f64);
+    for f in seqs.iter().flat_map(|q| &q.frames) {
+        for c in 0..3 {
+            for v in &f[c * pixels..(c + 1) * pixels] {
+                s[c] += *v as f64;
+                s2[c] += (*v as f64) * (*v as f64);
+            }
+        }
+        n += pixels as f64;
+    }
+    let mean = std::array::from_fn(|c| (s[c] / n) as f32);
+    let std = std::array::from_fn(|c| ((s2[c] / n - (s[c] / n).powi(2)).max(1e-6).sqrt()) as f32);
+    (mean, std)
+}
+
+pub fn normalise(seqs: &mut [Sequence], pixels: usize, mean: [f32; 3], std: [f32; 3]) {
+    for f in seqs.iter_mut().flat_map(|q| q.frames.iter_mut()) {
+        for c in 0..3 {
+            f[c * pixels..(c + 1) * pixels]
+                .iter_mut()
+                .for_each(|v| *v = (*v - mean[c]) / std[c]);
+        }
+    }
+}
+
+/// One training sample: its frames (by reference) and targets.
+pub struct Sample<'a> {
+    pub frames: Vec<&'a [f32]>,
+    pub targets: Vec<[f32; 6]>,
+}
+
+pub fn samples<'a>(seqs: &'a [Sequence], spec: SubsequenceSpec, seed: u64) -> Result<Vec<Sample<'a>>> {
+    let lens: Vec<usize> = seqs.iter().map(|s| s.frames.len()).collect();
+    let subs: Vec<Subsequence> = split(&lens, spec, seed)?;
+    Ok(subs
+        .iter()
+        .map(|sub| {
+            let s = &seqs[sub.sequence];
+            Sample {
+                frames: s.frames[sub.start..sub.start + sub.frames]
+                    .iter()
+                    .map(|f| f.as_slice())
+                    .collect(),
+                targets: targets(&s.poses, sub).iter().map(|v| v.to_f32()).collect(),
+            }
+        })
+        .collect())
+}

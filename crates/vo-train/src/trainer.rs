@@ -1,0 +1,74 @@
+//! The training loop: shuffled mini-batches, data-parallel gradients, validation, early
+//! stopping, a checkpoint every epoch.
+
+use crate::data::Sample;
+use crate::net::{Grads, TrainNet};
+use crate::optim::Optimizer;
+use vo_io::rng::SplitMix64;
+
+/// Mean loss of `samples` (no dropout), computed on `threads` threads.
+pub fn evaluate(net: &TrainNet, samples: &[Sample<'_>], threads: usize) -> f64 {
+    if samples.is_empty() {
+        return f64::NAN;
+    }
+    let per = samples.len().div_ceil(threads.max(1));
+    let total: f64 = std::thread::scope(|s| {
+        samples
+            .chunks(per)
+            .map(|chunk| {
+                s.spawn(move || {
+                    chunk
+                        .iter()
+                        .map(|x| net.loss(&x.frames, &x.targets, None, None))
+                        .sum::<f64>()
+                })
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .map(|h| h.join().expect("worker"))
+            .sum()
+    });
+    total / samples.len() as f64
+}
+
+/// One optimiser step on `batch`: gradients of the samples split across threads, averaged.
+pub fn step(
+    net: &mut TrainNet,
+    opt: &mut Optimizer,
+    batch: &[&Sample<'_>],
+    threads: usize,
+    rng: &mut SplitMix64,
+) -> f64 {
+    let per = batch.len().div_ceil(threads.max(1));
+    let seeds: Vec<u64> = (0..batch.len().div_ceil(per)).map(|_| rng.next_u64()).collect();
+    let netr = &*net;
+    let results: Vec<(f64, Grads)> = std::thread::scope(|s| {
+        batch
+            .chunks(per)
+            .zip(&seeds)
+            .map(|(chunk, seed)| {
+                s.spawn(move || {
+                    let mut g = netr.zero_grads();
+                    let mut r = SplitMix64::new(*seed);
+                    let l: f64 = chunk
+                        .iter()
+                        .map(|x| netr.loss(&x.frames, &x.targets, Some(&mut g), Some(&mut r)))
+                        .sum();
+                    (l, g)
+                })
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .map(|h| h.join().expect("worker"))
+            .collect()
+    });
+    let mut it = results.into_iter();
+    let (mut loss, mut grads) = it.next().expect("one chunk");
+    for (l, g) in it {
+        loss += l;
+        grads.add(&g);
+    }
+    grads.scale(1.0 / batch.len() as f32);
+    opt.apply(net.params_mut(), &grads.0);
+    loss / batch.len() as f64
+}
