@@ -78,6 +78,7 @@ pub fn run_decode(
     let out = Output::<f32>::open(node, names, FRAMES, size.frame_len())?;
     out.wait_ready(node, CONNECT_TIMEOUT)?;
     tracing::info!("decode: watching {} ({size})", camera.display());
+    let camera_root = std::fs::canonicalize(camera).with_context(|| format!("cannot resolve {}", camera.display()))?;
     let mut done: HashSet<String> = HashSet::new();
     let mut pending: HashMap<String, Pending> = HashMap::new();
     let mut frame = 0u64;
@@ -88,12 +89,36 @@ pub fn run_decode(
         }
         let mut ready = Vec::new();
         let entries = std::fs::read_dir(camera).with_context(|| format!("cannot list {}", camera.display()))?;
+        let mut refused: Vec<(String, String)> = Vec::new();
         for e in entries.flatten() {
-            let Some(name) = e.file_name().to_str().map(str::to_owned) else {
+            let raw = e.file_name();
+            let Some(name) = raw.to_str().map(str::to_owned) else {
+                let lossy = raw.to_string_lossy().into_owned();
+                if done.insert(format!("\0{lossy}")) {
+                    refused.push((lossy, "file name is not valid UTF-8: skipped".into()));
+                }
                 continue;
             };
             if !is_image_name(&name) || done.contains(&name) {
                 continue;
+            }
+            let Ok(link) = std::fs::symlink_metadata(e.path()) else {
+                continue; // gone already; nothing to report for a file never seen complete
+            };
+            if link.file_type().is_symlink() {
+                let why = match std::fs::canonicalize(e.path()) {
+                    Ok(t) if t.starts_with(&camera_root) => None,
+                    Ok(t) => Some(format!(
+                        "symbolic link to {} outside the camera directory: refused",
+                        t.display()
+                    )),
+                    Err(err) => Some(format!("symbolic link that cannot be followed ({err}): refused")),
+                };
+                if let Some(why) = why {
+                    done.insert(name.clone());
+                    refused.push((name, why));
+                    continue;
+                }
             }
             let Ok(meta) = std::fs::metadata(e.path()) else {
                 continue;
@@ -113,6 +138,22 @@ pub fn run_decode(
             } else if p.since.elapsed() >= settle {
                 ready.push((name, meta));
             }
+        }
+        refused.sort_by(|a, b| natural_cmp(&a.0, &b.0));
+        for (name, why) in refused {
+            tracing::warn!("decode: {name}: {why}");
+            let mut hdr = FrameHeader {
+                sequence,
+                frame,
+                arrival_ns: now_ns(),
+                kind: Kind::Error as u32,
+                producer: producer("decode"),
+                ..Default::default()
+            };
+            put_text(&mut hdr.name, &name);
+            put_text(&mut hdr.error, &format!("{}: {why}", camera.join(&name).display()));
+            frame += 1;
+            send_marker(&out, hdr)?;
         }
         ready.sort_by(|a, b| natural_cmp(&a.0, &b.0));
         for (name, meta) in ready {
