@@ -36,6 +36,9 @@ pub enum Kind {
     Data = 0,
     Error = 1,
     End = 2,
+    /// On resume: the last frame written before the restart, sent again only so that the CNN
+    /// can pair the next frame with it; nothing downstream of the CNN sees it.
+    Context = 3,
 }
 
 impl Kind {
@@ -44,6 +47,7 @@ impl Kind {
             0 => Some(Kind::Data),
             1 => Some(Kind::Error),
             2 => Some(Kind::End),
+            3 => Some(Kind::Context),
             _ => None,
         }
     }

@@ -61,6 +61,15 @@ fn mtime_ns(meta: &std::fs::Metadata) -> u64 {
         .map_or(0, |d| d.as_nanos() as u64)
 }
 
+/// Where a restarted daemon continues: files already done, the next frame index, and the
+/// last good file, which primes the CNN's pairing.
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct Resume {
+    pub next_frame: u64,
+    pub done: Vec<String>,
+    pub context: Option<String>,
+}
+
 /// Decode: watches `camera` and publishes each complete image, in natural-sort order of the
 /// names that became complete together, as one normalised CHW frame.
 pub fn run_decode(
@@ -70,6 +79,7 @@ pub fn run_decode(
     camera: &Path,
     model: &Path,
     settle: Duration,
+    resume: Option<Resume>,
 ) -> Result<()> {
     let md = ModelDir::read(model)?;
     let size = md.config.frame_size()?;
@@ -82,6 +92,33 @@ pub fn run_decode(
     let mut done: HashSet<String> = HashSet::new();
     let mut pending: HashMap<String, Pending> = HashMap::new();
     let mut frame = 0u64;
+    if let Some(r) = resume {
+        frame = r.next_frame;
+        done.extend(r.done);
+        if let Some(ctx) = r.context {
+            let path = camera.join(&ctx);
+            let mut sample = out
+                .publisher
+                .loan_slice(size.frame_len())
+                .map_err(|e| anyhow!("loan on frames: {e:?}"))?;
+            decoder
+                .decode_file(&path, sample.payload_mut())
+                .with_context(|| format!("cannot re-read {} to resume", path.display()))?;
+            let mut hdr = FrameHeader {
+                sequence,
+                frame: r.next_frame.saturating_sub(1),
+                kind: Kind::Context as u32,
+                shape: [3, size.height as u32, size.width as u32, 0],
+                producer: producer("decode"),
+                ..Default::default()
+            };
+            put_text(&mut hdr.name, &ctx);
+            *sample.user_header_mut() = hdr;
+            sample.send().map_err(|e| anyhow!("send on frames: {e:?}"))?;
+            out.notify();
+        }
+        tracing::info!("decode: resuming at frame {frame} ({} files done)", done.len());
+    }
     let mut stopping = false;
     while !stopping {
         if node.wait(Duration::from_millis(15)).is_err() {
@@ -268,6 +305,9 @@ pub fn run_cnn(node: &Node, names: &Names, model: &Path, threads: usize) -> Resu
                     }
                 }
             }
+            Some(Kind::Context) => {
+                prev = Some(sample.payload().to_vec());
+            }
             Some(Kind::Error) => {
                 drop(sample);
                 send_marker(&out, hdr)?;
@@ -283,15 +323,62 @@ pub fn run_cnn(node: &Node, names: &Names, model: &Path, threads: usize) -> Resu
     }
 }
 
+/// What the LSTM stage persists after every frame, so that a restart continues from the
+/// last frame the sink wrote.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Snapshot {
+    frame: u64,
+    state: vo_lstm::LstmState,
+    pose: [f64; 12],
+}
+
+/// Frames between the LSTM and the sink at most (link buffers and loans), plus margin.
+const SNAPSHOTS_KEPT: u64 = 32;
+
+fn snapshot_path(dir: &Path, frame: u64) -> PathBuf {
+    dir.join(format!("lstm-{frame:09}.json"))
+}
+
+/// Writes a file so that a crash leaves the old or the new one, never a torn one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    use std::io::Write;
+    let tmp = path.with_extension("tmp");
+    let mut f = std::fs::File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
+    f.write_all(bytes)?;
+    f.sync_data()?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot rename to {}", path.display()))?;
+    Ok(())
+}
+
 /// LSTM: the stateful pose regressor. Publishes the 6-vector and the absolute pose (f64,
 /// composed exactly as `vo-infer` composes it).
-pub fn run_lstm(node: &Node, names: &Names, model: &Path, threads: usize) -> Result<()> {
+pub fn run_lstm(
+    node: &Node,
+    names: &Names,
+    model: &Path,
+    threads: usize,
+    state_dir: Option<&Path>,
+    resume_frame: Option<u64>,
+) -> Result<()> {
     let m = DeepVo::load(model)?;
     let mut input = Input::<f32>::open(node, names, FEATURES)?;
     let out = Output::<PoseMsg>::open(node, names, POSES, 1)?;
-    out.wait_ready(node, CONNECT_TIMEOUT)?;
     let mut state = m.lstm.zero_state();
     let mut pose = Se3::IDENTITY;
+    if let (Some(dir), Some(f)) = (state_dir, resume_frame) {
+        let p = snapshot_path(dir, f);
+        let snap: Snapshot = serde_json::from_slice(
+            &std::fs::read(&p).with_context(|| format!("cannot resume: no LSTM state {}", p.display()))?,
+        )
+        .with_context(|| format!("{} is not an LSTM state", p.display()))?;
+        m.lstm.check_state(&snap.state)?;
+        (state, pose) = (snap.state, Se3::from_kitti_row(&snap.pose));
+        tracing::info!("lstm: resumed from the state after frame {f}");
+    }
+    if let Some(dir) = state_dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    out.wait_ready(node, CONNECT_TIMEOUT)?;
     loop {
         let Some(sample) = input.next(Duration::from_millis(100))? else {
             continue;
@@ -309,6 +396,17 @@ pub fn run_lstm(node: &Node, names: &Names, model: &Path, threads: usize) -> Res
                     v
                 };
                 drop(sample);
+                if let Some(dir) = state_dir {
+                    let snap = Snapshot {
+                        frame: hdr.frame,
+                        state: state.clone(),
+                        pose: pose.to_kitti_row(),
+                    };
+                    write_atomic(&snapshot_path(dir, hdr.frame), &serde_json::to_vec(&snap)?)?;
+                    if hdr.frame >= SNAPSHOTS_KEPT {
+                        let _ = std::fs::remove_file(snapshot_path(dir, hdr.frame - SNAPSHOTS_KEPT));
+                    }
+                }
                 let mut o = out
                     .publisher
                     .loan_slice(1)
@@ -333,7 +431,9 @@ pub fn run_lstm(node: &Node, names: &Names, model: &Path, threads: usize) -> Res
                 linger(&out);
                 return Ok(());
             }
-            None => return Err(anyhow!("frame {}: unknown sample kind {}", hdr.frame, hdr.kind)),
+            Some(Kind::Context) | None => {
+                return Err(anyhow!("frame {}: unexpected sample kind {}", hdr.frame, hdr.kind));
+            }
         }
     }
 }

@@ -100,52 +100,52 @@ pub fn run(opt: &RunOptions) -> Result<()> {
     let mut poses = Input::<PoseMsg>::open(&node, &names, POSES)?;
     let model = opt.model.display().to_string();
     let threads = opt.threads.to_string();
+    let state_dir = opt.out.with_extension("state");
+    std::fs::create_dir_all(&state_dir).with_context(|| format!("cannot create {}", state_dir.display()))?;
+    let resume = prepare_resume(opt)?;
+    let mut lstm_args: Vec<String> = vec![
+        "lstm".into(),
+        "--model".into(),
+        model.clone(),
+        "--threads".into(),
+        threads.clone(),
+    ];
+    lstm_args.extend(["--state-dir".into(), state_dir.display().to_string()]);
+    let mut decode_args: Vec<String> = vec![
+        "decode".into(),
+        "--camera-dir".into(),
+        opt.camera_dir.display().to_string(),
+        "--model".into(),
+        model.clone(),
+        "--sequence".into(),
+        id.clone(),
+        "--settle-ms".into(),
+        opt.settle_ms.to_string(),
+    ];
+    if let Some((r, last_pose_frame)) = &resume {
+        let rp = state_dir.join("resume.json");
+        crate::stages::write_atomic(&rp, &serde_json::to_vec(r)?)?;
+        decode_args.extend(["--resume".into(), rp.display().to_string()]);
+        lstm_args.extend(["--resume-frame".into(), last_pose_frame.to_string()]);
+        tracing::info!(
+            "resuming after frame {} ({} files done)",
+            r.next_frame - 1,
+            r.done.len()
+        );
+    }
+    let cnn_args: Vec<String> = vec!["cnn".into(), "--model".into(), model, "--threads".into(), threads];
     let mut stages = vec![
         Stage {
             name: "lstm",
-            child: spawn(
-                &exe,
-                &id,
-                &[
-                    "lstm".into(),
-                    "--model".into(),
-                    model.clone(),
-                    "--threads".into(),
-                    threads.clone(),
-                ],
-            )?,
+            child: spawn(&exe, &id, &lstm_args)?,
         },
         Stage {
             name: "cnn",
-            child: spawn(
-                &exe,
-                &id,
-                &[
-                    "cnn".into(),
-                    "--model".into(),
-                    model.clone(),
-                    "--threads".into(),
-                    threads,
-                ],
-            )?,
+            child: spawn(&exe, &id, &cnn_args)?,
         },
         Stage {
             name: "decode",
-            child: spawn(
-                &exe,
-                &id,
-                &[
-                    "decode".into(),
-                    "--camera-dir".into(),
-                    opt.camera_dir.display().to_string(),
-                    "--model".into(),
-                    model,
-                    "--sequence".into(),
-                    id.clone(),
-                    "--settle-ms".into(),
-                    opt.settle_ms.to_string(),
-                ],
-            )?,
+            child: spawn(&exe, &id, &decode_args)?,
         },
     ];
     tracing::info!(
@@ -218,7 +218,7 @@ fn sink_loop(opt: &RunOptions, node: &link::Node, poses: &mut Input<PoseMsg>, st
                         PoseFormat::Tum => format_tum_row(&TumPose::from_se3(hdr.capture_ns as f64 * 1e-9, &pose)),
                     };
                     writeln!(traj, "{row}").with_context(|| format!("cannot write {}", opt.out.display()))?;
-                    traj.flush()?;
+                    traj.sync_data()?;
                     let written = now_ns();
                     let latency = (written.saturating_sub(hdr.arrival_ns)) as f64 * 1e-6;
                     let ms = |i: usize| hdr.stage_ns[i] as f64 * 1e-6;
@@ -228,6 +228,7 @@ fn sink_loop(opt: &RunOptions, node: &link::Node, poses: &mut Input<PoseMsg>, st
                         "producer": hdr.producer(),
                     });
                     writeln!(events, "{rec}")?;
+                    events.sync_data()?;
                     lat.push(latency);
                     for (v, i) in stage_ms.iter_mut().zip([STAGE_DECODE, STAGE_CNN, STAGE_LSTM]) {
                         v.push(ms(i));
@@ -239,6 +240,7 @@ fn sink_loop(opt: &RunOptions, node: &link::Node, poses: &mut Input<PoseMsg>, st
                     let rec = serde_json::json!({"frame": hdr.frame, "file": name, "error": hdr.error()});
                     tracing::warn!("frame {} ({name}): {}", hdr.frame, hdr.error());
                     writeln!(events, "{rec}")?;
+                    events.sync_data()?;
                     status.errors += 1;
                 }
                 Some(Kind::End) => {
@@ -253,7 +255,7 @@ fn sink_loop(opt: &RunOptions, node: &link::Node, poses: &mut Input<PoseMsg>, st
                     write_status(opt, &mut status, &lat, &stage_ms, started, stages);
                     return Ok(());
                 }
-                None => bail!("unknown sample kind {}", hdr.kind),
+                Some(Kind::Context) | None => bail!("unexpected sample kind {}", hdr.kind),
             }
         }
         if !stopping && node.wait(Duration::ZERO).is_err() {
@@ -320,6 +322,97 @@ fn write_status(
     if std::fs::write(&tmp, serde_json::to_string_pretty(st).unwrap_or_default()).is_ok() {
         let _ = std::fs::rename(&tmp, &opt.status);
     }
+}
+
+/// Cuts a file after its last newline: a kill -9 during a write leaves at most a torn last line.
+fn repair_torn(path: &Path) -> Result<()> {
+    let Ok(bytes) = std::fs::read(path) else { return Ok(()) };
+    let keep = bytes.iter().rposition(|b| *b == b'\n').map_or(0, |i| i + 1);
+    if keep < bytes.len() {
+        tracing::warn!(
+            "{}: removing a torn last line ({} bytes)",
+            path.display(),
+            bytes.len() - keep
+        );
+        let f = std::fs::OpenOptions::new().write(true).open(path)?;
+        f.set_len(keep as u64)?;
+        f.sync_all()?;
+    }
+    Ok(())
+}
+
+/// Keeps the first `n` lines of a file.
+fn truncate_lines(path: &Path, n: usize) -> Result<()> {
+    let text = std::fs::read_to_string(path)?;
+    let keep: usize = text.split_inclusive('\n').take(n).map(str::len).sum();
+    let f = std::fs::OpenOptions::new().write(true).open(path)?;
+    f.set_len(keep as u64)?;
+    f.sync_all()?;
+    Ok(())
+}
+
+/// From the output of an earlier run of the same stream: where to continue so that no frame
+/// is written twice or skipped. The event log says which files were done (poses and errors, in
+/// frame order); the trajectory, written before the event, may be one pose ahead, which is
+/// dropped and redone. Returns the decode resume point and the frame whose LSTM state to load.
+fn prepare_resume(opt: &RunOptions) -> Result<Option<(crate::stages::Resume, u64)>> {
+    if !opt.events.exists() {
+        return Ok(None);
+    }
+    repair_torn(&opt.out)?;
+    repair_torn(&opt.events)?;
+    let text = std::fs::read_to_string(&opt.events)?;
+    let mut done = Vec::new();
+    let mut last_pose: Option<(u64, String)> = None;
+    let mut last_frame = None;
+    let mut poses_logged = 0usize;
+    for (i, line) in text.lines().enumerate() {
+        let v: serde_json::Value = serde_json::from_str(line)
+            .with_context(|| format!("{}:{}: not a JSON event", opt.events.display(), i + 1))?;
+        let frame = v["frame"]
+            .as_u64()
+            .with_context(|| format!("{}:{}: no frame", opt.events.display(), i + 1))?;
+        let file = v["file"].as_str().unwrap_or_default().to_owned();
+        if v.get("error").is_none() {
+            last_pose = Some((frame, file.clone()));
+            poses_logged += 1;
+        }
+        last_frame = Some(frame);
+        done.push(file);
+    }
+    let traj_rows = std::fs::read_to_string(&opt.out)
+        .map(|t| {
+            t.lines()
+                .filter(|l| !l.trim().is_empty() && !l.starts_with('#'))
+                .count()
+        })
+        .unwrap_or(0);
+    if traj_rows > poses_logged {
+        let header = usize::from(opt.format == PoseFormat::Tum);
+        tracing::warn!(
+            "{}: dropping {} pose(s) without an event record",
+            opt.out.display(),
+            traj_rows - poses_logged
+        );
+        truncate_lines(&opt.out, poses_logged + header)?;
+    } else if traj_rows < poses_logged {
+        bail!(
+            "{} has {traj_rows} poses but {} records {poses_logged}: not the output of this stream",
+            opt.out.display(),
+            opt.events.display()
+        );
+    }
+    let (Some(last), Some((pose_frame, ctx))) = (last_frame, last_pose) else {
+        return Ok(None);
+    };
+    Ok(Some((
+        crate::stages::Resume {
+            next_frame: last + 1,
+            done,
+            context: Some(ctx),
+        },
+        pose_frame,
+    )))
 }
 
 /// Default place of the status file, shared by `run` and `status`.

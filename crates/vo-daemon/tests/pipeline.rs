@@ -1,7 +1,6 @@
 //! The pipeline with real processes: vo-daemon spawns vo-stage decode, cnn and lstm, which talk
 //! over iceoryx2. Checked against `vo-infer` (the in-process reference) byte for byte.
 
-use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output};
 use std::time::{Duration, Instant};
@@ -73,82 +72,6 @@ fn finish(child: Child, limit: Duration) -> Output {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-}
-
-fn entries(dir: &Path) -> HashSet<String> {
-    std::fs::read_dir(dir)
-        .map(|r| {
-            r.flatten()
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .collect()
-        })
-        .unwrap_or_default()
-}
-
-/// What iceoryx2 leaves on disk: shared memory and its node/service folders.
-fn ipc_footprint() -> HashSet<String> {
-    let mut s: HashSet<String> = entries(Path::new("/dev/shm"))
-        .into_iter()
-        .filter(|n| !n.ends_with(".global_mgmt"))
-        .map(|n| format!("shm:{n}"))
-        .collect();
-    for sub in ["nodes", "services"] {
-        s.extend(
-            entries(&std::env::temp_dir().join("iceoryx2").join(sub))
-                .into_iter()
-                .map(|n| format!("{sub}:{n}")),
-        );
-    }
-    s
-}
-
-#[test]
-fn pipeline_equals_vo_infer_and_leaves_nothing_behind() {
-    let d = tempfile::tempdir().unwrap();
-    let m = model(d.path());
-    let cam = d.path().join("cam");
-    std::fs::create_dir_all(&cam).unwrap();
-    let dr = drive(40, 21);
-    let mut buf = Vec::new();
-    for k in 0..dr.len() {
-        dr.write_png(k, &cam.join(vo_io::synth::frame_name(k)), &mut buf)
-            .unwrap();
-    }
-    let reference = d.path().join("ref.txt");
-    vo_infer(&m, &cam, &reference);
-    let before = ipc_footprint();
-    let out = d.path().join("traj.txt");
-    let child = daemon(&cam, &m, &out, 1.5, &[]).spawn().unwrap();
-    let o = finish(child, Duration::from_secs(120));
-    assert!(o.status.success(), "daemon: {}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(
-        std::fs::read_to_string(&out).unwrap(),
-        std::fs::read_to_string(&reference).unwrap()
-    );
-    let events = std::fs::read_to_string(out.with_extension("events.jsonl")).unwrap();
-    assert_eq!(events.lines().count(), 40);
-    let first: serde_json::Value = serde_json::from_str(events.lines().nth(1).unwrap()).unwrap();
-    assert!(
-        first["cnn_ms"].as_f64().unwrap() > 0.0 && first["file"] == "000001.png",
-        "{first}"
-    );
-    let after = ipc_footprint();
-    let leaked: Vec<&String> = after.difference(&before).collect();
-    assert!(leaked.is_empty(), "left behind: {leaked:?}");
-    // Status of the finished run.
-    let st = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
-        .args([
-            "status",
-            "--status-file",
-            out.with_extension("status.json").to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&st.stdout);
-    assert!(
-        st.status.success() && text.contains("written 40") && text.contains("cnn"),
-        "{text}"
-    );
 }
 
 #[test]

@@ -34,6 +34,9 @@ enum Stage {
         /// into place are complete at once after this wait.
         #[arg(long, default_value_t = 100)]
         settle_ms: u64,
+        /// Continue a stream: JSON `{next_frame, done: [names], context}` (written by vo-daemon).
+        #[arg(long)]
+        resume: Option<PathBuf>,
     },
     /// Pair frames and run the encoder.
     Cnn {
@@ -48,6 +51,12 @@ enum Stage {
         model: PathBuf,
         #[arg(long, default_value_t = 2)]
         threads: usize,
+        /// Persist the state after every frame here (for restarts).
+        #[arg(long)]
+        state_dir: Option<PathBuf>,
+        /// Start from the state saved after this frame.
+        #[arg(long)]
+        resume_frame: Option<u64>,
     },
 }
 
@@ -61,7 +70,14 @@ fn main() {
             model,
             sequence,
             settle_ms,
+            resume,
         } => {
+            let resume = match resume {
+                Some(p) => Some(
+                    serde_json::from_slice(&std::fs::read(&p)?).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?,
+                ),
+                None => None,
+            };
             // Decode reacts to SIGTERM/SIGINT by draining; the others end with the stream.
             let node = link::node(&format!("decode-{}", cli.id), true)?;
             stages::run_decode(
@@ -71,15 +87,21 @@ fn main() {
                 &camera_dir,
                 &model,
                 Duration::from_millis(settle_ms),
+                resume,
             )
         }
         Stage::Cnn { model, threads } => {
             let node = link::node(&format!("cnn-{}", cli.id), false)?;
             stages::run_cnn(&node, &names, &model, threads)
         }
-        Stage::Lstm { model, threads } => {
+        Stage::Lstm {
+            model,
+            threads,
+            state_dir,
+            resume_frame,
+        } => {
             let node = link::node(&format!("lstm-{}", cli.id), false)?;
-            stages::run_lstm(&node, &names, &model, threads)
+            stages::run_lstm(&node, &names, &model, threads, state_dir.as_deref(), resume_frame)
         }
     })();
     if let Err(e) = res {

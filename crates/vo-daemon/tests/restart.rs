@@ -1,0 +1,144 @@
+//! kill -9 of the daemon and all its stages mid-stream, a torn last line, then a restart: the
+//! final trajectory equals the uninterrupted run (vo-infer) and every frame is there once.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use vo_daemon::engine::{DeepVo, config};
+use vo_io::model::{ModelDir, Preset};
+use vo_io::synth::{Drive, SynthConfig, frame_name};
+use vo_io::tensors::StoreAs;
+
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
+            continue;
+        };
+        // Field 4 (after the parenthesised command) is the parent pid.
+        let after = &stat[stat.rfind(')').unwrap() + 2..];
+        if after.split_whitespace().nth(1).and_then(|s| s.parse::<u32>().ok()) == Some(pid) {
+            out.push(p);
+        }
+    }
+    out
+}
+
+fn kill9(pid: u32) {
+    unsafe {
+        libc::kill(pid as i32, libc::SIGKILL);
+    }
+}
+
+fn daemon(cam: &Path, m: &Path, out: &Path) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_vo-daemon"));
+    c.args([
+        "run",
+        "--camera-dir",
+        cam.to_str().unwrap(),
+        "--model",
+        m.to_str().unwrap(),
+    ])
+    .args(["--out", out.to_str().unwrap(), "--exit-after-idle", "2"])
+    .args(["--status-file", out.with_extension("status.json").to_str().unwrap()])
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped());
+    c
+}
+
+fn lines(p: &Path) -> usize {
+    std::fs::read_to_string(p).map(|t| t.lines().count()).unwrap_or(0)
+}
+
+#[test]
+fn kill_9_everything_then_restart_loses_and_repeats_nothing() {
+    let d = tempfile::tempdir().unwrap();
+    let cfg = config(Preset::DeepVoPytorch, 64, 128, 16);
+    let m = d.path().join("model");
+    ModelDir::write(&m, &cfg, &DeepVo::init_tensors(&cfg, 5, true), StoreAs::F32).unwrap();
+    let cam = d.path().join("cam");
+    std::fs::create_dir_all(&cam).unwrap();
+    let n = 60;
+    let dr = Drive::generate(SynthConfig {
+        width: 192,
+        height: 64,
+        frames: n,
+        seed: 41,
+    })
+    .unwrap();
+    let mut buf = Vec::new();
+    for k in 0..n {
+        dr.write_png(k, &cam.join(frame_name(k)), &mut buf).unwrap();
+    }
+    let bad = cam.join("000030b.png");
+    std::fs::write(&bad, b"broken").unwrap();
+    let reference = d.path().join("ref.txt");
+    let good = d.path().join("good");
+    std::fs::create_dir_all(&good).unwrap();
+    for k in 0..n {
+        std::fs::copy(cam.join(frame_name(k)), good.join(frame_name(k))).unwrap();
+    }
+    let o = Command::new(env!("CARGO_BIN_EXE_vo-infer"))
+        .args([
+            "--model",
+            m.to_str().unwrap(),
+            "--images",
+            good.to_str().unwrap(),
+            "--out",
+            reference.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+
+    let out = d.path().join("traj.txt");
+    let mut kills = 0;
+    for target in [12usize, 35] {
+        let mut child = daemon(&cam, &m, &out).spawn().unwrap();
+        let start = Instant::now();
+        while lines(&out) < target {
+            assert!(start.elapsed() < Duration::from_secs(120), "no progress");
+            assert!(child.try_wait().unwrap().is_none(), "daemon ended early");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let kids = children_of(child.id());
+        assert_eq!(kids.len(), 3, "three stage processes");
+        kill9(child.id());
+        for k in kids {
+            kill9(k);
+        }
+        let _ = child.wait();
+        kills += 1;
+        // A torn line, as a kill during a write leaves.
+        use std::io::Write;
+        std::fs::OpenOptions::new()
+            .append(true)
+            .open(&out)
+            .unwrap()
+            .write_all(b"0.99 0.01 0.")
+            .unwrap();
+    }
+    assert_eq!(kills, 2);
+    let o = daemon(&cam, &m, &out).output().unwrap();
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{log}");
+    assert!(
+        log.contains("resuming after frame") && log.contains("torn last line"),
+        "{log}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        std::fs::read_to_string(&reference).unwrap()
+    );
+    let ev: Vec<serde_json::Value> = std::fs::read_to_string(out.with_extension("events.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let frames: Vec<u64> = ev.iter().map(|e| e["frame"].as_u64().unwrap()).collect();
+    assert_eq!(frames, (0..=n as u64).collect::<Vec<_>>(), "every frame once, in order");
+    assert_eq!(ev.iter().filter(|e| e.get("error").is_some()).count(), 1);
+}
