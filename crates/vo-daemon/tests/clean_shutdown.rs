@@ -1,79 +1,13 @@
 //! A clean shutdown of the pipeline (its own test binary, so that no other test's services
 //! are in /dev/shm meanwhile): same trajectory as vo-infer, nothing of ours left behind.
 
+mod common;
+
+use common::{daemon, drive, finish, vo_infer};
 use std::collections::HashSet;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output};
-use std::time::{Duration, Instant};
-use vo_daemon::engine::{DeepVo, config};
-use vo_io::model::{ModelDir, Preset};
-use vo_io::synth::{Drive, SynthConfig};
-use vo_io::tensors::StoreAs;
-
-fn model(dir: &Path) -> PathBuf {
-    let cfg = config(Preset::DeepVoPytorch, 64, 128, 16);
-    let m = dir.join("model");
-    ModelDir::write(&m, &cfg, &DeepVo::init_tensors(&cfg, 11, true), StoreAs::F32).unwrap();
-    m
-}
-
-fn drive(frames: usize, seed: u64) -> Drive {
-    Drive::generate(SynthConfig {
-        width: 192,
-        height: 64,
-        frames,
-        seed,
-    })
-    .unwrap()
-}
-
-fn vo_infer(model: &Path, images: &Path, out: &Path) {
-    let o = Command::new(env!("CARGO_BIN_EXE_vo-infer"))
-        .args(["--model", model.to_str().unwrap(), "--images", images.to_str().unwrap()])
-        .args(["--out", out.to_str().unwrap(), "--threads", "2"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "vo-infer: {}", String::from_utf8_lossy(&o.stderr));
-}
-
-fn daemon(camera: &Path, model: &Path, out: &Path, idle_s: f64, extra: &[&str]) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_vo-daemon"));
-    c.args([
-        "run",
-        "--camera-dir",
-        camera.to_str().unwrap(),
-        "--model",
-        model.to_str().unwrap(),
-    ])
-    .args([
-        "--out",
-        out.to_str().unwrap(),
-        "--threads",
-        "2",
-        "--exit-after-idle",
-        &idle_s.to_string(),
-    ])
-    .args(["--status-file", out.with_extension("status.json").to_str().unwrap()])
-    .args(extra)
-    .stdout(std::process::Stdio::piped())
-    .stderr(std::process::Stdio::piped());
-    c
-}
-
-fn finish(child: Child, limit: Duration) -> Output {
-    let start = Instant::now();
-    let mut child = child;
-    loop {
-        if child.try_wait().unwrap().is_some() {
-            return child.wait_with_output().unwrap();
-        }
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            panic!("daemon did not finish within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
 
 fn entries(dir: &Path) -> HashSet<String> {
     std::fs::read_dir(dir)
@@ -105,10 +39,10 @@ fn ipc_footprint() -> HashSet<String> {
 #[test]
 fn pipeline_equals_vo_infer_and_leaves_nothing_behind() {
     let d = tempfile::tempdir().unwrap();
-    let m = model(d.path());
+    let m = common::model(d.path(), 64, 128, 16, 11);
     let cam = d.path().join("cam");
     std::fs::create_dir_all(&cam).unwrap();
-    let dr = drive(40, 21);
+    let dr = drive(192, 64, 40, 21);
     let mut buf = Vec::new();
     for k in 0..dr.len() {
         dr.write_png(k, &cam.join(vo_io::synth::frame_name(k)), &mut buf)

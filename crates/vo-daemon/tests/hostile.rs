@@ -1,59 +1,17 @@
 //! A hostile camera directory: links out of it, names that are not UTF-8, a decompression bomb,
 //! a burst of 1000 files. Each bad entry gives one clear error record; the stream goes on.
 
+mod common;
+
+use common::{daemon, events, finish, model, vo_infer};
 use std::ffi::OsStr;
 use std::os::unix::ffi::OsStrExt;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
-use vo_daemon::engine::{DeepVo, config};
-use vo_io::model::{ModelDir, Preset};
+use std::path::Path;
+use std::time::Duration;
 use vo_io::synth::{Drive, SynthConfig, frame_name};
-use vo_io::tensors::StoreAs;
-
-fn model(dir: &Path, h: usize, w: usize, hidden: usize) -> PathBuf {
-    let cfg = config(Preset::DeepVoPytorch, h, w, hidden);
-    let m = dir.join("model");
-    ModelDir::write(&m, &cfg, &DeepVo::init_tensors(&cfg, 3, true), StoreAs::F32).unwrap();
-    m
-}
 
 fn run_daemon(cam: &Path, m: &Path, out: &Path) -> std::process::Output {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
-        .args([
-            "run",
-            "--camera-dir",
-            cam.to_str().unwrap(),
-            "--model",
-            m.to_str().unwrap(),
-        ])
-        .args(["--out", out.to_str().unwrap(), "--exit-after-idle", "2"])
-        .args(["--status-file", out.with_extension("status.json").to_str().unwrap()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        assert!(start.elapsed() < Duration::from_secs(240), "daemon hangs");
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    child.wait_with_output().unwrap()
-}
-
-fn vo_infer(m: &Path, images: &Path, out: &Path) {
-    let o = Command::new(env!("CARGO_BIN_EXE_vo-infer"))
-        .args([
-            "--model",
-            m.to_str().unwrap(),
-            "--images",
-            images.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    finish(daemon(cam, m, out, 2.0, &[]).spawn().unwrap(), Duration::from_secs(240))
 }
 
 fn crc32(data: &[u8]) -> u32 {
@@ -87,18 +45,10 @@ fn bomb_png(w: u32, h: u32) -> Vec<u8> {
     v
 }
 
-fn events(out: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(out.with_extension("events.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
-}
-
 #[test]
 fn links_out_bad_names_and_a_bomb_are_refused_and_reported() {
     let d = tempfile::tempdir().unwrap();
-    let m = model(d.path(), 64, 128, 16);
+    let m = model(d.path(), 64, 128, 16, 3);
     let cam = d.path().join("cam");
     std::fs::create_dir_all(&cam).unwrap();
     let dr = Drive::generate(SynthConfig {
@@ -148,7 +98,7 @@ fn links_out_bad_names_and_a_bomb_are_refused_and_reported() {
 #[test]
 fn a_burst_of_1000_files_is_processed_in_order() {
     let d = tempfile::tempdir().unwrap();
-    let m = model(d.path(), 64, 64, 8);
+    let m = model(d.path(), 64, 64, 8, 3);
     let cam = d.path().join("cam");
     let src = d.path().join("src");
     std::fs::create_dir_all(&cam).unwrap();

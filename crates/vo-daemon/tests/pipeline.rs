@@ -1,77 +1,14 @@
 //! The pipeline with real processes: vo-daemon spawns vo-stage decode, cnn and lstm, which talk
 //! over iceoryx2. Checked against `vo-infer` (the in-process reference) byte for byte.
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output};
+mod common;
+
+use common::{daemon, drive, finish, vo_infer};
+use std::path::Path;
 use std::time::{Duration, Instant};
-use vo_daemon::engine::{DeepVo, config};
-use vo_io::model::{ModelDir, Preset};
-use vo_io::synth::{Drive, SynthConfig};
-use vo_io::tensors::StoreAs;
 
-fn model(dir: &Path) -> PathBuf {
-    let cfg = config(Preset::DeepVoPytorch, 64, 128, 16);
-    let m = dir.join("model");
-    ModelDir::write(&m, &cfg, &DeepVo::init_tensors(&cfg, 11, true), StoreAs::F32).unwrap();
-    m
-}
-
-fn drive(frames: usize, seed: u64) -> Drive {
-    Drive::generate(SynthConfig {
-        width: 192,
-        height: 64,
-        frames,
-        seed,
-    })
-    .unwrap()
-}
-
-fn vo_infer(model: &Path, images: &Path, out: &Path) {
-    let o = Command::new(env!("CARGO_BIN_EXE_vo-infer"))
-        .args(["--model", model.to_str().unwrap(), "--images", images.to_str().unwrap()])
-        .args(["--out", out.to_str().unwrap(), "--threads", "2"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "vo-infer: {}", String::from_utf8_lossy(&o.stderr));
-}
-
-fn daemon(camera: &Path, model: &Path, out: &Path, idle_s: f64, extra: &[&str]) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_vo-daemon"));
-    c.args([
-        "run",
-        "--camera-dir",
-        camera.to_str().unwrap(),
-        "--model",
-        model.to_str().unwrap(),
-    ])
-    .args([
-        "--out",
-        out.to_str().unwrap(),
-        "--threads",
-        "2",
-        "--exit-after-idle",
-        &idle_s.to_string(),
-    ])
-    .args(["--status-file", out.with_extension("status.json").to_str().unwrap()])
-    .args(extra)
-    .stdout(std::process::Stdio::piped())
-    .stderr(std::process::Stdio::piped());
-    c
-}
-
-fn finish(child: Child, limit: Duration) -> Output {
-    let start = Instant::now();
-    let mut child = child;
-    loop {
-        if child.try_wait().unwrap().is_some() {
-            return child.wait_with_output().unwrap();
-        }
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            panic!("daemon did not finish within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+fn model(dir: &Path) -> std::path::PathBuf {
+    common::model(dir, 64, 128, 16, 11)
 }
 
 #[test]
@@ -81,7 +18,7 @@ fn live_feed_at_10_hz_by_rename_and_slow_writes() {
     let cam = d.path().join("cam");
     std::fs::create_dir_all(&cam).unwrap();
     let n = 30;
-    let dr = drive(n, 22);
+    let dr = drive(192, 64, n, 22);
     let out = d.path().join("traj.txt");
     let child = daemon(&cam, &m, &out, 2.5, &["--settle-ms", "150"]).spawn().unwrap();
     let mut buf = Vec::new();
@@ -140,7 +77,7 @@ fn bad_files_give_one_error_record_each_and_the_stream_goes_on() {
     let good = d.path().join("good");
     std::fs::create_dir_all(&cam).unwrap();
     std::fs::create_dir_all(&good).unwrap();
-    let dr = drive(12, 23);
+    let dr = drive(192, 64, 12, 23);
     let mut buf = Vec::new();
     for k in 0..dr.len() {
         dr.write_png(k, &good.join(vo_io::synth::frame_name(k)), &mut buf)

@@ -1,13 +1,16 @@
 //! kill -9 of the daemon and all its stages mid-stream, a torn last line, then a restart: the
 //! final trajectory equals the uninterrupted run (vo-infer) and every frame is there once.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
-use vo_daemon::engine::{DeepVo, config};
-use vo_io::model::{ModelDir, Preset};
-use vo_io::synth::{Drive, SynthConfig, frame_name};
-use vo_io::tensors::StoreAs;
+use vo_io::synth::frame_name;
+
+fn daemon(cam: &Path, m: &Path, out: &Path) -> Command {
+    common::daemon(cam, m, out, 2.0, &[])
+}
 
 fn children_of(pid: u32) -> Vec<u32> {
     let mut out = Vec::new();
@@ -33,22 +36,6 @@ fn kill9(pid: u32) {
     }
 }
 
-fn daemon(cam: &Path, m: &Path, out: &Path) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_vo-daemon"));
-    c.args([
-        "run",
-        "--camera-dir",
-        cam.to_str().unwrap(),
-        "--model",
-        m.to_str().unwrap(),
-    ])
-    .args(["--out", out.to_str().unwrap(), "--exit-after-idle", "2"])
-    .args(["--status-file", out.with_extension("status.json").to_str().unwrap()])
-    .stdout(Stdio::piped())
-    .stderr(Stdio::piped());
-    c
-}
-
 fn lines(p: &Path) -> usize {
     std::fs::read_to_string(p).map(|t| t.lines().count()).unwrap_or(0)
 }
@@ -56,23 +43,11 @@ fn lines(p: &Path) -> usize {
 #[test]
 fn kill_9_everything_then_restart_loses_and_repeats_nothing() {
     let d = tempfile::tempdir().unwrap();
-    let cfg = config(Preset::DeepVoPytorch, 64, 128, 16);
-    let m = d.path().join("model");
-    ModelDir::write(&m, &cfg, &DeepVo::init_tensors(&cfg, 5, true), StoreAs::F32).unwrap();
+    let m = common::model(d.path(), 64, 128, 16, 5);
     let cam = d.path().join("cam");
     std::fs::create_dir_all(&cam).unwrap();
     let n = 60;
-    let dr = Drive::generate(SynthConfig {
-        width: 192,
-        height: 64,
-        frames: n,
-        seed: 41,
-    })
-    .unwrap();
-    let mut buf = Vec::new();
-    for k in 0..n {
-        dr.write_png(k, &cam.join(frame_name(k)), &mut buf).unwrap();
-    }
+    common::write_frames(&common::drive(192, 64, n, 41), &cam);
     let bad = cam.join("000030b.png");
     std::fs::write(&bad, b"broken").unwrap();
     let reference = d.path().join("ref.txt");

@@ -1,0 +1,97 @@
+//! Helpers shared by the pipeline tests: a small model, synthetic frames, the reference run and
+//! the daemon as a real process.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+use vo_daemon::engine::{DeepVo, config};
+use vo_io::model::{ModelDir, Preset};
+use vo_io::synth::{Drive, SynthConfig, frame_name};
+use vo_io::tensors::StoreAs;
+
+/// A freshly initialised deepvo-pytorch model of `h x w`, hidden `hidden`, in `dir/model`.
+pub fn model(dir: &Path, h: usize, w: usize, hidden: usize, seed: u64) -> PathBuf {
+    let cfg = config(Preset::DeepVoPytorch, h, w, hidden);
+    let m = dir.join("model");
+    ModelDir::write(&m, &cfg, &DeepVo::init_tensors(&cfg, seed, true), StoreAs::F32).unwrap();
+    m
+}
+
+pub fn drive(width: u32, height: u32, frames: usize, seed: u64) -> Drive {
+    Drive::generate(SynthConfig {
+        width,
+        height,
+        frames,
+        seed,
+    })
+    .unwrap()
+}
+
+/// Frames `0..n` of `dr` as `000000.png ...` in `dir`.
+pub fn write_frames(dr: &Drive, dir: &Path) {
+    std::fs::create_dir_all(dir).unwrap();
+    let mut buf = Vec::new();
+    for k in 0..dr.len() {
+        dr.write_png(k, &dir.join(frame_name(k)), &mut buf).unwrap();
+    }
+}
+
+/// The in-process reference trajectory of an image folder.
+pub fn vo_infer(model: &Path, images: &Path, out: &Path) {
+    let o = Command::new(env!("CARGO_BIN_EXE_vo-infer"))
+        .args(["--model", model.to_str().unwrap(), "--images", images.to_str().unwrap()])
+        .args(["--out", out.to_str().unwrap(), "--threads", "2"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "vo-infer: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// `vo-daemon run` on `camera`, exiting after `idle_s` seconds without input.
+pub fn daemon(camera: &Path, model: &Path, out: &Path, idle_s: f64, extra: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_vo-daemon"));
+    c.args([
+        "run",
+        "--camera-dir",
+        camera.to_str().unwrap(),
+        "--model",
+        model.to_str().unwrap(),
+    ])
+    .args([
+        "--out",
+        out.to_str().unwrap(),
+        "--threads",
+        "2",
+        "--exit-after-idle",
+        &idle_s.to_string(),
+    ])
+    .args(["--status-file", out.with_extension("status.json").to_str().unwrap()])
+    .args(extra)
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped());
+    c
+}
+
+/// Waits for a spawned daemon, failing the test after `limit`.
+pub fn finish(mut child: Child, limit: Duration) -> Output {
+    let start = Instant::now();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            return child.wait_with_output().unwrap();
+        }
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            panic!("daemon did not finish within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The JSON lines of a run's event log.
+pub fn events(out: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(out.with_extension("events.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
