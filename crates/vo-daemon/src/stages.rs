@@ -324,12 +324,41 @@ pub fn run_cnn(node: &Node, names: &Names, model: &Path, threads: usize) -> Resu
 }
 
 /// What the LSTM stage persists after every frame, so that a restart continues from the
-/// last frame the sink wrote.
+/// last frame the sink wrote. Floats are stored as their bit patterns: decimal text parsed
+/// back through f64 can land one f32 ulp away, and a resumed stream must match to the bit.
 #[derive(serde::Serialize, serde::Deserialize)]
 struct Snapshot {
     frame: u64,
-    state: vo_lstm::LstmState,
-    pose: [f64; 12],
+    h: Vec<Vec<u32>>,
+    c: Vec<Vec<u32>>,
+    pose: [u64; 12],
+}
+
+impl Snapshot {
+    fn new(frame: u64, state: &vo_lstm::LstmState, pose: &Se3) -> Self {
+        let bits = |v: &Vec<Vec<f32>>| v.iter().map(|l| l.iter().map(|x| x.to_bits()).collect()).collect();
+        Self {
+            frame,
+            h: bits(&state.h),
+            c: bits(&state.c),
+            pose: pose.to_kitti_row().map(f64::to_bits),
+        }
+    }
+
+    fn restore(&self) -> (vo_lstm::LstmState, Se3) {
+        let floats = |v: &Vec<Vec<u32>>| {
+            v.iter()
+                .map(|l| l.iter().map(|x| f32::from_bits(*x)).collect())
+                .collect()
+        };
+        (
+            vo_lstm::LstmState {
+                h: floats(&self.h),
+                c: floats(&self.c),
+            },
+            Se3::from_kitti_row(&self.pose.map(f64::from_bits)),
+        )
+    }
 }
 
 /// Frames between the LSTM and the sink at most (link buffers and loans), plus margin.
@@ -371,8 +400,8 @@ pub fn run_lstm(
             &std::fs::read(&p).with_context(|| format!("cannot resume: no LSTM state {}", p.display()))?,
         )
         .with_context(|| format!("{} is not an LSTM state", p.display()))?;
-        m.lstm.check_state(&snap.state)?;
-        (state, pose) = (snap.state, Se3::from_kitti_row(&snap.pose));
+        (state, pose) = snap.restore();
+        m.lstm.check_state(&state)?;
         tracing::info!("lstm: resumed from the state after frame {f}");
     }
     if let Some(dir) = state_dir {
@@ -397,11 +426,7 @@ pub fn run_lstm(
                 };
                 drop(sample);
                 if let Some(dir) = state_dir {
-                    let snap = Snapshot {
-                        frame: hdr.frame,
-                        state: state.clone(),
-                        pose: pose.to_kitti_row(),
-                    };
+                    let snap = Snapshot::new(hdr.frame, &state, &pose);
                     write_atomic(&snapshot_path(dir, hdr.frame), &serde_json::to_vec(&snap)?)?;
                     if hdr.frame >= SNAPSHOTS_KEPT {
                         let _ = std::fs::remove_file(snapshot_path(dir, hdr.frame - SNAPSHOTS_KEPT));

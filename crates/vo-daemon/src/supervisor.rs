@@ -88,13 +88,39 @@ pub fn run(opt: &RunOptions) -> Result<()> {
     // Validate the model here so that a bad one is one clear error at start.
     crate::engine::DeepVo::load(&opt.model)?;
     let exe = crate::stages::stage_exe()?;
+    let exe = exe.as_path();
     if !exe.exists() {
         bail!(
             "stage executable {} not found (build the vo-daemon package)",
             exe.display()
         );
     }
-    let id = format!("{}", std::process::id());
+    // A dead stage restarts the whole pipeline from the durable output (see `prepare_resume`):
+    // the frames that were in flight are replayed and the LSTM continues from its saved state.
+    let mut restarts = 0;
+    loop {
+        match run_once(opt, exe, restarts) {
+            Err(e) if e.downcast_ref::<StageDied>().is_some() && restarts < MAX_RESTARTS => {
+                restarts += 1;
+                tracing::warn!(
+                    "{e:#}; restarting the stages ({restarts}/{MAX_RESTARTS}) and replaying frames in flight"
+                );
+            }
+            other => return other,
+        }
+    }
+}
+
+/// Stage deaths tolerated in one run before the daemon gives up.
+const MAX_RESTARTS: u32 = 20;
+
+/// A stage process ended before the end of the stream.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct StageDied(String);
+
+fn run_once(opt: &RunOptions, exe: &Path, generation: u32) -> Result<()> {
+    let id = format!("{}-{generation}", std::process::id());
     let names = Names::new(&id);
     let node = link::node(&format!("daemon-{id}"), true)?;
     let mut poses = Input::<PoseMsg>::open(&node, &names, POSES)?;
@@ -118,7 +144,7 @@ pub fn run(opt: &RunOptions) -> Result<()> {
         "--model".into(),
         model.clone(),
         "--sequence".into(),
-        id.clone(),
+        std::process::id().to_string(),
         "--settle-ms".into(),
         opt.settle_ms.to_string(),
     ];
@@ -137,15 +163,15 @@ pub fn run(opt: &RunOptions) -> Result<()> {
     let mut stages = vec![
         Stage {
             name: "lstm",
-            child: spawn(&exe, &id, &lstm_args)?,
+            child: spawn(exe, &id, &lstm_args)?,
         },
         Stage {
             name: "cnn",
-            child: spawn(&exe, &id, &cnn_args)?,
+            child: spawn(exe, &id, &cnn_args)?,
         },
         Stage {
             name: "decode",
-            child: spawn(&exe, &id, &decode_args)?,
+            child: spawn(exe, &id, &decode_args)?,
         },
     ];
     tracing::info!(
@@ -169,6 +195,10 @@ pub fn run(opt: &RunOptions) -> Result<()> {
         if res.is_ok() && !st.success() {
             bail!("stage {} exited with {st}", s.name);
         }
+    }
+    if res.is_err() {
+        // Free what the killed stages held in shared memory.
+        let _ = node.try_cleanup_dead_nodes();
     }
     drop(node);
     res
@@ -275,10 +305,10 @@ fn sink_loop(opt: &RunOptions, node: &link::Node, poses: &mut Input<PoseMsg>, st
         for s in stages.iter_mut() {
             if let Some(st) = s.child.try_wait()? {
                 if !st.success() {
-                    bail!("stage {} (pid {}) died: {st}", s.name, s.child.id());
+                    return Err(StageDied(format!("stage {} (pid {}) died: {st}", s.name, s.child.id())).into());
                 }
                 if s.name != "decode" {
-                    bail!("stage {} ended before the end of the stream", s.name);
+                    return Err(StageDied(format!("stage {} ended before the end of the stream", s.name)).into());
                 }
             }
         }

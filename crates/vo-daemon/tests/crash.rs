@@ -1,0 +1,77 @@
+//! kill -9 of each stage process in turn while the daemon runs: the daemon notices, restarts
+//! the stages, replays the frames that were in flight, and the LSTM continues from its saved
+//! state. The trajectory equals the uninterrupted run; every frame is written once.
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+/// The daemon's child running `vo-stage ... <stage>`.
+fn stage_pid(daemon: u32, stage: &str) -> Option<u32> {
+    for e in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
+            continue;
+        };
+        let after = &stat[stat.rfind(')')? + 2..];
+        if after.split_whitespace().nth(1).and_then(|s| s.parse::<u32>().ok()) != Some(daemon) {
+            continue;
+        }
+        let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
+        let args: Vec<String> = cmd
+            .split(|b| *b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        if args.iter().any(|a| a == stage) && args.iter().any(|a| a.ends_with("vo-stage")) {
+            return Some(p);
+        }
+    }
+    None
+}
+
+fn lines(p: &std::path::Path) -> usize {
+    std::fs::read_to_string(p).map(|t| t.lines().count()).unwrap_or(0)
+}
+
+#[test]
+fn kill_9_of_each_stage_is_recovered_without_loss_or_duplicates() {
+    let d = tempfile::tempdir().unwrap();
+    let m = common::model(d.path(), 64, 128, 16, 6);
+    let cam = d.path().join("cam");
+    let n = 70;
+    common::write_frames(&common::drive(192, 64, n, 51), &cam);
+    let reference = d.path().join("ref.txt");
+    common::vo_infer(&m, &cam, &reference);
+    let out = d.path().join("traj.txt");
+    let mut child = common::daemon(&cam, &m, &out, 3.0, &[]).spawn().unwrap();
+    let start = Instant::now();
+    for (stage, at) in [("cnn", 10), ("lstm", 30), ("decode", 50)] {
+        while lines(&out) < at {
+            assert!(
+                start.elapsed() < Duration::from_secs(180),
+                "no progress before killing {stage}"
+            );
+            assert!(child.try_wait().unwrap().is_none(), "daemon ended early");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let pid = stage_pid(child.id(), stage).unwrap_or_else(|| panic!("no {stage} process"));
+        unsafe {
+            libc::kill(pid as i32, libc::SIGKILL);
+        }
+    }
+    let o = common::finish(child, Duration::from_secs(180));
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{log}");
+    assert_eq!(log.matches("restarting the stages").count(), 3, "{log}");
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        std::fs::read_to_string(&reference).unwrap()
+    );
+    let frames: Vec<u64> = common::events(&out)
+        .iter()
+        .map(|e| e["frame"].as_u64().unwrap())
+        .collect();
+    assert_eq!(frames, (0..n as u64).collect::<Vec<_>>());
+}
