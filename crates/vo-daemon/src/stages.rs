@@ -72,15 +72,28 @@ pub struct Resume {
 
 /// Decode: watches `camera` and publishes each complete image, in natural-sort order of the
 /// names that became complete together, as one normalised CHW frame.
-pub fn run_decode(
-    node: &Node,
-    names: &Names,
-    sequence: u64,
-    camera: &Path,
-    model: &Path,
-    settle: Duration,
-    resume: Option<Resume>,
-) -> Result<()> {
+/// What the decode stage watches and how.
+pub struct DecodeOptions<'a> {
+    pub sequence: u64,
+    pub camera: &'a Path,
+    pub model: &'a Path,
+    /// A file is complete once its size has been stable this long.
+    pub settle: Duration,
+    pub resume: Option<Resume>,
+    /// End the stream at the next frame boundary once this file exists.
+    pub stop_file: Option<&'a Path>,
+}
+
+pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<()> {
+    let DecodeOptions {
+        sequence,
+        camera,
+        model,
+        settle,
+        resume,
+        stop_file,
+    } = opt;
+    let stop_requested = || stop_file.is_some_and(Path::exists);
     let md = ModelDir::read(model)?;
     let size = md.config.frame_size()?;
     drop(md.tensors);
@@ -121,7 +134,7 @@ pub fn run_decode(
     }
     let mut stopping = false;
     while !stopping {
-        if node.wait(Duration::from_millis(15)).is_err() {
+        if node.wait(Duration::from_millis(15)).is_err() || stop_requested() {
             stopping = true; // drain what is complete, then end the stream
         }
         let mut ready = Vec::new();
@@ -194,6 +207,12 @@ pub fn run_decode(
         }
         ready.sort_by(|a, b| natural_cmp(&a.0, &b.0));
         for (name, meta) in ready {
+            // A drain (shutdown, swap) ends the stream at the next frame boundary; files not
+            // taken yet stay in the camera directory for the next run.
+            if stopping || stop_requested() || node.wait(Duration::ZERO).is_err() {
+                stopping = true;
+                break;
+            }
             let path = camera.join(&name);
             pending.remove(&name);
             done.insert(name.clone());

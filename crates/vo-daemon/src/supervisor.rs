@@ -74,11 +74,10 @@ fn spawn(exe: &Path, id: &str, args: &[String]) -> Result<Child> {
         .with_context(|| format!("cannot start {}", exe.display()))
 }
 
-fn terminate(child: &Child) {
-    // SAFETY: plain kill(2) on our own child's pid.
-    unsafe {
-        libc::kill(child.id() as i32, libc::SIGTERM);
-    }
+/// The file whose existence tells decode to end the stream at the next frame boundary (a
+/// signal could interrupt decode while it waits to send).
+fn stop_path(opt: &RunOptions) -> PathBuf {
+    opt.out.with_extension("state").join("stop")
 }
 
 pub fn run(opt: &RunOptions) -> Result<()> {
@@ -98,17 +97,94 @@ pub fn run(opt: &RunOptions) -> Result<()> {
     // A dead stage restarts the whole pipeline from the durable output (see `prepare_resume`):
     // the frames that were in flight are replayed and the LSTM continues from its saved state.
     let mut restarts = 0;
+    let mut generation = 0;
+    let mut impls = Impls::default();
     loop {
-        match run_once(opt, exe, restarts) {
+        match run_once(opt, exe, generation, &impls) {
             Err(e) if e.downcast_ref::<StageDied>().is_some() && restarts < MAX_RESTARTS => {
                 restarts += 1;
                 tracing::warn!(
                     "{e:#}; restarting the stages ({restarts}/{MAX_RESTARTS}) and replaying frames in flight"
                 );
             }
-            other => return other,
+            Ok(Some((stage, name))) => {
+                tracing::info!("swap: {stage} now runs {name}");
+                impls.set(&stage, name);
+            }
+            Ok(None) => return Ok(()),
+            Err(e) => return Err(e),
+        }
+        generation += 1;
+    }
+}
+
+/// Which implementation each stage runs: a built-in name or the path of an executable that
+/// follows the stage contract (see `vo_daemon::contract` and README "Swapping a stage").
+#[derive(Clone, Debug)]
+pub struct Impls {
+    pub decode: String,
+    pub cnn: String,
+    pub lstm: String,
+}
+
+impl Default for Impls {
+    fn default() -> Self {
+        Self {
+            decode: "builtin".into(),
+            cnn: "faer".into(),
+            lstm: "faer".into(),
         }
     }
+}
+
+impl Impls {
+    fn set(&mut self, stage: &str, name: String) {
+        match stage {
+            "decode" => self.decode = name,
+            "cnn" => self.cnn = name,
+            _ => self.lstm = name,
+        }
+    }
+}
+
+/// Built-in implementations: `faer` (the compute threads of `--threads`) and `faer-1t` (one
+/// thread: the same arithmetic, another thread layout). Anything else is an executable path.
+pub const BUILTIN_IMPLS: [&str; 3] = ["builtin", "faer", "faer-1t"];
+
+/// The executable and thread count of an implementation.
+fn resolve(exe: &Path, name: &str, threads: usize) -> Result<(PathBuf, usize)> {
+    match name {
+        "builtin" | "faer" => Ok((exe.to_path_buf(), threads)),
+        "faer-1t" => Ok((exe.to_path_buf(), 1)),
+        path => {
+            let p = PathBuf::from(path);
+            if !p.is_file() {
+                bail!(
+                    "implementation {path:?} is neither built in ({}) nor an executable file",
+                    BUILTIN_IMPLS.join(", ")
+                );
+            }
+            Ok((p, threads))
+        }
+    }
+}
+
+/// `vo-daemon swap`: asks the running daemon (found by its status file) to swap a stage.
+pub fn request_swap(status: &Path, stage: &str, name: &str) -> Result<()> {
+    if !["decode", "cnn", "lstm"].contains(&stage) {
+        bail!("unknown stage {stage:?} (decode, cnn or lstm)");
+    }
+    resolve(Path::new("vo-stage"), name, 1)?;
+    let ctl = control_path(status);
+    crate::stages::write_atomic(
+        &ctl,
+        serde_json::json!({"stage": stage, "impl": name}).to_string().as_bytes(),
+    )?;
+    Ok(())
+}
+
+fn control_path(status: &Path) -> PathBuf {
+    status.with_extension("control.json")
 }
 
 /// Stage deaths tolerated in one run before the daemon gives up.
@@ -119,7 +195,8 @@ const MAX_RESTARTS: u32 = 20;
 #[error("{0}")]
 struct StageDied(String);
 
-fn run_once(opt: &RunOptions, exe: &Path, generation: u32) -> Result<()> {
+/// One generation of stage processes; `Some((stage, impl))` when it ended for a swap.
+fn run_once(opt: &RunOptions, exe: &Path, generation: u32, impls: &Impls) -> Result<Option<(String, String)>> {
     let id = format!("{}-{generation}", std::process::id());
     let names = Names::new(&id);
     let node = link::node(&format!("daemon-{id}"), true)?;
@@ -137,6 +214,7 @@ fn run_once(opt: &RunOptions, exe: &Path, generation: u32) -> Result<()> {
         threads.clone(),
     ];
     lstm_args.extend(["--state-dir".into(), state_dir.display().to_string()]);
+    let _ = std::fs::remove_file(stop_path(opt));
     let mut decode_args: Vec<String> = vec![
         "decode".into(),
         "--camera-dir".into(),
@@ -147,6 +225,8 @@ fn run_once(opt: &RunOptions, exe: &Path, generation: u32) -> Result<()> {
         std::process::id().to_string(),
         "--settle-ms".into(),
         opt.settle_ms.to_string(),
+        "--stop-file".into(),
+        stop_path(opt).display().to_string(),
     ];
     if let Some((r, last_pose_frame)) = &resume {
         let rp = state_dir.join("resume.json");
@@ -159,19 +239,30 @@ fn run_once(opt: &RunOptions, exe: &Path, generation: u32) -> Result<()> {
             r.done.len()
         );
     }
-    let cnn_args: Vec<String> = vec!["cnn".into(), "--model".into(), model, "--threads".into(), threads];
+    let (lstm_exe, lstm_threads) = resolve(exe, &impls.lstm, opt.threads)?;
+    let (cnn_exe, cnn_threads) = resolve(exe, &impls.cnn, opt.threads)?;
+    let (decode_exe, _) = resolve(exe, &impls.decode, opt.threads)?;
+    lstm_args[4] = lstm_threads.to_string();
+    let _ = threads;
+    let cnn_args: Vec<String> = vec![
+        "cnn".into(),
+        "--model".into(),
+        model,
+        "--threads".into(),
+        cnn_threads.to_string(),
+    ];
     let mut stages = vec![
         Stage {
             name: "lstm",
-            child: spawn(exe, &id, &lstm_args)?,
+            child: spawn(&lstm_exe, &id, &lstm_args)?,
         },
         Stage {
             name: "cnn",
-            child: spawn(exe, &id, &cnn_args)?,
+            child: spawn(&cnn_exe, &id, &cnn_args)?,
         },
         Stage {
             name: "decode",
-            child: spawn(exe, &id, &decode_args)?,
+            child: spawn(&decode_exe, &id, &decode_args)?,
         },
     ];
     tracing::info!(
@@ -204,7 +295,14 @@ fn run_once(opt: &RunOptions, exe: &Path, generation: u32) -> Result<()> {
     res
 }
 
-fn sink_loop(opt: &RunOptions, node: &link::Node, poses: &mut Input<PoseMsg>, stages: &mut [Stage]) -> Result<()> {
+fn sink_loop(
+    opt: &RunOptions,
+    node: &link::Node,
+    poses: &mut Input<PoseMsg>,
+    stages: &mut [Stage],
+) -> Result<Option<(String, String)>> {
+    let mut swap: Option<(String, String)> = None;
+    let mut signalled = false;
     let open = |p: &Path| {
         std::fs::OpenOptions::new()
             .create(true)
@@ -283,9 +381,24 @@ fn sink_loop(opt: &RunOptions, node: &link::Node, poses: &mut Input<PoseMsg>, st
                         status.errors
                     );
                     write_status(opt, &mut status, &lat, &stage_ms, started, stages);
-                    return Ok(());
+                    return Ok(swap);
                 }
                 Some(Kind::Context) | None => bail!("unexpected sample kind {}", hdr.kind),
+            }
+        }
+        if !stopping && let Ok(text) = std::fs::read_to_string(control_path(&opt.status)) {
+            let _ = std::fs::remove_file(control_path(&opt.status));
+            let v: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
+            let (stage, name) = (v["stage"].as_str().unwrap_or(""), v["impl"].as_str().unwrap_or(""));
+            let exe = crate::stages::stage_exe()?;
+            match resolve(&exe, name, 1) {
+                Ok(_) if ["decode", "cnn", "lstm"].contains(&stage) => {
+                    tracing::info!("swap {stage} -> {name} requested: draining to a frame boundary");
+                    swap = Some((stage.to_owned(), name.to_owned()));
+                    stopping = true;
+                }
+                Ok(_) => tracing::error!("swap request for unknown stage {stage:?} ignored"),
+                Err(e) => tracing::error!("swap request ignored: {e:#}"),
             }
         }
         if !stopping && node.wait(Duration::ZERO).is_err() {
@@ -299,8 +412,9 @@ fn sink_loop(opt: &RunOptions, node: &link::Node, poses: &mut Input<PoseMsg>, st
             tracing::info!("idle for {idle:?}: draining");
             stopping = true;
         }
-        if stopping && let Some(d) = stages.iter().find(|s| s.name == "decode") {
-            terminate(&d.child);
+        if stopping && !signalled {
+            std::fs::write(stop_path(opt), b"")?;
+            signalled = true;
         }
         for s in stages.iter_mut() {
             if let Some(st) = s.child.try_wait()? {

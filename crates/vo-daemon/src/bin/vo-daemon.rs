@@ -49,6 +49,17 @@ enum Cmd {
         #[arg(long)]
         status_file: Option<PathBuf>,
     },
+    /// Swap a stage of the running daemon: it drains to a frame boundary, starts the new
+    /// implementation, hands the LSTM state over and continues with no frame lost or repeated.
+    /// NAME: faer (default kernels, --threads), faer-1t (one thread), or an executable path.
+    Swap {
+        /// decode | cnn | lstm
+        stage: String,
+        #[arg(long = "impl")]
+        implementation: String,
+        #[arg(long)]
+        status_file: Option<PathBuf>,
+    },
     /// Per-stage frames/s, latency p50/p99, backlog and lag of the running (or last) daemon.
     Status {
         #[arg(long)]
@@ -91,6 +102,19 @@ fn run(cli: Cli) -> Result<()> {
                 threads,
                 settle_ms,
             })
+        }
+        Cmd::Swap {
+            stage,
+            implementation,
+            status_file,
+        } => {
+            let p = status_file.unwrap_or_else(supervisor::default_status_path);
+            supervisor::request_swap(&p, &stage, &implementation)?;
+            println!(
+                "asked the daemon of {} to swap {stage} to {implementation}",
+                p.display()
+            );
+            Ok(())
         }
         Cmd::Status { status_file, json } => {
             let p = status_file.unwrap_or_else(supervisor::default_status_path);

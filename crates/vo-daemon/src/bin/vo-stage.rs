@@ -37,6 +37,9 @@ enum Stage {
         /// Continue a stream: JSON `{next_frame, done: [names], context}` (written by vo-daemon).
         #[arg(long)]
         resume: Option<PathBuf>,
+        /// End the stream at the next frame boundary once this file exists.
+        #[arg(long)]
+        stop_file: Option<PathBuf>,
     },
     /// Pair frames and run the encoder.
     Cnn {
@@ -71,6 +74,7 @@ fn main() {
             sequence,
             settle_ms,
             resume,
+            stop_file,
         } => {
             let resume = match resume {
                 Some(p) => Some(
@@ -83,11 +87,14 @@ fn main() {
             stages::run_decode(
                 &node,
                 &names,
-                sequence,
-                &camera_dir,
-                &model,
-                Duration::from_millis(settle_ms),
-                resume,
+                stages::DecodeOptions {
+                    sequence,
+                    camera: &camera_dir,
+                    model: &model,
+                    settle: Duration::from_millis(settle_ms),
+                    resume,
+                    stop_file: stop_file.as_deref(),
+                },
             )
         }
         Stage::Cnn { model, threads } => {
