@@ -33,6 +33,20 @@ fn send_marker<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Default + 
     Ok(())
 }
 
+/// Passes an error or the end of the stream downstream; true at the end (after lingering).
+fn pass_on<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + Default + Copy + 'static>(
+    out: &Output<T>,
+    hdr: FrameHeader,
+    kind: Kind,
+) -> Result<bool> {
+    send_marker(out, hdr)?;
+    if kind == Kind::End {
+        linger(out);
+        return Ok(true);
+    }
+    Ok(false)
+}
+
 /// After the end of stream: keep the samples alive until the subscriber has gone.
 fn linger<T: std::fmt::Debug + iceoryx2::prelude::ZeroCopySend + 'static>(out: &Output<T>) {
     use iceoryx2::service::port_factory::PortFactory as _;
@@ -327,15 +341,11 @@ pub fn run_cnn(node: &Node, names: &Names, model: &Path, threads: usize) -> Resu
             Some(Kind::Context) => {
                 prev = Some(sample.payload().to_vec());
             }
-            Some(Kind::Error) => {
+            Some(k @ (Kind::Error | Kind::End)) => {
                 drop(sample);
-                send_marker(&out, hdr)?;
-            }
-            Some(Kind::End) => {
-                drop(sample);
-                send_marker(&out, hdr)?;
-                linger(&out);
-                return Ok(());
+                if pass_on(&out, hdr, k)? {
+                    return Ok(());
+                }
             }
             None => return Err(anyhow!("frame {}: unknown sample kind {}", hdr.frame, hdr.kind)),
         }
@@ -465,15 +475,11 @@ pub fn run_lstm(
                 o.send().map_err(|e| anyhow!("send on poses: {e:?}"))?;
                 out.notify();
             }
-            Some(Kind::Error) => {
+            Some(k @ (Kind::Error | Kind::End)) => {
                 drop(sample);
-                send_marker(&out, hdr)?;
-            }
-            Some(Kind::End) => {
-                drop(sample);
-                send_marker(&out, hdr)?;
-                linger(&out);
-                return Ok(());
+                if pass_on(&out, hdr, k)? {
+                    return Ok(());
+                }
             }
             Some(Kind::Context) | None => {
                 return Err(anyhow!("frame {}: unexpected sample kind {}", hdr.frame, hdr.kind));

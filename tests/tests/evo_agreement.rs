@@ -11,39 +11,12 @@ use vo_eval::rpe::{DeltaUnit, RpePart, rpe};
 use vo_eval::trajectory::load_pair;
 use vo_io::poses::PoseFormat;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
 fn trajectories() -> Option<PathBuf> {
-    let p = std::env::var_os("VO_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root().join("../shared/data"))
-        .join("trajectories");
+    let p = vo_tests::shared_data()?.join("trajectories");
     if p.is_dir() {
         Some(p)
     } else {
         eprintln!("SKIP: {} is absent", p.display());
-        None
-    }
-}
-
-fn python_with_evo() -> Option<PathBuf> {
-    let py = std::env::var_os("VO_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root().join(".venv/bin/python"));
-    let ok = Command::new(&py)
-        .args(["-c", "import evo"])
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
-    if ok {
-        Some(py)
-    } else {
-        eprintln!(
-            "SKIP: no Python with evo at {} (run tools/test.sh to set up .venv)",
-            py.display()
-        );
         None
     }
 }
@@ -72,13 +45,13 @@ fn compare(label: &str, ours: &ErrorStats, evo: &serde_json::Value) {
 }
 
 fn check(format: PoseFormat, gt: &Path, est: &Path, delta_m: f64) {
-    let Some(py) = python_with_evo() else { return };
+    let Some(py) = vo_tests::python_with("evo") else { return };
     let fmt = match format {
         PoseFormat::Kitti => "kitti",
         PoseFormat::Tum => "tum",
     };
     let out = Command::new(&py)
-        .arg(root().join("tools/oracles/evo_metrics.py"))
+        .arg(vo_tests::root().join("tools/oracles/evo_metrics.py"))
         .args([fmt, gt.to_str().unwrap(), est.to_str().unwrap(), &delta_m.to_string()])
         .output()
         .unwrap();
