@@ -158,6 +158,37 @@ fn bad_training_input_is_a_clear_error() {
     assert!(e.contains("no PNG or JPEG"), "{e}");
     let (_, e) = run(&["--train", &a, "--val", &a, "--seq-len", "20"]);
     assert!(e.contains("no sub-sequence of 20 frames"), "{e}");
+    // Resuming a checkpoint of another configuration is refused.
+    let (c, e) = run(&["--train", &a, "--val", &a, "--seq-len", "5", "--stride", "4"]);
+    assert_eq!(c, Some(0), "{e}");
+    let o = Command::new(env!("CARGO_BIN_EXE_vo-train"))
+        .args([
+            "--train",
+            &a,
+            "--val",
+            &a,
+            "--seq-len",
+            "5",
+            "--stride",
+            "4",
+            "--resume",
+        ])
+        .args([
+            "--out",
+            d.path().join("m").to_str().unwrap(),
+            "--hidden",
+            "16",
+            "--epochs",
+            "2",
+        ])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        e.contains("checkpoint") && e.contains("hidden 8") && e.contains("hidden 16"),
+        "{e}"
+    );
     // A corrupt image fails clearly, naming the file.
     std::fs::write(d.path().join("a/image_2/000003.png"), b"garbage").unwrap();
     let (_, e) = run(&["--train", &a, "--val", &a]);
