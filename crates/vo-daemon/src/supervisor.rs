@@ -22,6 +22,8 @@ pub struct RunOptions {
     pub exit_after_idle: Option<Duration>,
     pub threads: usize,
     pub settle_ms: u64,
+    /// Implementations to start with (`vo-daemon swap` changes them while running).
+    pub impls: Impls,
 }
 
 /// Running statistics for `vo-daemon status`.
@@ -98,7 +100,10 @@ pub fn run(opt: &RunOptions) -> Result<()> {
     // the frames that were in flight are replayed and the LSTM continues from its saved state.
     let mut restarts = 0;
     let mut generation = 0;
-    let mut impls = Impls::default();
+    let mut impls = opt.impls.clone();
+    for name in [&impls.decode, &impls.cnn, &impls.lstm] {
+        resolve(exe, name, 1)?;
+    }
     loop {
         match run_once(opt, exe, generation, &impls) {
             Err(e) if e.downcast_ref::<StageDied>().is_some() && restarts < MAX_RESTARTS => {

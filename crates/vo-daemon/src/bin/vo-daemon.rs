@@ -48,6 +48,12 @@ enum Cmd {
         /// Where `vo-daemon status` finds this run.
         #[arg(long)]
         status_file: Option<PathBuf>,
+        /// CNN implementation: faer, faer-1t or an executable.
+        #[arg(long, default_value = "faer")]
+        cnn_impl: String,
+        /// LSTM implementation: faer, faer-1t or an executable.
+        #[arg(long, default_value = "faer")]
+        lstm_impl: String,
     },
     /// Swap a stage of the running daemon: it drains to a frame boundary, starts the new
     /// implementation, hands the LSTM state over and continues with no frame lost or repeated.
@@ -89,6 +95,8 @@ fn run(cli: Cli) -> Result<()> {
             threads,
             settle_ms,
             status_file,
+            cnn_impl,
+            lstm_impl,
         } => {
             let events = events.unwrap_or_else(|| out.with_extension("events.jsonl"));
             supervisor::run(&RunOptions {
@@ -101,6 +109,11 @@ fn run(cli: Cli) -> Result<()> {
                 exit_after_idle: exit_after_idle.map(Duration::from_secs_f64),
                 threads,
                 settle_ms,
+                impls: supervisor::Impls {
+                    cnn: cnn_impl,
+                    lstm: lstm_impl,
+                    ..Default::default()
+                },
             })
         }
         Cmd::Swap {
