@@ -98,62 +98,68 @@ fn main() {
     }
     let slowest = alone.iter().map(|(_, t)| pct(t, 0.5)).fold(0.0, f64::max);
 
-    // The pipeline on the same frames (a backlog: throughput, not camera pacing).
-    let out = d.path().join("traj.txt");
-    let t0 = Instant::now();
-    let st = Command::new(&daemon)
-        .args([
-            "run",
-            "--camera-dir",
-            cam.to_str().unwrap(),
-            "--model",
-            mdir.to_str().unwrap(),
-        ])
-        .args([
-            "--out",
-            out.to_str().unwrap(),
-            "--exit-after-idle",
-            "3",
-            "--threads",
-            &threads.to_string(),
-        ])
-        .args(["--status-file", d.path().join("status.json").to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
-    let wall = t0.elapsed().as_secs_f64();
-    let ev: Vec<serde_json::Value> = std::fs::read_to_string(out.with_extension("events.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
-    assert_eq!(ev.len(), n);
-    let col = |k: &str| ev[1..].iter().map(|e| e[k].as_f64().unwrap()).collect::<Vec<f64>>();
-    println!("stage in pipeline p50 ms  p99 ms");
-    for k in ["decode_ms", "cnn_ms", "lstm_ms"] {
+    // The pipeline on the same frames (a backlog: throughput, not camera pacing), with the
+    // LSTM stage on two threads and on one.
+    for lstm_impl in ["faer", "faer-1t"] {
+        println!("--- pipeline, LSTM stage on {lstm_impl}");
+        let out = d.path().join(format!("traj-{lstm_impl}.txt"));
+        let t0 = Instant::now();
+        let st = Command::new(&daemon)
+            .args([
+                "run",
+                "--camera-dir",
+                cam.to_str().unwrap(),
+                "--model",
+                mdir.to_str().unwrap(),
+            ])
+            .args([
+                "--out",
+                out.to_str().unwrap(),
+                "--lstm-impl",
+                lstm_impl,
+                "--exit-after-idle",
+                "3",
+                "--threads",
+                &threads.to_string(),
+            ])
+            .args(["--status-file", d.path().join("status.json").to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+        let wall = t0.elapsed().as_secs_f64();
+        let ev: Vec<serde_json::Value> = std::fs::read_to_string(out.with_extension("events.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        assert_eq!(ev.len(), n);
+        let col = |k: &str| ev[1..].iter().map(|e| e[k].as_f64().unwrap()).collect::<Vec<f64>>();
+        println!("stage in pipeline p50 ms  p99 ms");
+        for k in ["decode_ms", "cnn_ms", "lstm_ms"] {
+            println!(
+                "  {:<8} {:9.2} {:8.2}",
+                &k[..k.len() - 3],
+                pct(&col(k), 0.5),
+                pct(&col(k), 0.99)
+            );
+        }
+        let written = col("written_ns");
+        let span = (written[written.len() - 1] - written[0]) * 1e-9;
+        let e2e = (written.len() - 1) as f64 / span;
         println!(
-            "  {:<8} {:9.2} {:8.2}",
-            &k[..k.len() - 3],
-            pct(&col(k), 0.5),
-            pct(&col(k), 0.99)
+            "end to end: {e2e:.2} frames/s (steady state, frames 2..{n}); slowest stage alone {:.2} frames/s; ratio {:.0} %",
+            1e3 / slowest,
+            100.0 * e2e / (1e3 / slowest)
+        );
+        let lat = col("latency_ms");
+        println!(
+            "file seen -> pose written (backlog, so includes queueing): p50 {:.0} ms, p99 {:.0} ms; daemon wall {wall:.1} s incl. start and idle exit",
+            pct(&lat, 0.5),
+            pct(&lat, 0.99)
+        );
+        println!(
+            "10 Hz at {w}x{h} on this machine: {}",
+            if e2e >= 10.0 { "yes" } else { "no" }
         );
     }
-    let written = col("written_ns");
-    let span = (written[written.len() - 1] - written[0]) * 1e-9;
-    let e2e = (written.len() - 1) as f64 / span;
-    println!(
-        "end to end: {e2e:.2} frames/s (steady state, frames 2..{n}); slowest stage alone {:.2} frames/s; ratio {:.0} %",
-        1e3 / slowest,
-        100.0 * e2e / (1e3 / slowest)
-    );
-    let lat = col("latency_ms");
-    println!(
-        "file seen -> pose written (backlog, so includes queueing): p50 {:.0} ms, p99 {:.0} ms; daemon wall {wall:.1} s incl. start and idle exit",
-        pct(&lat, 0.5),
-        pct(&lat, 0.99)
-    );
-    println!(
-        "10 Hz at {w}x{h} on this machine: {}",
-        if e2e >= 10.0 { "yes" } else { "no" }
-    );
 }
