@@ -31,10 +31,6 @@ fn stage_pid(daemon: u32, stage: &str) -> Option<u32> {
     None
 }
 
-fn lines(p: &std::path::Path) -> usize {
-    std::fs::read_to_string(p).map(|t| t.lines().count()).unwrap_or(0)
-}
-
 #[test]
 fn kill_9_of_each_stage_is_recovered_without_loss_or_duplicates() {
     let d = tempfile::tempdir().unwrap();
@@ -48,7 +44,7 @@ fn kill_9_of_each_stage_is_recovered_without_loss_or_duplicates() {
     let mut child = common::daemon(&cam, &m, &out, 3.0, &[]).spawn().unwrap();
     let start = Instant::now();
     for (stage, at) in [("cnn", 10), ("lstm", 30), ("decode", 50)] {
-        while lines(&out) < at {
+        while common::lines(&out) < at {
             assert!(
                 start.elapsed() < Duration::from_secs(180),
                 "no progress before killing {stage}"

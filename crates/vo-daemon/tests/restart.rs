@@ -36,10 +36,6 @@ fn kill9(pid: u32) {
     }
 }
 
-fn lines(p: &Path) -> usize {
-    std::fs::read_to_string(p).map(|t| t.lines().count()).unwrap_or(0)
-}
-
 #[test]
 fn kill_9_everything_then_restart_loses_and_repeats_nothing() {
     let d = tempfile::tempdir().unwrap();
@@ -74,7 +70,7 @@ fn kill_9_everything_then_restart_loses_and_repeats_nothing() {
     for target in [12usize, 35] {
         let mut child = daemon(&cam, &m, &out).spawn().unwrap();
         let start = Instant::now();
-        while lines(&out) < target {
+        while common::lines(&out) < target {
             assert!(start.elapsed() < Duration::from_secs(120), "no progress");
             assert!(child.try_wait().unwrap().is_none(), "daemon ended early");
             std::thread::sleep(Duration::from_millis(5));

@@ -7,10 +7,6 @@ mod common;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-fn lines(p: &std::path::Path) -> usize {
-    std::fs::read_to_string(p).map(|t| t.lines().count()).unwrap_or(0)
-}
-
 #[test]
 fn swap_cnn_then_lstm_changes_no_digit() {
     let d = tempfile::tempdir().unwrap();
@@ -25,7 +21,7 @@ fn swap_cnn_then_lstm_changes_no_digit() {
     let child = common::daemon(&cam, &m, &out, 3.0, &[]).spawn().unwrap();
     let start = Instant::now();
     for (stage, at) in [("cnn", 80), ("lstm", 180)] {
-        while lines(&out) < at {
+        while common::lines(&out) < at {
             assert!(
                 start.elapsed() < Duration::from_secs(180),
                 "no progress before swapping {stage}"

@@ -4,6 +4,7 @@
 use crate::kitti::{ErrorBin, KittiResult};
 use crate::{Error, Result};
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::Once;
@@ -216,24 +217,36 @@ impl Figure for ErrorFigure<'_> {
                 .axis_desc_style(("sans-serif", 16))
                 .light_line_style(RGBColor(235, 235, 235))
                 .draw()?;
-            for (k, (name, bins)) in series.iter().enumerate() {
-                let c = PALETTE[k % PALETTE.len()];
-                let pts: Vec<(f64, f64)> = bins.iter().map(|b| (b.at * x_scale, pick(b))).collect();
-                chart
-                    .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?
-                    .label(*name)
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-                chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 4, c.filled())))?;
-            }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 14))
-                .draw()?;
+            let lines: Vec<(&str, Vec<(f64, f64)>)> = series
+                .iter()
+                .map(|(name, bins)| (*name, bins.iter().map(|b| (b.at * x_scale, pick(b))).collect()))
+                .collect();
+            draw_lines(&mut chart, &lines)?;
         }
         Ok(())
     }
+}
+
+/// Named polylines with dots, one colour each, and their legend.
+fn draw_lines<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    lines: &[(&str, Vec<(f64, f64)>)],
+) -> DrawResult<DB> {
+    for (k, (name, pts)) in lines.iter().enumerate() {
+        let c = PALETTE[k % PALETTE.len()];
+        chart
+            .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, c.filled())))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()?;
+    Ok(())
 }
 
 /// Fig. 5a/b: error against segment length.
@@ -295,21 +308,11 @@ impl Figure for CurveFigure<'_> {
             .axis_desc_style(("sans-serif", 16))
             .light_line_style(RGBColor(235, 235, 235))
             .draw()?;
-        for (k, (name, bins)) in self.series.iter().enumerate() {
-            let c = PALETTE[k % PALETTE.len()];
-            let pts: Vec<(f64, f64)> = bins.iter().map(|b| (b.at, b.t_rel_pct)).collect();
-            chart
-                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?
-                .label(*name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
-            chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 4, c.filled())))?;
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw()?;
-        Ok(())
+        let lines: Vec<(&str, Vec<(f64, f64)>)> = self
+            .series
+            .iter()
+            .map(|(name, bins)| (*name, bins.iter().map(|b| (b.at, b.t_rel_pct)).collect()))
+            .collect();
+        draw_lines(&mut chart, &lines)
     }
 }
