@@ -240,7 +240,6 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
                 ..Default::default()
             };
             put_text(&mut hdr.name, &name);
-            frame += 1;
             let bytes = std::fs::read(&path);
             let mut sample = out
                 .publisher
@@ -250,6 +249,24 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
                 Ok(b) => decoder.decode_bytes(&path, b, sample.payload_mut()).map(|_| ()),
                 Err(e) => Err(vo_io::Error::io(&path, std::io::Error::new(e.kind(), e.to_string()))),
             };
+            // A writer that paused longer than the settle time: the file changed after we read
+            // it, so it was not complete yet. Wait for it again instead of reporting it.
+            if res.is_err()
+                && let Ok(now) = std::fs::metadata(&path)
+                && (now.len() != meta.len() || now.modified().ok() != meta.modified().ok())
+            {
+                drop(sample);
+                done.remove(&name);
+                pending.insert(
+                    name,
+                    Pending {
+                        size: now.len(),
+                        since: Instant::now(),
+                    },
+                );
+                continue;
+            }
+            frame += 1;
             match res {
                 Ok(()) => {
                     hdr.shape = [3, size.height as u32, size.width as u32, 0];

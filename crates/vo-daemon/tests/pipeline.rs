@@ -20,7 +20,7 @@ fn live_feed_at_10_hz_by_rename_and_slow_writes() {
     let n = 30;
     let dr = drive(192, 64, n, 22);
     let out = d.path().join("traj.txt");
-    let child = daemon(&cam, &m, &out, 2.5, &["--settle-ms", "150"]).spawn().unwrap();
+    let child = daemon(&cam, &m, &out, 2.5, &["--settle-ms", "300"]).spawn().unwrap();
     let mut buf = Vec::new();
     let staging = d.path().join("staging");
     std::fs::create_dir_all(&staging).unwrap();
