@@ -30,7 +30,7 @@ fn t_rel(gt: &[Se3], est: &[Se3]) -> f64 {
 }
 
 #[test]
-fn learns_on_synthetic_drives_and_beats_the_mean_motion_baseline() {
+fn learns_on_synthetic_drives_and_reports_the_mean_motion_baseline() {
     let d = tempfile::tempdir().unwrap();
     for s in 1..=5 {
         render(&d.path().join(format!("d{s}")), s, if s == 5 { 200 } else { 120 });
