@@ -8,27 +8,14 @@ use std::time::{Duration, Instant};
 
 /// The daemon's child running `vo-stage ... <stage>`.
 fn stage_pid(daemon: u32, stage: &str) -> Option<u32> {
-    for e in std::fs::read_dir("/proc").ok()?.flatten() {
-        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
-            continue;
-        };
-        let after = &stat[stat.rfind(')')? + 2..];
-        if after.split_whitespace().nth(1).and_then(|s| s.parse::<u32>().ok()) != Some(daemon) {
-            continue;
-        }
+    common::children_of(daemon).into_iter().find(|p| {
         let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
         let args: Vec<String> = cmd
             .split(|b| *b == 0)
             .map(|a| String::from_utf8_lossy(a).into_owned())
             .collect();
-        if args.iter().any(|a| a == stage) && args.iter().any(|a| a.ends_with("vo-stage")) {
-            return Some(p);
-        }
-    }
-    None
+        args.iter().any(|a| a == stage) && args.iter().any(|a| a.ends_with("vo-stage"))
+    })
 }
 
 #[test]

@@ -12,24 +12,6 @@ fn daemon(cam: &Path, m: &Path, out: &Path) -> Command {
     common::daemon(cam, m, out, 2.0, &[])
 }
 
-fn children_of(pid: u32) -> Vec<u32> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
-            continue;
-        };
-        // Field 4 (after the parenthesised command) is the parent pid.
-        let after = &stat[stat.rfind(')').unwrap() + 2..];
-        if after.split_whitespace().nth(1).and_then(|s| s.parse::<u32>().ok()) == Some(pid) {
-            out.push(p);
-        }
-    }
-    out
-}
-
 fn kill9(pid: u32) {
     unsafe {
         libc::kill(pid as i32, libc::SIGKILL);
@@ -75,7 +57,7 @@ fn kill_9_everything_then_restart_loses_and_repeats_nothing() {
             assert!(child.try_wait().unwrap().is_none(), "daemon ended early");
             std::thread::sleep(Duration::from_millis(5));
         }
-        let kids = children_of(child.id());
+        let kids = common::children_of(child.id());
         assert_eq!(kids.len(), 3, "three stage processes");
         kill9(child.id());
         for k in kids {

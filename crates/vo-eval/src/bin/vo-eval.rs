@@ -43,29 +43,13 @@ enum Cmd {
     },
     /// Absolute pose error (translation, metres), as evo_ape.
     Ape {
-        #[arg(long, default_value = "kitti")]
-        format: PoseFormat,
-        #[arg(long)]
-        gt: PathBuf,
-        #[arg(long)]
-        est: PathBuf,
-        /// none | scale | se3 | sim3 (Umeyama on positions).
-        #[arg(long, default_value = "none")]
-        align: Alignment,
-        /// TUM association: largest timestamp difference (s).
-        #[arg(long, default_value_t = 0.01)]
-        t_max_diff: f64,
-        #[arg(long)]
-        json: bool,
+        #[command(flatten)]
+        pair: PairArgs,
     },
     /// Relative pose error over a delta in frames or metres, as evo_rpe.
     Rpe {
-        #[arg(long, default_value = "kitti")]
-        format: PoseFormat,
-        #[arg(long)]
-        gt: PathBuf,
-        #[arg(long)]
-        est: PathBuf,
+        #[command(flatten)]
+        pair: PairArgs,
         #[arg(long, default_value_t = 1.0)]
         delta: f64,
         /// frames | m
@@ -74,12 +58,6 @@ enum Cmd {
         /// Rotation error in degrees instead of translation in metres.
         #[arg(long)]
         rotation: bool,
-        #[arg(long, default_value = "none")]
-        align: Alignment,
-        #[arg(long, default_value_t = 0.01)]
-        t_max_diff: f64,
-        #[arg(long)]
-        json: bool,
     },
     /// Markdown table like DeepVO's Table II: t_rel / r_rel per sequence, then the mean.
     Table {
@@ -97,6 +75,26 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+}
+
+/// The two trajectories of `ape` and `rpe` and how to pair and align them.
+#[derive(clap::Args, Debug)]
+struct PairArgs {
+    /// kitti | tum
+    #[arg(long, default_value = "kitti")]
+    format: PoseFormat,
+    #[arg(long)]
+    gt: PathBuf,
+    #[arg(long)]
+    est: PathBuf,
+    /// none | scale | se3 | sim3 (Umeyama on positions).
+    #[arg(long, default_value = "none")]
+    align: Alignment,
+    /// TUM association: largest timestamp difference (s).
+    #[arg(long, default_value_t = 0.01)]
+    t_max_diff: f64,
+    #[arg(long)]
+    json: bool,
 }
 
 fn main() {
@@ -117,12 +115,15 @@ fn run(cli: Cli) -> Result<()> {
             plot: plot_dir,
         } => cmd_kitti(&gt, &est, mode, json, plot_dir.as_deref()),
         Cmd::Ape {
-            format,
-            gt,
-            est,
-            align: mode,
-            t_max_diff,
-            json,
+            pair:
+                PairArgs {
+                    format,
+                    gt,
+                    est,
+                    align: mode,
+                    t_max_diff,
+                    json,
+                },
         } => {
             let pair = load_pair(&gt, &est, format, t_max_diff)?;
             let a = ape(&pair.gt, &pair.est, mode)?;
@@ -138,15 +139,18 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Cmd::Rpe {
-            format,
-            gt,
-            est,
+            pair:
+                PairArgs {
+                    format,
+                    gt,
+                    est,
+                    align: mode,
+                    t_max_diff,
+                    json,
+                },
             delta,
             delta_unit,
             rotation,
-            align: mode,
-            t_max_diff,
-            json,
         } => {
             let pair = load_pair(&gt, &est, format, t_max_diff)?;
             let (est_aligned, _) = align(&pair.gt, &pair.est, mode)?;
