@@ -31,11 +31,15 @@ fn rel_diff(a: &[f32], b: &[f32]) -> f64 {
 }
 
 fn check(preset: Preset, height: usize, width: usize, hidden: usize, steps: usize) {
+    check_with(config(preset, height, width, hidden), steps)
+}
+
+fn check_with(cfg: vo_io::model::ModelConfig, steps: usize) {
+    let (preset, height, width, hidden) = (cfg.preset, cfg.height, cfg.width, cfg.hidden);
     let Some(py) = python_with("onnxruntime, onnx, safetensors, numpy") else {
         return;
     };
     let d = tempfile::tempdir().unwrap();
-    let cfg = config(preset, height, width, hidden);
     let tensors = DeepVo::init_tensors(&cfg, 42, true);
     let mdir = d.path().join("model");
     ModelDir::write(&mdir, &cfg, &tensors, StoreAs::F32).unwrap();
@@ -98,6 +102,14 @@ fn paper_preset_small() {
 #[test]
 fn deepvo_pytorch_preset_small() {
     check(Preset::DeepVoPytorch, 64, 128, 32, 4);
+}
+
+/// A narrower model (the bundled demo model's shape): channels come from the weights.
+#[test]
+fn narrow_channels() {
+    let mut cfg = config(Preset::Paper, 64, 192, 16);
+    cfg.channels = Some(vo_cnn::TABLE_I_CHANNELS.map(|c| c / 4));
+    check_with(cfg, 3);
 }
 
 #[test]

@@ -52,7 +52,8 @@ def build(model_dir, parts=("cnn", "lstm")):
     hh, ww = h, w
     for n, k, s, p, cout in LAYERS:
         hh, ww = out_size(hh, k, s, p), out_size(ww, k, s, p)
-    feat = 1024 * hh * ww
+    # Narrower models ("channels" in config.json) keep Table I's kernels, strides and names.
+    feat = t["conv6.0.weight"].shape[0] * hh * ww
     inputs = []
     if "cnn" in parts:
         inputs.append(helper.make_tensor_value_info("pairs", TensorProto.FLOAT, ["T", 6, h, w]))

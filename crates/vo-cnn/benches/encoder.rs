@@ -27,6 +27,7 @@ fn main() {
         std: [1.0; 3],
         bn_eps: 1e-5,
         leaky_slope: 0.1,
+        channels: None,
         notes: Default::default(),
     };
     let mut rng = SplitMix64::new(1);

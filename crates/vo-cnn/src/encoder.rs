@@ -1,7 +1,7 @@
 //! The Table I encoder loaded from DeepVO-pytorch state-dict names.
 
 use crate::conv::{Activation, Conv2d, ConvScratch};
-use crate::table::{TABLE_I, layer_shapes};
+use crate::table::{TABLE_I, channels_of, layer_shapes_with};
 use crate::{Error, Result};
 use vo_io::model::{ModelConfig, Preset};
 use vo_io::rng::SplitMix64;
@@ -52,9 +52,9 @@ impl Encoder {
         }
         let mut cin = 6;
         let mut layers = Vec::with_capacity(TABLE_I.len());
-        for (i, spec) in TABLE_I.iter().enumerate() {
+        for (i, (spec, &cout)) in TABLE_I.iter().zip(&channels_of(config)).enumerate() {
             let n = &spec.name[4..]; // "conv3_1" -> "3_1"
-            let (cout, k) = (spec.out_channels, spec.kernel);
+            let k = spec.kernel;
             let mut weight = tensors.take(&format!("conv{n}.0.weight"), &[cout, cin, k, k])?;
             let last = i + 1 == TABLE_I.len();
             let (bias, activation) = match config.preset {
@@ -94,11 +94,17 @@ impl Encoder {
     /// Fresh weights under the state-dict names: He-uniform convolutions, zero biases and
     /// PyTorch's BatchNorm defaults (γ = 1, β = 0, μ = 0, σ² = 1). `perturb_batchnorm` draws
     /// non-trivial BatchNorm statistics instead, for tests that must exercise the folding.
-    pub fn init_tensors(tensors: &mut TensorMap, preset: Preset, rng: &mut SplitMix64, perturb_batchnorm: bool) {
+    pub fn init_tensors(
+        tensors: &mut TensorMap,
+        preset: Preset,
+        channels: &[usize; 9],
+        rng: &mut SplitMix64,
+        perturb_batchnorm: bool,
+    ) {
         let mut cin = 6;
-        for spec in TABLE_I {
+        for (spec, &cout) in TABLE_I.iter().zip(channels) {
             let n = &spec.name[4..];
-            let (cout, k) = (spec.out_channels, spec.kernel);
+            let k = spec.kernel;
             let fan_in = (cin * k * k) as f64;
             let bound = (6.0 / fan_in).sqrt();
             let w: Vec<f32> = (0..cout * cin * k * k)
@@ -133,11 +139,23 @@ impl Encoder {
     }
 
     pub fn feature_len(&self) -> usize {
-        crate::table::feature_len(self.height, self.width)
+        let (c, h, w) = *self.shapes().last().expect("nine layers");
+        c * h * w
+    }
+
+    /// Output channels of each layer.
+    pub fn channels(&self) -> [usize; 9] {
+        std::array::from_fn(|i| self.layers[i].cout)
+    }
+
+    /// Output (C, H, W) of each layer.
+    pub fn shapes(&self) -> Vec<(usize, usize, usize)> {
+        layer_shapes_with(self.height, self.width, &self.channels())
     }
 
     pub fn scratch(&self) -> EncoderScratch {
-        let max = layer_shapes(self.height, self.width)
+        let max = self
+            .shapes()
             .iter()
             .map(|(c, h, w)| c * h * w)
             .max()
@@ -198,7 +216,7 @@ impl Encoder {
         if scratch.a.len() < self.feature_len() {
             *scratch = self.scratch();
         }
-        let shapes = layer_shapes(self.height, self.width);
+        let shapes = self.shapes();
         let (mut h, mut w) = (self.height, self.width);
         let n = self.layers.len();
         for (i, (layer, &(c, oh, ow))) in self.layers.iter().zip(&shapes).enumerate() {

@@ -15,4 +15,7 @@ pub mod table;
 pub use conv::{Activation, Conv2d, ConvScratch};
 pub use encoder::{Encoder, EncoderScratch};
 pub use error::{Error, Result};
-pub use table::{ConvSpec, TABLE_I, feature_len, flops, layer_shapes};
+pub use table::{
+    ConvSpec, TABLE_I, TABLE_I_CHANNELS, channels_of, feature_len, feature_len_with, flops, flops_with, layer_shapes,
+    layer_shapes_with,
+};

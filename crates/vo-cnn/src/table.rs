@@ -77,34 +77,64 @@ pub const TABLE_I: [ConvSpec; 9] = [
     },
 ];
 
-/// Output (C, H, W) of each layer for a 6 x `height` x `width` input.
+/// Table I's output channels, conv1 … conv6.
+pub const TABLE_I_CHANNELS: [usize; 9] = {
+    let mut c = [0; 9];
+    let mut i = 0;
+    while i < 9 {
+        c[i] = TABLE_I[i].out_channels;
+        i += 1;
+    }
+    c
+};
+
+/// Output (C, H, W) of each layer for a 6 x `height` x `width` input (Table I channels).
 pub fn layer_shapes(height: usize, width: usize) -> Vec<(usize, usize, usize)> {
+    layer_shapes_with(height, width, &TABLE_I_CHANNELS)
+}
+
+/// [`layer_shapes`] with other output channels (a narrower model).
+pub fn layer_shapes_with(height: usize, width: usize, channels: &[usize; 9]) -> Vec<(usize, usize, usize)> {
     let (mut h, mut w) = (height, width);
     TABLE_I
         .iter()
-        .map(|l| {
+        .zip(channels)
+        .map(|(l, &c)| {
             h = (h + 2 * l.padding - l.kernel) / l.stride + 1;
             w = (w + 2 * l.padding - l.kernel) / l.stride + 1;
-            (l.out_channels, h, w)
+            (c, h, w)
         })
         .collect()
 }
 
 /// Length of the flattened conv6 feature, the LSTM's input.
 pub fn feature_len(height: usize, width: usize) -> usize {
-    let (c, h, w) = *layer_shapes(height, width).last().expect("nine layers");
+    feature_len_with(height, width, &TABLE_I_CHANNELS)
+}
+
+pub fn feature_len_with(height: usize, width: usize, channels: &[usize; 9]) -> usize {
+    let (c, h, w) = *layer_shapes_with(height, width, channels).last().expect("nine layers");
     c * h * w
 }
 
 /// Multiply-adds x 2 of the whole encoder.
 pub fn flops(height: usize, width: usize) -> f64 {
+    flops_with(height, width, &TABLE_I_CHANNELS)
+}
+
+pub fn flops_with(height: usize, width: usize, channels: &[usize; 9]) -> f64 {
     let mut cin = 6;
     let mut total = 0.0;
-    for (l, (c, h, w)) in TABLE_I.iter().zip(layer_shapes(height, width)) {
+    for (l, (c, h, w)) in TABLE_I.iter().zip(layer_shapes_with(height, width, channels)) {
         total += 2.0 * (cin * l.kernel * l.kernel) as f64 * (c * h * w) as f64;
         cin = c;
     }
     total
+}
+
+/// The channels a model config asks for: its own, or Table I's.
+pub fn channels_of(config: &vo_io::model::ModelConfig) -> [usize; 9] {
+    config.channels.unwrap_or(TABLE_I_CHANNELS)
 }
 
 #[cfg(test)]

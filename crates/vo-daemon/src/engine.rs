@@ -36,8 +36,9 @@ impl DeepVo {
     pub fn init_tensors(config: &ModelConfig, seed: u64, perturb_batchnorm: bool) -> TensorMap {
         let mut rng = SplitMix64::new(seed);
         let mut t = TensorMap::new(format!("init(seed {seed})"));
-        Encoder::init_tensors(&mut t, config.preset, &mut rng, perturb_batchnorm);
-        let feat = vo_cnn::feature_len(config.height, config.width);
+        let channels = vo_cnn::channels_of(config);
+        Encoder::init_tensors(&mut t, config.preset, &channels, &mut rng, perturb_batchnorm);
+        let feat = vo_cnn::feature_len_with(config.height, config.width, &channels);
         PoseLstm::init_tensors(&mut t, feat, config.hidden, config.layers, &mut rng);
         t
     }
@@ -120,6 +121,7 @@ pub fn config(preset: Preset, height: usize, width: usize, hidden: usize) -> Mod
         std: [0.25; 3],
         bn_eps: 1e-5,
         leaky_slope: 0.1,
+        channels: None,
         notes: Default::default(),
     }
 }

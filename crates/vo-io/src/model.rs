@@ -58,6 +58,10 @@ pub struct ModelConfig {
     pub bn_eps: f32,
     #[serde(default = "default_slope")]
     pub leaky_slope: f32,
+    /// Output channels of conv1 … conv6 when narrower than Table I (64 … 1024), for models
+    /// small enough to bundle and fast to train; absent means Table I.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channels: Option<[usize; 9]>,
     /// Free-form provenance (training command, data, commit).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub notes: BTreeMap<String, String>,
@@ -78,6 +82,9 @@ impl ModelConfig {
         self.normalization().map_err(|e| Error::dataset(path, e.to_string()))?;
         if self.hidden == 0 || self.layers == 0 {
             return Err(Error::dataset(path, "hidden and layers must be positive"));
+        }
+        if self.channels.is_some_and(|c| c.contains(&0)) {
+            return Err(Error::dataset(path, "channels must be positive"));
         }
         Ok(())
     }

@@ -74,6 +74,44 @@ pub fn split(seq_lengths: &[usize], spec: SubsequenceSpec, seed: u64) -> Result<
     Ok(out)
 }
 
+/// Stateful training: each sequence, from a random first frame, is cut into tracks of
+/// consecutive windows of `window` frames that share their boundary frame, so a track covers
+/// every pair of its stretch exactly once and the LSTM state can be carried from one window to
+/// the next, as at inference. A track holds at most `track` frames; a last window shorter than
+/// 2 frames is dropped.
+pub fn tracks(seq_lengths: &[usize], window: usize, track: usize, seed: u64) -> Result<Vec<Vec<Subsequence>>> {
+    if window < 2 || track < window {
+        return Err(Error::Invalid(format!(
+            "tracks need window >= 2 and track >= window, got window {window}, track {track}"
+        )));
+    }
+    let mut rng = SplitMix64::new(seed);
+    let mut out = Vec::new();
+    for (sequence, &n) in seq_lengths.iter().enumerate() {
+        if n < 2 {
+            continue;
+        }
+        let mut start = rng.range_usize(0, (window - 2).min(n - 2));
+        while start + 1 < n {
+            let end = (start + track).min(n);
+            let mut t = Vec::new();
+            let mut s = start;
+            while s + 1 < end {
+                let frames = window.min(end - s);
+                t.push(Subsequence {
+                    sequence,
+                    start: s,
+                    frames,
+                });
+                s += frames - 1;
+            }
+            out.push(t);
+            start = end - 1;
+        }
+    }
+    Ok(out)
+}
+
 /// Targets of one window given its sequence's absolute poses.
 pub fn targets(poses: &[Se3], sub: &Subsequence) -> Vec<PoseVector> {
     relative_vectors(&poses[sub.start..sub.start + sub.frames])
@@ -107,6 +145,31 @@ mod tests {
         assert!(r.iter().any(|s| s.frames == 5) && r.iter().any(|s| s.frames == 7));
         assert_eq!(r, split(&[1000], SubsequenceSpec::deepvo_pytorch(), 42).unwrap());
         assert!(split(&[10], SubsequenceSpec::fixed(1, 1), 0).is_err());
+    }
+
+    #[test]
+    fn tracks_chain_windows_over_every_pair_once() {
+        let lens = [50, 3, 17];
+        for seed in 0..20 {
+            let ts = tracks(&lens, 6, 20, seed).unwrap();
+            let mut pairs = vec![Vec::new(); lens.len()];
+            for t in &ts {
+                assert!(t.iter().map(|w| w.frames - 1).sum::<usize>() <= 19);
+                for (a, b) in t.iter().zip(t.iter().skip(1)) {
+                    assert_eq!(b.start, a.start + a.frames - 1, "windows share their boundary frame");
+                }
+                for w in t {
+                    assert!((2..=6).contains(&w.frames) && w.start + w.frames <= lens[w.sequence]);
+                    pairs[w.sequence].extend(w.start..w.start + w.frames - 1);
+                }
+            }
+            for (s, p) in pairs.iter().enumerate() {
+                let first = p[0];
+                assert!(first <= 4);
+                assert_eq!(*p, (first..lens[s] - 1).collect::<Vec<_>>(), "seed {seed} sequence {s}");
+            }
+        }
+        assert!(tracks(&[10], 1, 5, 0).is_err() && tracks(&[10], 6, 5, 0).is_err());
     }
 
     #[test]

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use vo_io::Se3;
 use vo_io::dataset::SequenceDir;
 use vo_io::frame::{FrameDecoder, FrameSize, Normalization};
-use vo_io::samples::{Subsequence, SubsequenceSpec, split, targets};
+use vo_io::samples::{Subsequence, SubsequenceSpec, split, targets, tracks as cut_tracks};
 
 pub struct Sequence {
     pub dir: PathBuf,
@@ -78,20 +78,42 @@ pub struct Sample<'a> {
     pub targets: Vec<[f32; 6]>,
 }
 
+fn sample<'a>(seqs: &'a [Sequence], sub: &Subsequence) -> Sample<'a> {
+    let s = &seqs[sub.sequence];
+    Sample {
+        frames: s.frames[sub.start..sub.start + sub.frames]
+            .iter()
+            .map(|f| f.as_slice())
+            .collect(),
+        targets: targets(&s.poses, sub).iter().map(|v| v.to_f32()).collect(),
+    }
+}
+
 pub fn samples<'a>(seqs: &'a [Sequence], spec: SubsequenceSpec, seed: u64) -> Result<Vec<Sample<'a>>> {
     let lens: Vec<usize> = seqs.iter().map(|s| s.frames.len()).collect();
     let subs: Vec<Subsequence> = split(&lens, spec, seed)?;
-    Ok(subs
+    Ok(subs.iter().map(|sub| sample(seqs, sub)).collect())
+}
+
+/// Tracks of consecutive windows for stateful training (see `vo_io::samples::tracks`).
+pub fn tracks<'a>(seqs: &'a [Sequence], window: usize, track: usize, seed: u64) -> Result<Vec<Vec<Sample<'a>>>> {
+    let lens: Vec<usize> = seqs.iter().map(|s| s.frames.len()).collect();
+    Ok(cut_tracks(&lens, window, track, seed)?
         .iter()
-        .map(|sub| {
-            let s = &seqs[sub.sequence];
-            Sample {
-                frames: s.frames[sub.start..sub.start + sub.frames]
-                    .iter()
-                    .map(|f| f.as_slice())
-                    .collect(),
-                targets: targets(&s.poses, sub).iter().map(|v| v.to_f32()).collect(),
-            }
-        })
+        .map(|t| t.iter().map(|sub| sample(seqs, sub)).collect())
         .collect())
+}
+
+/// Mean training target, the output bias a fresh model starts from (so its first prediction
+/// is the mean motion rather than noise).
+pub fn mean_target(seqs: &[Sequence]) -> [f32; 6] {
+    let mut sum = [0.0f64; 6];
+    let mut n = 0.0f64;
+    for s in seqs {
+        for v in vo_io::geometry::relative_vectors(&s.poses) {
+            sum.iter_mut().zip(v.0).for_each(|(a, b)| *a += b);
+            n += 1.0;
+        }
+    }
+    sum.map(|x| (x / n.max(1.0)) as f32)
 }

@@ -44,6 +44,14 @@ struct LstmCache {
     c: Vec<f32>,
 }
 
+/// LSTM state carried from one window to the next in stateful training (no gradient flows
+/// through it: truncated back-propagation through time).
+#[derive(Clone, Debug)]
+pub struct Carry {
+    pub h: Vec<Vec<f32>>,
+    pub c: Vec<Vec<f32>>,
+}
+
 fn sigmoid(x: f32) -> f32 {
     1.0 / (1.0 + (-x).exp())
 }
@@ -115,9 +123,14 @@ impl TrainNet {
         t
     }
 
+    fn shapes(&self) -> Vec<(usize, usize, usize)> {
+        let ch: [usize; 9] = std::array::from_fn(|i| self.convs[i].cout);
+        vo_cnn::layer_shapes_with(self.height, self.width, &ch)
+    }
+
     /// Encoder activations of one pair: `acts[l]` is the output of layer l.
     fn cnn_forward(&self, pair: &[f32], scratch: &mut ConvScratch) -> Vec<Vec<f32>> {
-        let shapes = vo_cnn::layer_shapes(self.height, self.width);
+        let shapes = self.shapes();
         let (mut h, mut w) = (self.height, self.width);
         let mut acts: Vec<Vec<f32>> = Vec::with_capacity(self.convs.len());
         for (l, (c, &(co, oh, ow))) in self.convs.iter().zip(&shapes).enumerate() {
@@ -132,7 +145,7 @@ impl TrainNet {
 
     /// Backward through the encoder for one pair given d(loss)/d(feature).
     fn cnn_backward(&self, pair: &[f32], acts: &[Vec<f32>], dfeat: Vec<f32>, grads: &mut Grads) {
-        let shapes = vo_cnn::layer_shapes(self.height, self.width);
+        let shapes = self.shapes();
         let mut dy = dfeat;
         for l in (0..self.convs.len()).rev() {
             let c = &self.convs[l];
@@ -199,8 +212,29 @@ impl TrainNet {
         &self,
         frames: &[&[f32]],
         targets: &[[f32; 6]],
+        grads: Option<&mut Grads>,
+        rng: Option<&mut SplitMix64>,
+    ) -> f64 {
+        self.loss_carried(frames, targets, grads, rng, &mut self.zero_carry())
+    }
+
+    pub fn zero_carry(&self) -> Carry {
+        let (hs, nl) = (self.lstm.hidden(), self.lstm.layers.len());
+        Carry {
+            h: vec![vec![0.0; hs]; nl],
+            c: vec![vec![0.0; hs]; nl],
+        }
+    }
+
+    /// [`TrainNet::loss`] starting from the LSTM state `carry`, which it replaces with the
+    /// state after the last step.
+    pub fn loss_carried(
+        &self,
+        frames: &[&[f32]],
+        targets: &[[f32; 6]],
         mut grads: Option<&mut Grads>,
         rng: Option<&mut SplitMix64>,
+        carry: &mut Carry,
     ) -> f64 {
         let t_len = targets.len();
         assert_eq!(frames.len(), t_len + 1, "T + 1 frames for T targets");
@@ -218,8 +252,9 @@ impl TrainNet {
         let hs = self.lstm.hidden();
         let nl = self.lstm.layers.len();
         let mut caches: Vec<Vec<LstmCache>> = (0..nl).map(|_| Vec::with_capacity(t_len)).collect();
-        let mut h = vec![vec![0.0f32; hs]; nl];
-        let mut c = vec![vec![0.0f32; hs]; nl];
+        let mut h = std::mem::take(&mut carry.h);
+        let mut c = std::mem::take(&mut carry.c);
+        assert!(h.len() == nl && c.len() == nl, "carry has {} layers, the LSTM {nl}", h.len());
         let keep = 1.0 - self.dropout;
         let mut rng = rng;
         let mut masks: Vec<Vec<f32>> = Vec::with_capacity(t_len);
@@ -276,6 +311,7 @@ impl TrainNet {
             }
         }
         let loss = loss / t_len as f64;
+        *carry = Carry { h, c };
         let Some(grads) = grads else { return loss };
         // d loss / d h of the top layer at each step, through the head and the dropout mask.
         let mut dh_above: Vec<Vec<f32>> = (0..t_len)
@@ -438,5 +474,22 @@ mod tests {
         }
         println!("checked {checked} coordinates, worst relative difference {worst:.2e}");
         assert!(checked > 15, "only {checked} coordinates above the noise floor");
+    }
+
+    /// Two windows that share their boundary frame, with the state carried, compute what one
+    /// long window does: stateful training sees exactly the stream inference sees.
+    #[test]
+    fn carried_windows_equal_one_long_window() {
+        let net = tiny(5, 3);
+        let mut rng = SplitMix64::new(4);
+        let (frames, targets) = data(&mut rng, 6);
+        let fr: Vec<&[f32]> = frames.iter().map(|f| f.as_slice()).collect();
+        let whole = net.loss(&fr, &targets, None, None);
+        let mut carry = net.zero_carry();
+        let a = net.loss_carried(&fr[..4], &targets[..3], None, None, &mut carry);
+        let b = net.loss_carried(&fr[3..], &targets[3..], None, None, &mut carry);
+        assert!(((a + b) / 2.0 - whole).abs() <= 1e-6 * whole, "{a} + {b} vs {whole}");
+        let c = net.loss(&fr[3..], &targets[3..], None, None);
+        assert!((b - c).abs() > 1e-6 * c, "the carried state must matter");
     }
 }

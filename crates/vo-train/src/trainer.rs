@@ -2,7 +2,7 @@
 //! stopping, a checkpoint every epoch.
 
 use crate::data::Sample;
-use crate::net::{Grads, TrainNet};
+use crate::net::{Carry, Grads, TrainNet};
 use crate::optim::Optimizer;
 use vo_io::rng::SplitMix64;
 
@@ -31,28 +31,63 @@ pub fn evaluate(net: &TrainNet, samples: &[Sample<'_>], threads: usize) -> f64 {
     total / samples.len() as f64
 }
 
+/// Mean loss over whole tracks with the LSTM state carried from window to window, as a
+/// stream is seen at inference; one track per thread at a time.
+pub fn evaluate_tracks(net: &TrainNet, tracks: &[Vec<Sample<'_>>], threads: usize) -> f64 {
+    let n: usize = tracks.iter().map(|t| t.len()).sum();
+    if n == 0 {
+        return f64::NAN;
+    }
+    let per = tracks.len().div_ceil(threads.max(1));
+    let total: f64 = std::thread::scope(|s| {
+        tracks
+            .chunks(per)
+            .map(|chunk| {
+                s.spawn(move || {
+                    let mut sum = 0.0;
+                    for t in chunk {
+                        let mut carry = net.zero_carry();
+                        for x in t {
+                            sum += net.loss_carried(&x.frames, &x.targets, None, None, &mut carry);
+                        }
+                    }
+                    sum
+                })
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .map(|h| h.join().expect("worker"))
+            .sum()
+    });
+    total / n as f64
+}
+
 /// One optimiser step on `batch`: gradients of the samples split across threads, averaged.
 pub fn step(
     net: &mut TrainNet,
     opt: &mut Optimizer,
     batch: &[&Sample<'_>],
+    carries: &mut [Carry],
     threads: usize,
     rng: &mut SplitMix64,
 ) -> f64 {
+    assert_eq!(batch.len(), carries.len(), "one carried state per sample");
     let per = batch.len().div_ceil(threads.max(1));
     let seeds: Vec<u64> = (0..batch.len().div_ceil(per)).map(|_| rng.next_u64()).collect();
     let netr = &*net;
     let results: Vec<(f64, Grads)> = std::thread::scope(|s| {
         batch
             .chunks(per)
+            .zip(carries.chunks_mut(per))
             .zip(&seeds)
-            .map(|(chunk, seed)| {
+            .map(|((chunk, cs), seed)| {
                 s.spawn(move || {
                     let mut g = netr.zero_grads();
                     let mut r = SplitMix64::new(*seed);
                     let l: f64 = chunk
                         .iter()
-                        .map(|x| netr.loss(&x.frames, &x.targets, Some(&mut g), Some(&mut r)))
+                        .zip(cs)
+                        .map(|(x, c)| netr.loss_carried(&x.frames, &x.targets, Some(&mut g), Some(&mut r), c))
                         .sum();
                     (l, g)
                 })

@@ -66,6 +66,29 @@ enum Cmd {
         #[arg(long)]
         status_file: Option<PathBuf>,
     },
+    /// First run: render an unseen synthetic drive into a fresh camera directory at 10 Hz,
+    /// run the daemon on it with the bundled model, then print the KITTI metrics against the
+    /// drive's ground truth and write the trajectory and plots into --out.
+    Demo {
+        /// Output folder (trajectory, ground truth, plots, metrics.json, daemon.log).
+        #[arg(long, default_value = "out/demo")]
+        out: PathBuf,
+        /// Model directory [default: the bundled models/deepvo-synth].
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Frames of the drive (10 per second of driving).
+        #[arg(long, default_value_t = 600)]
+        frames: usize,
+        /// Drive seed; the bundled model was trained on seeds 1-12 and validated on 13.
+        #[arg(long, default_value_t = 2026)]
+        seed: u64,
+        /// Frames per second the camera writes (0: as fast as possible).
+        #[arg(long, default_value_t = 10.0)]
+        rate: f64,
+        /// Compute threads of the CNN and LSTM stages.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+    },
     /// Per-stage frames/s, latency p50/p99, backlog and lag of the running (or last) daemon.
     Status {
         #[arg(long)]
@@ -127,6 +150,42 @@ fn run(cli: Cli) -> Result<()> {
                 "asked the daemon of {} to swap {stage} to {implementation}",
                 p.display()
             );
+            Ok(())
+        }
+        Cmd::Demo {
+            out,
+            model,
+            frames,
+            seed,
+            rate,
+            threads,
+        } => {
+            use std::io::IsTerminal;
+            let r = vo_daemon::demo::run(&vo_daemon::demo::DemoOptions {
+                out: out.clone(),
+                model: model.unwrap_or_else(vo_daemon::demo::default_model),
+                frames,
+                seed,
+                rate_hz: rate,
+                threads,
+                progress: std::io::stderr().is_terminal(),
+            })?;
+            println!(
+                "DeepVO demo: {} frames, {:.0} m of unseen synthetic drive (seed {seed}), {:.0} s",
+                r.frames, r.path_length_m, r.seconds
+            );
+            match (r.t_rel_pct, r.r_rel_deg_per_100m) {
+                (Some(t), Some(rr)) => {
+                    println!("  t_rel      {t:.2} %  (KITTI metric, segments of 100..800 m)");
+                    println!("  r_rel      {rr:.2} deg/100m");
+                }
+                _ => println!("  t_rel      n/a (the drive is shorter than the metric's 100 m segments)"),
+            }
+            println!("  ATE rmse   {:.2} m (no alignment)", r.ate_rmse_m);
+            println!("outputs in {}:", out.display());
+            for p in &r.outputs {
+                println!("  {}", p.display());
+            }
             Ok(())
         }
         Cmd::Status { status_file, json } => {

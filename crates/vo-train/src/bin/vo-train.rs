@@ -59,6 +59,16 @@ struct Args {
     /// Frames between sub-sequence starts.
     #[arg(long, default_value_t = 3)]
     stride: usize,
+    /// Stateful training: carry the LSTM state across consecutive windows (of the largest
+    /// --seq-len) along tracks of this many frames, as inference carries it along the whole
+    /// stream; validation then runs each validation sequence as one stream. 0: independent
+    /// zero-state windows (DeepVO-pytorch).
+    #[arg(long, default_value_t = 0)]
+    carry: usize,
+    /// Divide Table I's conv channels by this (1 = the paper's network; 2 or 4 give a model
+    /// small enough to bundle and 4x or 16x cheaper to train).
+    #[arg(long, default_value_t = 1)]
+    channel_div: usize,
     #[arg(long, default_value_t = 4)]
     batch: usize,
     /// Stop after this many epochs without a better validation loss.
@@ -133,7 +143,8 @@ fn run(a: Args) -> Result<()> {
             &std::fs::read_to_string(ckpt.join("train_state.json")).context("checkpoint has no train_state.json")?,
         )?;
         let c = &st.config;
-        if (c.height, c.width, c.hidden, c.preset) != (a.height, a.width, a.hidden, a.preset) {
+        let div_ch = (a.channel_div > 1).then(|| vo_cnn::TABLE_I_CHANNELS.map(|c| c / a.channel_div));
+        if (c.height, c.width, c.hidden, c.preset, c.channels) != (a.height, a.width, a.hidden, a.preset, div_ch) {
             bail!(
                 "checkpoint {} is for {}x{} hidden {} ({:?}), not {}x{} hidden {} ({:?})",
                 ckpt.display(),
@@ -154,6 +165,13 @@ fn run(a: Args) -> Result<()> {
         let (mean, std) = data::channel_stats(&train, px);
         let mut cfg = vo_daemon::engine::config(Preset::Paper, a.height, a.width, a.hidden);
         (cfg.mean, cfg.std) = (mean, std);
+        if a.channel_div > 1 {
+            let ch = vo_cnn::TABLE_I_CHANNELS.map(|c| c / a.channel_div);
+            if ch.contains(&0) || vo_cnn::TABLE_I_CHANNELS.iter().any(|c| c % a.channel_div != 0) {
+                bail!("--channel-div {} does not divide Table I's channels (64 … 1024)", a.channel_div);
+            }
+            cfg.channels = Some(ch);
+        }
         cfg.notes
             .insert("trained_by".into(), format!("vo-train {}", env!("CARGO_PKG_VERSION")));
         cfg.notes
@@ -162,6 +180,13 @@ fn run(a: Args) -> Result<()> {
         if let Some(f) = &a.init_cnn {
             init_cnn(&mut t, f, &a.init_map)?;
         }
+        // The head starts at the mean motion (bias = mean target, weights scaled down 100x), so
+        // the first epochs refine the mean instead of unlearning a random offset.
+        let mean = data::mean_target(&train);
+        t.insert("linear.bias", vo_io::tensors::Tensor::new(vec![6], mean.to_vec()));
+        let lw = t.get("linear.weight").expect("linear.weight").clone();
+        let small = lw.data.iter().map(|w| w * 0.01).collect();
+        t.insert("linear.weight", vo_io::tensors::Tensor::new(lw.shape.clone(), small));
         let m = DeepVo::from_tensors(cfg.clone(), &mut t)?;
         let net = TrainNet::new(m.encoder, m.lstm, a.kappa, a.dropout);
         let shapes: Vec<usize> = net.params().iter().map(|(_, _, p)| p.len()).collect();
@@ -181,6 +206,8 @@ fn run(a: Args) -> Result<()> {
     data::normalise(&mut val, px, st.config.mean, st.config.std);
     let train_s = data::samples(&train, spec, a.seed)?;
     let val_s = data::samples(&val, spec, a.seed + 1)?;
+    let longest = val.iter().map(|s| s.frames.len()).max().unwrap_or(0).max(hi);
+    let val_tracks = data::tracks(&val, hi, longest, a.seed + 1)?;
     if train_s.is_empty() {
         bail!("the training set yields no sub-sequence of {} frames", spec.min_len);
     }
@@ -196,22 +223,51 @@ fn run(a: Args) -> Result<()> {
     let mut rng = SplitMix64::new(st.rng);
     while st.epoch < a.epochs {
         let t0 = Instant::now();
-        let mut order: Vec<usize> = (0..train_s.len()).collect();
-        rng.shuffle(&mut order);
-        bar.reset();
-        bar.set_length(order.len() as u64);
         let mut sum = 0.0;
         let mut seen = 0usize;
-        for chunk in order.chunks(a.batch.max(1)) {
-            let batch: Vec<&data::Sample<'_>> = chunk.iter().map(|&i| &train_s[i]).collect();
-            let l = trainer::step(&mut net, &mut st.optimizer, &batch, a.threads, &mut rng);
-            sum += l * batch.len() as f64;
-            seen += batch.len();
-            bar.set_message(format!("epoch {} loss {:.4}", st.epoch + 1, sum / seen as f64));
-            bar.inc(batch.len() as u64);
+        bar.reset();
+        let report = |l: f64, n: usize, sum: &mut f64, seen: &mut usize| {
+            *sum += l * n as f64;
+            *seen += n;
+            bar.set_message(format!("epoch {} loss {:.4}", st.epoch + 1, *sum / *seen as f64));
+            bar.inc(n as u64);
+        };
+        if a.carry == 0 {
+            let mut order: Vec<usize> = (0..train_s.len()).collect();
+            rng.shuffle(&mut order);
+            bar.set_length(order.len() as u64);
+            for chunk in order.chunks(a.batch.max(1)) {
+                let batch: Vec<&data::Sample<'_>> = chunk.iter().map(|&i| &train_s[i]).collect();
+                let mut carries = vec![net.zero_carry(); batch.len()];
+                let l = trainer::step(&mut net, &mut st.optimizer, &batch, &mut carries, a.threads, &mut rng);
+                report(l, batch.len(), &mut sum, &mut seen);
+            }
+        } else {
+            // A fresh cut every epoch (new first frames), tracks shuffled, `batch` tracks
+            // advanced side by side, each with its own carried state.
+            let mut tracks = data::tracks(&train, hi, a.carry.max(hi), rng.next_u64())?;
+            rng.shuffle(&mut tracks);
+            bar.set_length(tracks.iter().map(|t| t.len() as u64).sum());
+            for group in tracks.chunks(a.batch.max(1)) {
+                let mut carries = vec![net.zero_carry(); group.len()];
+                for k in 0..group.iter().map(|t| t.len()).max().unwrap_or(0) {
+                    let live: Vec<usize> = (0..group.len()).filter(|&i| k < group[i].len()).collect();
+                    let batch: Vec<&data::Sample<'_>> = live.iter().map(|&i| &group[i][k]).collect();
+                    let mut cs: Vec<_> = live.iter().map(|&i| carries[i].clone()).collect();
+                    let l = trainer::step(&mut net, &mut st.optimizer, &batch, &mut cs, a.threads, &mut rng);
+                    for (&i, c) in live.iter().zip(cs) {
+                        carries[i] = c;
+                    }
+                    report(l, batch.len(), &mut sum, &mut seen);
+                }
+            }
         }
         let train_loss = sum / seen as f64;
-        let val_loss = trainer::evaluate(&net, &val_s, a.threads);
+        let val_loss = if a.carry == 0 {
+            trainer::evaluate(&net, &val_s, a.threads)
+        } else {
+            trainer::evaluate_tracks(&net, &val_tracks, a.threads)
+        };
         st.epoch += 1;
         st.train_loss.push(train_loss);
         st.val_loss.push(val_loss);

@@ -1,0 +1,200 @@
+//! Soak: many synthetic frames fed at full speed through `vo-daemon run` (real processes),
+//! with the resident memory of the daemon and of each stage sampled every second. Reports
+//! RSS early vs late per process, frames/s over time, and whether anything of ours is left in
+//! /dev/shm or iceoryx2's folders afterwards. Writes the samples to `soak-rss.csv`.
+//! `cargo build --release -p vo-daemon && cargo bench -p vo-daemon --bench soak -- [FRAMES]`
+//! (default 20000; a small 64 x 64 model, so the run measures the pipeline, not the CNN).
+
+use std::collections::{BTreeMap, HashSet};
+use std::io::Write;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use vo_daemon::engine::{DeepVo, config};
+use vo_io::model::{ModelDir, Preset};
+use vo_io::synth::{Drive, SynthConfig, frame_name};
+use vo_io::tensors::StoreAs;
+
+fn names(dir: &Path) -> HashSet<String> {
+    std::fs::read_dir(dir)
+        .map(|r| r.flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect())
+        .unwrap_or_default()
+}
+
+/// Shared memory and iceoryx2's node/service folders.
+fn ipc_footprint() -> HashSet<String> {
+    let mut s: HashSet<String> = names(Path::new("/dev/shm"))
+        .into_iter()
+        .filter(|n| !n.ends_with(".global_mgmt"))
+        .map(|n| format!("shm:{n}"))
+        .collect();
+    for sub in ["nodes", "services"] {
+        let dir = std::env::temp_dir().join("iceoryx2").join(sub);
+        s.extend(names(&dir).into_iter().map(|n| format!("{sub}:{n}")));
+    }
+    s
+}
+
+fn rss_kib(pid: u32) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    s.lines()
+        .find(|l| l.starts_with("VmRSS:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
+}
+
+/// Children of `pid` named by the stage in their command line (`vo-stage --id X cnn …` → `cnn`).
+fn stages_of(pid: u32) -> Vec<(u32, String)> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
+            continue;
+        };
+        let Some(close) = stat.rfind(')') else { continue };
+        let ppid = stat[close + 2..].split_whitespace().nth(1).and_then(|s| s.parse::<u32>().ok());
+        if ppid == Some(pid) {
+            let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
+            let args: Vec<String> = cmd
+                .split(|b| *b == 0)
+                .map(|a| String::from_utf8_lossy(a).into_owned())
+                .collect();
+            let stage = args
+                .iter()
+                .find(|a| ["decode", "cnn", "lstm"].contains(&a.as_str()))
+                .cloned()
+                .unwrap_or_else(|| format!("pid {p}"));
+            out.push((p, stage));
+        }
+    }
+    out
+}
+
+fn lines(p: &Path) -> usize {
+    std::fs::read(p).map(|b| b.iter().filter(|c| **c == b'\n').count()).unwrap_or(0)
+}
+
+fn main() {
+    let n: usize = std::env::args().skip(1).find_map(|s| s.parse().ok()).unwrap_or(20000);
+    let exe = std::env::current_exe().unwrap();
+    let daemon = exe.parent().unwrap().parent().unwrap().join("vo-daemon");
+    assert!(daemon.exists(), "build first: cargo build --release -p vo-daemon");
+    let d = tempfile::tempdir().unwrap();
+    let mut cfg = config(Preset::Paper, 64, 64, 16);
+    cfg.channels = Some(vo_cnn::TABLE_I_CHANNELS.map(|c| c / 8));
+    let mdir = d.path().join("model");
+    ModelDir::write(&mdir, &cfg, &DeepVo::init_tensors(&cfg, 1, false), StoreAs::F32).unwrap();
+    // 500 distinct frames, written over and over under new names: the pipeline sees an
+    // endless drive (with a jump every 500 frames, which does not matter here).
+    let distinct = 500.min(n);
+    let drive = Drive::generate(SynthConfig {
+        width: 64,
+        height: 64,
+        frames: distinct,
+        seed: 9,
+    })
+    .unwrap();
+    let pngs: Vec<Vec<u8>> = (0..distinct)
+        .map(|k| {
+            let p = d.path().join("frame.png");
+            drive.write_png(k, &p, &mut Vec::new()).unwrap();
+            std::fs::read(&p).unwrap()
+        })
+        .collect();
+    let cam = d.path().join("cam");
+    std::fs::create_dir_all(&cam).unwrap();
+    let out = d.path().join("traj.txt");
+    let before = ipc_footprint();
+    let t0 = Instant::now();
+    let mut child = Command::new(&daemon)
+        .args(["run", "--camera-dir", cam.to_str().unwrap(), "--model", mdir.to_str().unwrap()])
+        .args(["--out", out.to_str().unwrap(), "--exit-after-idle", "5", "--threads", "1"])
+        .args(["--status-file", d.path().join("status.json").to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    // Feeder: write-then-rename at full speed, never more than 1000 frames ahead of the
+    // poses (the camera directory is the buffer; this bounds the disk, not the daemon).
+    let (cam2, out2) = (cam.clone(), out.clone());
+    let feeder = std::thread::spawn(move || {
+        for k in 0..n {
+            while k >= lines(&out2) + 1000 {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let tmp = cam2.join(format!(".{k}.tmp"));
+            std::fs::write(&tmp, &pngs[k % distinct]).unwrap();
+            std::fs::rename(&tmp, cam2.join(frame_name(k))).unwrap();
+        }
+    });
+    let csv_path = std::env::current_dir().unwrap().join("soak-rss.csv");
+    let mut csv = std::fs::File::create(&csv_path).unwrap();
+    writeln!(csv, "seconds,poses,process,rss_kib").unwrap();
+    let mut samples: BTreeMap<String, Vec<(f64, u64)>> = BTreeMap::new();
+    let mut progress: Vec<(f64, usize)> = Vec::new();
+    while child.try_wait().unwrap().is_none() {
+        std::thread::sleep(Duration::from_secs(1));
+        let t = t0.elapsed().as_secs_f64();
+        let done = lines(&out);
+        progress.push((t, done));
+        let mut procs = vec![(pid, "daemon".to_string())];
+        procs.extend(stages_of(pid));
+        for (p, name) in procs {
+            if let Some(kib) = rss_kib(p) {
+                writeln!(csv, "{t:.1},{done},{name},{kib}").unwrap();
+                samples.entry(name).or_default().push((t, kib));
+            }
+        }
+        if progress.len() % 10 == 0 {
+            eprintln!("{t:6.0} s  {done:6} poses");
+        }
+    }
+    feeder.join().unwrap();
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "daemon: {}", String::from_utf8_lossy(&o.stderr));
+    let wall = t0.elapsed().as_secs_f64();
+    let poses = lines(&out);
+    let events = lines(&out.with_extension("events.jsonl"));
+    println!("{n} frames 64x64 through the pipeline in {wall:.0} s: {poses} poses, {events} event records");
+    assert_eq!((poses, events), (n, n), "every frame exactly once");
+    // Throughput in the first and last quarter of the run (poses per second).
+    let q = progress.len() / 4;
+    if q >= 2 {
+        let rate = |a: &[(f64, usize)]| (a[a.len() - 1].1 - a[0].1) as f64 / (a[a.len() - 1].0 - a[0].0);
+        let busy: Vec<(f64, usize)> = progress.iter().copied().filter(|p| p.1 < n).collect();
+        let q = busy.len() / 4;
+        if q >= 2 {
+            println!(
+                "poses/s: first quarter {:.0}, last quarter {:.0}",
+                rate(&busy[..q]),
+                rate(&busy[busy.len() - q..])
+            );
+        }
+    }
+    println!("process   RSS MiB: first quarter median   last quarter median   max   growth");
+    for (name, s) in &samples {
+        let med = |v: &[(f64, u64)]| {
+            let mut x: Vec<u64> = v.iter().map(|p| p.1).collect();
+            x.sort();
+            x[x.len() / 2] as f64 / 1024.0
+        };
+        let q = (s.len() / 4).max(1);
+        let (a, b) = (med(&s[..q]), med(&s[s.len() - q..]));
+        let max = s.iter().map(|p| p.1).max().unwrap_or(0) as f64 / 1024.0;
+        println!(
+            "  {name:<8} {a:28.1} {b:21.1} {max:6.1} {:+7.1} %",
+            100.0 * (b - a) / a
+        );
+    }
+    let leaked: Vec<String> = ipc_footprint().difference(&before).cloned().collect();
+    println!(
+        "left in /dev/shm and iceoryx2's folders after exit: {}",
+        if leaked.is_empty() { "nothing".to_string() } else { format!("{leaked:?}") }
+    );
+    println!("RSS samples: {}", csv_path.display());
+}

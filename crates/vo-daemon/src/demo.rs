@@ -1,0 +1,234 @@
+//! `vo-daemon demo`: a synthetic drive the model never saw is rendered into a fresh camera
+//! directory frame by frame, as a camera would write it, while the daemon (real stage
+//! processes) turns it into poses; then the KITTI metrics against the drive's ground truth
+//! and the plots.
+
+use anyhow::{Context, Result, bail};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use vo_io::Se3;
+use vo_io::model::ModelDir;
+use vo_io::poses::{read_kitti, write_kitti};
+use vo_io::synth::{Drive, SynthConfig, frame_name};
+
+pub struct DemoOptions {
+    pub out: PathBuf,
+    pub model: PathBuf,
+    pub frames: usize,
+    pub seed: u64,
+    /// Frames per second the "camera" writes; 0 writes as fast as it can.
+    pub rate_hz: f64,
+    pub threads: usize,
+    /// Progress bar on a terminal.
+    pub progress: bool,
+}
+
+/// What the demo measured (also written to `metrics.json`).
+#[derive(Debug, serde::Serialize)]
+pub struct DemoReport {
+    pub frames: usize,
+    pub path_length_m: f64,
+    /// `None` when the drive is shorter than the metric's shortest segment (100 m).
+    pub t_rel_pct: Option<f64>,
+    pub r_rel_deg_per_100m: Option<f64>,
+    pub ate_rmse_m: f64,
+    pub seconds: f64,
+    pub outputs: Vec<PathBuf>,
+}
+
+/// The bundled model: `models/deepvo-synth` under the current directory, else in the source
+/// tree this binary was built from.
+pub fn default_model() -> PathBuf {
+    let rel = Path::new("models").join("deepvo-synth");
+    if rel.join("config.json").exists() {
+        return rel;
+    }
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
+}
+
+const MARKER: &str = "vo-demo.json";
+
+/// A fresh output folder: created, or emptied when an earlier demo made it (the daemon would
+/// otherwise resume after that run's last pose). Anything else is refused, not deleted.
+fn fresh_out(out: &Path) -> Result<()> {
+    if out.exists() {
+        let empty = std::fs::read_dir(out)
+            .with_context(|| format!("cannot read {}", out.display()))?
+            .next()
+            .is_none();
+        if !empty && !out.join(MARKER).exists() {
+            bail!(
+                "{} exists and was not made by vo-daemon demo; choose another --out",
+                out.display()
+            );
+        }
+        std::fs::remove_dir_all(out).with_context(|| format!("cannot clear {}", out.display()))?;
+    }
+    std::fs::create_dir_all(out.join("camera")).with_context(|| format!("cannot create {}", out.display()))
+}
+
+fn lines(p: &Path) -> usize {
+    std::fs::read(p).map(|b| b.iter().filter(|c| **c == b'\n').count()).unwrap_or(0)
+}
+
+struct Daemon(Child);
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        if matches!(self.0.try_wait(), Ok(None)) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
+pub fn run(opt: &DemoOptions) -> Result<DemoReport> {
+    let t0 = Instant::now();
+    let model = ModelDir::read(&opt.model).with_context(|| format!("cannot load the demo model {}", opt.model.display()))?;
+    if opt.frames < 2 {
+        bail!("--frames must be at least 2");
+    }
+    fresh_out(&opt.out)?;
+    std::fs::write(
+        opt.out.join(MARKER),
+        serde_json::to_string_pretty(&serde_json::json!({
+            "model": opt.model, "frames": opt.frames, "seed": opt.seed, "rate_hz": opt.rate_hz,
+        }))? + "\n",
+    )?;
+    // The camera's images are twice the model's input; the decoder resizes them, as it
+    // would a real camera's.
+    let (w, h) = (2 * model.config.width as u32, 2 * model.config.height as u32);
+    let drive = Drive::generate(SynthConfig {
+        width: w,
+        height: h,
+        frames: opt.frames,
+        seed: opt.seed,
+    })?;
+    let gt_path = opt.out.join("ground_truth.txt");
+    write_kitti(&gt_path, &drive.poses)?;
+    let cam = opt.out.join("camera");
+    let traj = opt.out.join("trajectory.txt");
+    let log = std::fs::File::create(opt.out.join("daemon.log"))?;
+    let exe = std::env::current_exe().context("cannot find the vo-daemon executable")?;
+    let mut daemon = Daemon(
+        Command::new(exe)
+            .args(["run", "--camera-dir"])
+            .arg(&cam)
+            .arg("--model")
+            .arg(&opt.model)
+            .arg("--out")
+            .arg(&traj)
+            .arg("--status-file")
+            .arg(opt.out.join("status.json"))
+            .args(["--threads", &opt.threads.to_string()])
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .context("cannot start vo-daemon run")?,
+    );
+    let bar = if opt.progress {
+        indicatif::ProgressBar::new(opt.frames as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg:<34} {bar:30} {pos}/{len} poses, eta {eta}").expect("template"),
+    );
+    tracing::info!(
+        "rendering drive seed {} ({} frames {w}x{h}) into {} at {} Hz",
+        opt.seed,
+        opt.frames,
+        cam.display(),
+        opt.rate_hz
+    );
+    let mut buf = Vec::new();
+    let start = Instant::now();
+    let died = |d: &mut Daemon| -> Result<()> {
+        if let Some(st) = d.0.try_wait()? {
+            bail!(
+                "the daemon exited early ({st}); see {}",
+                opt.out.join("daemon.log").display()
+            );
+        }
+        Ok(())
+    };
+    for k in 0..opt.frames {
+        if opt.rate_hz > 0.0 {
+            let due = start + Duration::from_secs_f64(k as f64 / opt.rate_hz);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+        }
+        // Write-then-rename, as cameras and rsync do: the daemon never sees half a file.
+        let tmp = opt.out.join("frame.png.part");
+        drive.write_png(k, &tmp, &mut buf)?;
+        std::fs::rename(&tmp, cam.join(frame_name(k)))?;
+        died(&mut daemon)?;
+        bar.set_message(format!("camera wrote frame {}", k + 1));
+        bar.set_position(lines(&traj) as u64);
+    }
+    bar.set_message("camera done, daemon finishing".to_string());
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while lines(&traj) < opt.frames {
+        died(&mut daemon)?;
+        if Instant::now() > deadline {
+            bail!("the daemon wrote {} of {} poses within 2 minutes", lines(&traj), opt.frames);
+        }
+        bar.set_position(lines(&traj) as u64);
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    bar.finish_and_clear();
+    // SIGTERM: the daemon drains (nothing is in flight now) and exits 0.
+    // SAFETY: kill(2) on our own child's pid.
+    unsafe {
+        libc::kill(daemon.0.id() as i32, libc::SIGTERM);
+    }
+    let st = daemon.0.wait()?;
+    if !st.success() {
+        bail!("the daemon exited with {st}; see {}", opt.out.join("daemon.log").display());
+    }
+    evaluate(opt, &drive.poses, &gt_path, &traj, t0)
+}
+
+fn evaluate(opt: &DemoOptions, gt: &[Se3], gt_path: &Path, traj: &Path, t0: Instant) -> Result<DemoReport> {
+    let est = read_kitti(traj)?.poses;
+    let ate = vo_eval::ape::ape(gt, &est, vo_eval::align::Alignment::None)?.stats.rmse;
+    let mut outputs = vec![traj.to_owned(), gt_path.to_owned()];
+    outputs.extend(vo_eval::plot::trajectory(
+        &opt.out.join("trajectory"),
+        &format!("vo-daemon demo: unseen synthetic drive (seed {})", opt.seed),
+        gt,
+        &[("DeepVO (bundled model)", &est)],
+    )?);
+    let (t_rel, r_rel, length) = match vo_eval::kitti::evaluate(gt, &est, gt_path) {
+        Ok(r) => {
+            outputs.extend(vo_eval::plot::error_vs_length(
+                &opt.out.join("error_vs_length"),
+                &[("DeepVO", &r)],
+            )?);
+            (Some(r.t_rel_pct), Some(r.r_rel_deg_per_100m), r.path_length_m)
+        }
+        Err(vo_eval::Error::NoSegments { .. }) => (None, None, path_length(gt)),
+        Err(e) => return Err(e.into()),
+    };
+    let report = DemoReport {
+        frames: est.len(),
+        path_length_m: length,
+        t_rel_pct: t_rel,
+        r_rel_deg_per_100m: r_rel,
+        ate_rmse_m: ate,
+        seconds: t0.elapsed().as_secs_f64(),
+        outputs,
+    };
+    let m = opt.out.join("metrics.json");
+    std::fs::write(&m, serde_json::to_string_pretty(&report)? + "\n")?;
+    Ok(report)
+}
+
+fn path_length(poses: &[Se3]) -> f64 {
+    poses
+        .windows(2)
+        .map(|w| (0..3).map(|i| (w[1].t[i] - w[0].t[i]).powi(2)).sum::<f64>().sqrt())
+        .sum()
+}
