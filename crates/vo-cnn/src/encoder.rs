@@ -154,12 +154,7 @@ impl Encoder {
     }
 
     pub fn scratch(&self) -> EncoderScratch {
-        let max = self
-            .shapes()
-            .iter()
-            .map(|(c, h, w)| c * h * w)
-            .max()
-            .unwrap_or(0);
+        let max = self.shapes().iter().map(|(c, h, w)| c * h * w).max().unwrap_or(0);
         EncoderScratch {
             a: vec![0.0; max],
             b: vec![0.0; max],

@@ -17,7 +17,11 @@ use vo_io::tensors::StoreAs;
 
 fn names(dir: &Path) -> HashSet<String> {
     std::fs::read_dir(dir)
-        .map(|r| r.flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect())
+        .map(|r| {
+            r.flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
         .unwrap_or_default()
 }
 
@@ -56,7 +60,10 @@ fn stages_of(pid: u32) -> Vec<(u32, String)> {
             continue;
         };
         let Some(close) = stat.rfind(')') else { continue };
-        let ppid = stat[close + 2..].split_whitespace().nth(1).and_then(|s| s.parse::<u32>().ok());
+        let ppid = stat[close + 2..]
+            .split_whitespace()
+            .nth(1)
+            .and_then(|s| s.parse::<u32>().ok());
         if ppid == Some(pid) {
             let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
             let args: Vec<String> = cmd
@@ -75,7 +82,9 @@ fn stages_of(pid: u32) -> Vec<(u32, String)> {
 }
 
 fn lines(p: &Path) -> usize {
-    std::fs::read(p).map(|b| b.iter().filter(|c| **c == b'\n').count()).unwrap_or(0)
+    std::fs::read(p)
+        .map(|b| b.iter().filter(|c| **c == b'\n').count())
+        .unwrap_or(0)
 }
 
 fn main() {
@@ -111,8 +120,21 @@ fn main() {
     let before = ipc_footprint();
     let t0 = Instant::now();
     let mut child = Command::new(&daemon)
-        .args(["run", "--camera-dir", cam.to_str().unwrap(), "--model", mdir.to_str().unwrap()])
-        .args(["--out", out.to_str().unwrap(), "--exit-after-idle", "5", "--threads", "1"])
+        .args([
+            "run",
+            "--camera-dir",
+            cam.to_str().unwrap(),
+            "--model",
+            mdir.to_str().unwrap(),
+        ])
+        .args([
+            "--out",
+            out.to_str().unwrap(),
+            "--exit-after-idle",
+            "5",
+            "--threads",
+            "1",
+        ])
         .args(["--status-file", d.path().join("status.json").to_str().unwrap()])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -186,15 +208,16 @@ fn main() {
         let q = (s.len() / 4).max(1);
         let (a, b) = (med(&s[..q]), med(&s[s.len() - q..]));
         let max = s.iter().map(|p| p.1).max().unwrap_or(0) as f64 / 1024.0;
-        println!(
-            "  {name:<8} {a:28.1} {b:21.1} {max:6.1} {:+7.1} %",
-            100.0 * (b - a) / a
-        );
+        println!("  {name:<8} {a:28.1} {b:21.1} {max:6.1} {:+7.1} %", 100.0 * (b - a) / a);
     }
     let leaked: Vec<String> = ipc_footprint().difference(&before).cloned().collect();
     println!(
         "left in /dev/shm and iceoryx2's folders after exit: {}",
-        if leaked.is_empty() { "nothing".to_string() } else { format!("{leaked:?}") }
+        if leaked.is_empty() {
+            "nothing".to_string()
+        } else {
+            format!("{leaked:?}")
+        }
     );
     println!("RSS samples: {}", csv_path.display());
 }

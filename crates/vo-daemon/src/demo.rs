@@ -69,7 +69,9 @@ fn fresh_out(out: &Path) -> Result<()> {
 }
 
 fn lines(p: &Path) -> usize {
-    std::fs::read(p).map(|b| b.iter().filter(|c| **c == b'\n').count()).unwrap_or(0)
+    std::fs::read(p)
+        .map(|b| b.iter().filter(|c| **c == b'\n').count())
+        .unwrap_or(0)
 }
 
 struct Daemon(Child);
@@ -85,7 +87,8 @@ impl Drop for Daemon {
 
 pub fn run(opt: &DemoOptions) -> Result<DemoReport> {
     let t0 = Instant::now();
-    let model = ModelDir::read(&opt.model).with_context(|| format!("cannot load the demo model {}", opt.model.display()))?;
+    let model =
+        ModelDir::read(&opt.model).with_context(|| format!("cannot load the demo model {}", opt.model.display()))?;
     if opt.frames < 2 {
         bail!("--frames must be at least 2");
     }
@@ -173,7 +176,11 @@ pub fn run(opt: &DemoOptions) -> Result<DemoReport> {
     while lines(&traj) < opt.frames {
         died(&mut daemon)?;
         if Instant::now() > deadline {
-            bail!("the daemon wrote {} of {} poses within 2 minutes", lines(&traj), opt.frames);
+            bail!(
+                "the daemon wrote {} of {} poses within 2 minutes",
+                lines(&traj),
+                opt.frames
+            );
         }
         bar.set_position(lines(&traj) as u64);
         std::thread::sleep(Duration::from_millis(50));
@@ -186,7 +193,10 @@ pub fn run(opt: &DemoOptions) -> Result<DemoReport> {
     }
     let st = daemon.0.wait()?;
     if !st.success() {
-        bail!("the daemon exited with {st}; see {}", opt.out.join("daemon.log").display());
+        bail!(
+            "the daemon exited with {st}; see {}",
+            opt.out.join("daemon.log").display()
+        );
     }
     evaluate(opt, &drive.poses, &gt_path, &traj, t0)
 }

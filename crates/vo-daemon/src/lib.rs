@@ -8,5 +8,6 @@ pub mod contract;
 pub mod demo;
 pub mod engine;
 pub mod link;
+pub mod stage_cli;
 pub mod stages;
 pub mod supervisor;

@@ -506,7 +506,19 @@ pub fn run_lstm(
 }
 
 /// Where the stage executables are: next to the running one.
+/// The built-in stage executable: `vo-stage` beside this one, else this executable itself
+/// (`vo-daemon stage ...`, see [`stage_command`]).
 pub fn stage_exe() -> Result<PathBuf> {
     let me = std::env::current_exe()?;
-    Ok(me.with_file_name("vo-stage"))
+    let sibling = me.with_file_name("vo-stage");
+    Ok(if sibling.is_file() { sibling } else { me })
+}
+
+/// A command that starts `exe` as a stage: the daemon's own executable needs `stage` first.
+pub fn stage_command(exe: &Path) -> std::process::Command {
+    let mut c = std::process::Command::new(exe);
+    if std::env::current_exe().is_ok_and(|me| me == exe) {
+        c.arg("stage");
+    }
+    c
 }

@@ -7,7 +7,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use std::io::Write;
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command};
+use std::process::Child;
 use std::time::{Duration, Instant};
 use vo_io::Se3;
 use vo_io::poses::{PoseFormat, TumPose, format_kitti_row, format_tum_row};
@@ -66,7 +66,7 @@ struct Stage {
 }
 
 fn spawn(exe: &Path, id: &str, args: &[String]) -> Result<Child> {
-    Command::new(exe)
+    crate::stages::stage_command(exe)
         .arg("--id")
         .arg(id)
         .args(args)

@@ -12,13 +12,20 @@ fn demo_runs_and_writes_what_it_promises() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "demo: {stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "demo: {stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     println!("{stdout}");
     let traj = vo_io::poses::read_kitti(&out.join("trajectory.txt")).unwrap();
     let gt = vo_io::poses::read_kitti(&out.join("ground_truth.txt")).unwrap();
     assert_eq!((traj.poses.len(), gt.poses.len()), (160, 160));
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
-    let t_rel = m["t_rel_pct"].as_f64().expect("a 160-frame drive is long enough for 100 m segments");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    let t_rel = m["t_rel_pct"]
+        .as_f64()
+        .expect("a 160-frame drive is long enough for 100 m segments");
     assert!(t_rel.is_finite() && t_rel > 0.0);
     assert!(stdout.contains(&format!("t_rel      {t_rel:.2} %")), "{stdout}");
     for f in ["trajectory.png", "trajectory.svg", "error_vs_length.png"] {
@@ -33,13 +40,24 @@ fn demo_runs_and_writes_what_it_promises() {
         .output()
         .unwrap();
     assert!(again.status.success());
-    assert_eq!(String::from_utf8_lossy(&again.stdout).lines().nth(1), stdout.lines().nth(1));
+    assert_eq!(
+        String::from_utf8_lossy(&again.stdout).lines().nth(1),
+        stdout.lines().nth(1)
+    );
     // A folder the demo did not make is refused, not emptied.
     let other = d.path().join("mine");
     std::fs::create_dir_all(&other).unwrap();
     std::fs::write(other.join("notes.txt"), "keep").unwrap();
     let refused = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
-        .args(["demo", "--out", other.to_str().unwrap(), "--frames", "10", "--rate", "0"])
+        .args([
+            "demo",
+            "--out",
+            other.to_str().unwrap(),
+            "--frames",
+            "10",
+            "--rate",
+            "0",
+        ])
         .output()
         .unwrap();
     assert!(!refused.status.success());

@@ -1,6 +1,7 @@
 //! Training throughput: `cargo bench -p vo-train --bench throughput -- [WIDTH HEIGHT HIDDEN
-//! THREADS STEPS]` (default the paper model at 608 x 184, hidden 1000, 2 threads). One batch of
-//! `THREADS` sub-sequences of 5 frames (4 pairs) per optimiser step, random frames.
+//! THREADS STEPS CHANNEL_DIV]` (default the paper model at 608 x 184, hidden 1000, 2 threads,
+//! Table I's channels; the demo model is `192 64 64 2 20 4`). One batch of `THREADS`
+//! sub-sequences of 5 frames (4 pairs) per optimiser step, random frames.
 
 use std::time::Instant;
 use vo_daemon::engine::{DeepVo, config};
@@ -20,7 +21,10 @@ fn main() {
         *a.get(3).unwrap_or(&2),
         *a.get(4).unwrap_or(&2),
     );
-    let cfg = config(Preset::Paper, h, w, hidden);
+    let div = *a.get(5).unwrap_or(&1);
+    let mut cfg = config(Preset::Paper, h, w, hidden);
+    let channels = vo_cnn::TABLE_I_CHANNELS.map(|c| c / div);
+    cfg.channels = (div > 1).then_some(channels);
     let mut t = DeepVo::init_tensors(&cfg, 1, false);
     let m = DeepVo::from_tensors(cfg, &mut t).unwrap();
     let feat = m.encoder.feature_len();
@@ -38,18 +42,19 @@ fn main() {
         })
         .collect();
     let batch: Vec<&Sample<'_>> = samples.iter().collect();
-    trainer::step(&mut net, &mut opt, &batch, threads, &mut rng);
+    let mut carries = vec![net.zero_carry(); batch.len()];
+    trainer::step(&mut net, &mut opt, &batch, &mut carries, threads, &mut rng);
     let t0 = Instant::now();
     for _ in 0..steps {
-        trainer::step(&mut net, &mut opt, &batch, threads, &mut rng);
+        trainer::step(&mut net, &mut opt, &batch, &mut carries, threads, &mut rng);
     }
     let secs = t0.elapsed().as_secs_f64() / steps as f64;
     let pairs = 4.0 * threads as f64;
     // Forward + backward ≈ 3x the forward FLOPs for the CNN and the LSTM input projection.
     let lstm = 2.0 * 4.0 * hidden as f64 * (feat + 3 * hidden) as f64;
-    let gflop = pairs * 3.0 * (vo_cnn::flops(h, w) + lstm) / 1e9;
+    let gflop = pairs * 3.0 * (vo_cnn::flops_with(h, w, &channels) + lstm) / 1e9;
     println!(
-        "train {w}x{h} hidden {hidden}, {threads} threads: {:.2} s per step of {threads} sub-sequences ({:.2} samples/s, {:.2} frame pairs/s), {:.1} GFLOP/s",
+        "train {w}x{h} channels / {div}, hidden {hidden}, {threads} threads: {:.2} s per step of {threads} sub-sequences ({:.2} samples/s, {:.2} frame pairs/s), {:.1} GFLOP/s",
         secs,
         threads as f64 / secs,
         pairs / secs,

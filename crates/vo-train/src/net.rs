@@ -254,7 +254,11 @@ impl TrainNet {
         let mut caches: Vec<Vec<LstmCache>> = (0..nl).map(|_| Vec::with_capacity(t_len)).collect();
         let mut h = std::mem::take(&mut carry.h);
         let mut c = std::mem::take(&mut carry.c);
-        assert!(h.len() == nl && c.len() == nl, "carry has {} layers, the LSTM {nl}", h.len());
+        assert!(
+            h.len() == nl && c.len() == nl,
+            "carry has {} layers, the LSTM {nl}",
+            h.len()
+        );
         let keep = 1.0 - self.dropout;
         let mut rng = rng;
         let mut masks: Vec<Vec<f32>> = Vec::with_capacity(t_len);

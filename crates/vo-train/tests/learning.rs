@@ -1,10 +1,10 @@
-//! DeepVO learns: trained by `vo-train` on synthetic drives (three seeds), validated on a
-//! fourth, evaluated on a fifth it never saw. Validation loss must fall below half its
-//! first-epoch value. The held-out KITTI t_rel and that of a baseline predicting the training
-//! set's mean relative pose at every step are printed; with the 4 epochs that fit in CI the
-//! model does not beat that baseline yet (measured: 89.7 % vs 66.3 %), so that comparison is
-//! reported, not asserted, until training is fast enough to run longer here. Also: bad input
-//! gives clear errors.
+//! DeepVO learns: trained by `vo-train` on synthetic drives (four seeds), validated on two
+//! others, evaluated on one more it never saw. A narrow model (Table I's channels / 4, hidden 32)
+//! keeps it inside CI's minutes: windows first, then the LSTM state carried along tracks, as
+//! inference carries it. Asserted: validation loss below half its first-epoch value (the head
+//! starts at the mean motion, so that is learning, not unlearning an offset), and on the
+//! held-out drive a lower KITTI t_rel than a baseline that predicts the training set's mean
+//! relative pose at every step. Also: bad input gives clear errors.
 
 use std::path::Path;
 use std::process::Command;
@@ -30,48 +30,39 @@ fn t_rel(gt: &[Se3], est: &[Se3]) -> f64 {
 }
 
 #[test]
-fn learns_on_synthetic_drives_and_reports_the_mean_motion_baseline() {
+fn learns_on_synthetic_drives_and_beats_the_mean_motion_baseline() {
     let d = tempfile::tempdir().unwrap();
-    for s in 1..=5 {
-        render(&d.path().join(format!("d{s}")), s, if s == 5 { 200 } else { 120 });
+    let train_seeds = [1u64, 2, 3, 4];
+    for s in 1..=7 {
+        render(&d.path().join(format!("d{s}")), s, if s == 6 { 250 } else { 150 });
     }
     let p = |s: &str| d.path().join(s).to_str().unwrap().to_owned();
     let out = d.path().join("model");
-    let train = format!("{},{},{}", p("d1"), p("d2"), p("d3"));
+    let train = train_seeds.map(|s| p(&format!("d{s}"))).join(",");
     let st = Command::new(env!("CARGO_BIN_EXE_vo-train"))
+        .args(["--train", &train, "--val", &format!("{},{}", p("d5"), p("d7"))])
+        .args(["--height", "64", "--width", "192"])
+        .args(["--hidden", "32", "--channel-div", "4", "--out", out.to_str().unwrap()])
         .args([
-            "--train",
-            &train,
-            "--val",
-            &p("d4"),
-            "--height",
-            "64",
-            "--width",
-            "192",
-            "--hidden",
-            "32",
-        ])
-        .args([
-            "--epochs",
-            "4",
-            "--out",
-            out.to_str().unwrap(),
             "--optimizer",
             "adam",
             "--lr",
-            "0.0005",
-        ])
-        .args([
+            "0.0002",
             "--dropout",
             "0",
-            "--seq-len",
-            "5",
-            "--stride",
-            "4",
             "--batch",
-            "4",
-            "--seed",
-            "7",
+            "8",
+        ])
+        .args(["--seq-len", "5-7", "--stride", "3", "--seed", "7"])
+        .args([
+            "--warmup-epochs",
+            "6",
+            "--carry",
+            "100",
+            "--epochs",
+            "16",
+            "--patience",
+            "16",
         ])
         .output()
         .unwrap();
@@ -92,9 +83,10 @@ fn learns_on_synthetic_drives_and_reports_the_mean_motion_baseline() {
     assert!(best < 0.5 * val[0], "validation loss {val:?}");
     assert!(out.join("loss.png").exists() && out.join("checkpoint/train_state.json").exists());
 
-    // Held-out drive through the trained model (the in-process engine that vo-infer runs).
+    // Held-out drive through the trained model (the in-process engine that vo-infer runs),
+    // the LSTM state carried over the whole drive.
     let model = DeepVo::load(&out).unwrap();
-    let seq = SequenceDir::open(&d.path().join("d5"), None).unwrap();
+    let seq = SequenceDir::open(&d.path().join("d6"), None).unwrap();
     let mut dec = model.decoder().unwrap();
     let mut stream = Stream::new(&model, 2);
     let mut frame = vec![0.0; model.frame_size().unwrap().frame_len()];
@@ -110,14 +102,12 @@ fn learns_on_synthetic_drives_and_reports_the_mean_motion_baseline() {
     // Baseline: the mean relative pose of the training drives, every step.
     let mut mean = [0.0f64; 6];
     let mut n = 0.0;
-    for s in 1..=3 {
-        for v in relative_vectors(
-            SequenceDir::open(&d.path().join(format!("d{s}")), None)
-                .unwrap()
-                .poses
-                .as_ref()
-                .unwrap(),
-        ) {
+    for s in train_seeds {
+        let poses = SequenceDir::open(&d.path().join(format!("d{s}")), None)
+            .unwrap()
+            .poses
+            .unwrap();
+        for v in relative_vectors(&poses) {
             mean.iter_mut().zip(v.0).for_each(|(m, x)| *m += x);
             n += 1.0;
         }
@@ -125,8 +115,11 @@ fn learns_on_synthetic_drives_and_reports_the_mean_motion_baseline() {
     let mean = PoseVector(mean.map(|x| x / n));
     let base = integrate_vectors(Se3::IDENTITY, &vec![mean; gt.len() - 1]);
     let (ours, baseline) = (t_rel(&gt, &est), t_rel(&gt, &base));
-    println!("held-out drive (seed 5, 200 frames): t_rel model {ours:.2} %, mean-motion baseline {baseline:.2} %");
-    assert!(ours.is_finite() && baseline.is_finite());
+    println!("held-out drive (seed 6, 250 frames): t_rel model {ours:.2} %, mean-motion baseline {baseline:.2} %");
+    assert!(
+        ours < baseline,
+        "t_rel {ours:.2} % is not below the baseline's {baseline:.2} %"
+    );
 }
 
 #[test]

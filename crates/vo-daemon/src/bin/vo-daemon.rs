@@ -99,6 +99,13 @@ enum Cmd {
 }
 
 fn main() {
+    // `vo-daemon stage ...` is `vo-stage ...` (not in --help): the daemon's fallback when the
+    // vo-stage binary was not built next to it.
+    let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    if args.get(1).is_some_and(|a| a == "stage") {
+        args.remove(1);
+        std::process::exit(vo_daemon::stage_cli::main(args));
+    }
     vo_io::logging::init();
     if let Err(e) = run(Cli::parse()) {
         eprintln!("vo-daemon: error: {e:#}");

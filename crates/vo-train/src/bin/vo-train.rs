@@ -65,6 +65,10 @@ struct Args {
     /// zero-state windows (DeepVO-pytorch).
     #[arg(long, default_value_t = 0)]
     carry: usize,
+    /// With --carry: train this many epochs on independent windows first (the CNN learns
+    /// motion faster there), then carry the state (the LSTM learns to run on a stream).
+    #[arg(long, default_value_t = 0)]
+    warmup_epochs: usize,
     /// Divide Table I's conv channels by this (1 = the paper's network; 2 or 4 give a model
     /// small enough to bundle and 4x or 16x cheaper to train).
     #[arg(long, default_value_t = 1)]
@@ -99,6 +103,10 @@ struct TrainState {
     optimizer: Optimizer,
     rng: u64,
     config: ModelConfig,
+    /// --carry of the run that wrote this state: validation losses of the two modes measure
+    /// different things (windows vs whole streams), so a change restarts the best-model search.
+    #[serde(default)]
+    carry: usize,
 }
 
 fn main() {
@@ -168,7 +176,10 @@ fn run(a: Args) -> Result<()> {
         if a.channel_div > 1 {
             let ch = vo_cnn::TABLE_I_CHANNELS.map(|c| c / a.channel_div);
             if ch.contains(&0) || vo_cnn::TABLE_I_CHANNELS.iter().any(|c| c % a.channel_div != 0) {
-                bail!("--channel-div {} does not divide Table I's channels (64 … 1024)", a.channel_div);
+                bail!(
+                    "--channel-div {} does not divide Table I's channels (64 … 1024)",
+                    a.channel_div
+                );
             }
             cfg.channels = Some(ch);
         }
@@ -198,6 +209,7 @@ fn run(a: Args) -> Result<()> {
             val_loss: Vec::new(),
             optimizer: Optimizer::new(a.optimizer, a.lr, &shapes),
             rng: a.seed ^ 0x5EED,
+            carry: 0,
             config: cfg,
         };
         (net, st)
@@ -222,6 +234,20 @@ fn run(a: Args) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
     let mut rng = SplitMix64::new(st.rng);
     while st.epoch < a.epochs {
+        let carry = if st.epoch < a.warmup_epochs { 0 } else { a.carry };
+        if st.carry != carry {
+            tracing::info!(
+                "epoch {}: --carry {carry} (was {}); validation now measures {}, so the best model is chosen afresh",
+                st.epoch + 1,
+                st.carry,
+                if carry == 0 {
+                    "independent windows"
+                } else {
+                    "whole streams"
+                }
+            );
+            (st.carry, st.best_val, st.bad_epochs) = (carry, f64::INFINITY, 0);
+        }
         let t0 = Instant::now();
         let mut sum = 0.0;
         let mut seen = 0usize;
@@ -232,7 +258,7 @@ fn run(a: Args) -> Result<()> {
             bar.set_message(format!("epoch {} loss {:.4}", st.epoch + 1, *sum / *seen as f64));
             bar.inc(n as u64);
         };
-        if a.carry == 0 {
+        if carry == 0 {
             let mut order: Vec<usize> = (0..train_s.len()).collect();
             rng.shuffle(&mut order);
             bar.set_length(order.len() as u64);
@@ -245,7 +271,7 @@ fn run(a: Args) -> Result<()> {
         } else {
             // A fresh cut every epoch (new first frames), tracks shuffled, `batch` tracks
             // advanced side by side, each with its own carried state.
-            let mut tracks = data::tracks(&train, hi, a.carry.max(hi), rng.next_u64())?;
+            let mut tracks = data::tracks(&train, hi, carry.max(hi), rng.next_u64())?;
             rng.shuffle(&mut tracks);
             bar.set_length(tracks.iter().map(|t| t.len() as u64).sum());
             for group in tracks.chunks(a.batch.max(1)) {
@@ -263,7 +289,7 @@ fn run(a: Args) -> Result<()> {
             }
         }
         let train_loss = sum / seen as f64;
-        let val_loss = if a.carry == 0 {
+        let val_loss = if carry == 0 {
             trainer::evaluate(&net, &val_s, a.threads)
         } else {
             trainer::evaluate_tracks(&net, &val_tracks, a.threads)
@@ -284,13 +310,13 @@ fn run(a: Args) -> Result<()> {
         rng = SplitMix64::new(st.rng);
         ModelDir::write(&ckpt, &st.config, &net.to_tensors(), StoreAs::F32)?;
         std::fs::write(ckpt.join("train_state.json"), serde_json::to_string(&st)?)?;
-        write_curve(&a.out, &st, secs, train_s.len())?;
+        write_curve(&a.out, &st, secs, seen)?;
         bar.suspend(|| {
             tracing::info!(
                 "epoch {}: train {train_loss:.5}, val {val_loss:.5}{} ({secs:.1} s, {:.1} samples/s)",
                 st.epoch,
                 if improved { " (best)" } else { "" },
-                train_s.len() as f64 / secs
+                seen as f64 / secs
             )
         });
         if st.bad_epochs >= a.patience {
@@ -313,7 +339,7 @@ fn write_curve(out: &Path, st: &TrainState, secs: f64, n: usize) -> Result<()> {
         .truncate(new)
         .open(&csv)?;
     if new {
-        writeln!(f, "epoch,train_loss,val_loss,seconds,samples_per_s")?;
+        writeln!(f, "epoch,train_loss,val_loss,seconds,windows_per_s")?;
     }
     writeln!(
         f,
