@@ -35,15 +35,22 @@ fn check(preset: Preset, height: usize, width: usize, hidden: usize, steps: usiz
 }
 
 fn check_with(cfg: vo_io::model::ModelConfig, steps: usize) {
-    let (preset, height, width, hidden) = (cfg.preset, cfg.height, cfg.width, cfg.hidden);
-    let Some(py) = python_with("onnxruntime, onnx, safetensors, numpy") else {
-        return;
-    };
     let d = tempfile::tempdir().unwrap();
     let tensors = DeepVo::init_tensors(&cfg, 42, true);
     let mdir = d.path().join("model");
     ModelDir::write(&mdir, &cfg, &tensors, StoreAs::F32).unwrap();
+    check_dir(&mdir, steps);
+}
+
+fn check_dir(mdir: &std::path::Path, steps: usize) {
+    let Some(py) = python_with("onnxruntime, onnx, safetensors, numpy") else {
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    let mdir = mdir.to_path_buf();
     let model = DeepVo::load(&mdir).unwrap();
+    let c = &model.config;
+    let (preset, height, width, hidden) = (c.preset, c.height, c.width, c.hidden);
     let mut rng = SplitMix64::new(7);
     let n = model.encoder.input_len();
     let pairs: Vec<f32> = (0..steps * n).map(|_| rng.range(-1.5, 1.5) as f32).collect();
@@ -110,6 +117,12 @@ fn narrow_channels() {
     let mut cfg = config(Preset::Paper, 64, 192, 16);
     cfg.channels = Some(vo_cnn::TABLE_I_CHANNELS.map(|c| c / 4));
     check_with(cfg, 3);
+}
+
+/// The trained model the repository ships (real weights, not an initialisation).
+#[test]
+fn bundled_demo_model() {
+    check_dir(&root().join("models/deepvo-synth"), 4);
 }
 
 #[test]

@@ -5,39 +5,16 @@
 //! `cargo build --release -p vo-daemon && cargo bench -p vo-daemon --bench soak -- [FRAMES]`
 //! (default 20000; a small 64 x 64 model, so the run measures the pipeline, not the CNN).
 
-use std::collections::{BTreeMap, HashSet};
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use vo_daemon::engine::{DeepVo, config};
+use vo_daemon::link::ipc_footprint;
 use vo_io::model::{ModelDir, Preset};
 use vo_io::synth::{Drive, SynthConfig, frame_name};
 use vo_io::tensors::StoreAs;
-
-fn names(dir: &Path) -> HashSet<String> {
-    std::fs::read_dir(dir)
-        .map(|r| {
-            r.flatten()
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .collect()
-        })
-        .unwrap_or_default()
-}
-
-/// Shared memory and iceoryx2's node/service folders.
-fn ipc_footprint() -> HashSet<String> {
-    let mut s: HashSet<String> = names(Path::new("/dev/shm"))
-        .into_iter()
-        .filter(|n| !n.ends_with(".global_mgmt"))
-        .map(|n| format!("shm:{n}"))
-        .collect();
-    for sub in ["nodes", "services"] {
-        let dir = std::env::temp_dir().join("iceoryx2").join(sub);
-        s.extend(names(&dir).into_iter().map(|n| format!("{sub}:{n}")));
-    }
-    s
-}
 
 fn rss_kib(pid: u32) -> Option<u64> {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;

@@ -33,6 +33,9 @@ pub struct DemoReport {
     pub t_rel_pct: Option<f64>,
     pub r_rel_deg_per_100m: Option<f64>,
     pub ate_rmse_m: f64,
+    /// From the file's rename into the camera folder to its pose written (ms): p50, p99, max.
+    /// Includes the decode stage's settle wait (100 ms by default).
+    pub arrival_to_pose_ms: [f64; 3],
     pub seconds: f64,
     pub outputs: Vec<PathBuf>,
 }
@@ -146,6 +149,7 @@ pub fn run(opt: &DemoOptions) -> Result<DemoReport> {
         opt.rate_hz
     );
     let mut buf = Vec::new();
+    let mut arrived_ns = Vec::with_capacity(opt.frames);
     let start = Instant::now();
     let died = |d: &mut Daemon| -> Result<()> {
         if let Some(st) = d.0.try_wait()? {
@@ -167,6 +171,7 @@ pub fn run(opt: &DemoOptions) -> Result<DemoReport> {
         let tmp = opt.out.join("frame.png.part");
         drive.write_png(k, &tmp, &mut buf)?;
         std::fs::rename(&tmp, cam.join(frame_name(k)))?;
+        arrived_ns.push(unix_ns());
         died(&mut daemon)?;
         bar.set_message(format!("camera wrote frame {}", k + 1));
         bar.set_position(lines(&traj) as u64);
@@ -198,10 +203,46 @@ pub fn run(opt: &DemoOptions) -> Result<DemoReport> {
             opt.out.join("daemon.log").display()
         );
     }
-    evaluate(opt, &drive.poses, &gt_path, &traj, t0)
+    let latency = arrival_to_pose(&traj.with_extension("events.jsonl"), &arrived_ns)?;
+    evaluate(opt, &drive.poses, &gt_path, &traj, latency, t0)
 }
 
-fn evaluate(opt: &DemoOptions, gt: &[Se3], gt_path: &Path, traj: &Path, t0: Instant) -> Result<DemoReport> {
+fn unix_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
+/// p50, p99 and max of (pose written − file renamed into place), from the event log.
+fn arrival_to_pose(events: &Path, arrived_ns: &[u64]) -> Result<[f64; 3]> {
+    let text = std::fs::read_to_string(events).with_context(|| format!("cannot read {}", events.display()))?;
+    let mut ms: Vec<f64> = Vec::new();
+    for line in text.lines() {
+        let v: serde_json::Value =
+            serde_json::from_str(line).with_context(|| format!("{}: bad event line", events.display()))?;
+        if let (Some(k), Some(w)) = (v["frame"].as_u64(), v["written_ns"].as_u64())
+            && let Some(a) = arrived_ns.get(k as usize)
+        {
+            ms.push(w.saturating_sub(*a) as f64 / 1e6);
+        }
+    }
+    if ms.is_empty() {
+        bail!("{}: no timed events", events.display());
+    }
+    ms.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
+    let q = |p: f64| ms[((ms.len() - 1) as f64 * p).round() as usize];
+    Ok([q(0.5), q(0.99), ms[ms.len() - 1]])
+}
+
+fn evaluate(
+    opt: &DemoOptions,
+    gt: &[Se3],
+    gt_path: &Path,
+    traj: &Path,
+    arrival_to_pose_ms: [f64; 3],
+    t0: Instant,
+) -> Result<DemoReport> {
     let est = read_kitti(traj)?.poses;
     let ate = vo_eval::ape::ape(gt, &est, vo_eval::align::Alignment::None)?.stats.rmse;
     let mut outputs = vec![traj.to_owned(), gt_path.to_owned()];
@@ -228,6 +269,7 @@ fn evaluate(opt: &DemoOptions, gt: &[Se3], gt_path: &Path, traj: &Path, t0: Inst
         t_rel_pct: t_rel,
         r_rel_deg_per_100m: r_rel,
         ate_rmse_m: ate,
+        arrival_to_pose_ms,
         seconds: t0.elapsed().as_secs_f64(),
         outputs,
     };

@@ -30,6 +30,31 @@ pub fn node(name: &str, handle_signals: bool) -> Result<Node> {
         .map_err(|e| anyhow!("cannot create iceoryx2 node {name}: {e:?}"))
 }
 
+/// What iceoryx2 has on disk: shared-memory segments (`shm:NAME`, less the global management
+/// segment) and its node and service folders (`nodes:NAME`, `services:NAME`). Two snapshots
+/// around a run show what it left behind.
+pub fn ipc_footprint() -> std::collections::HashSet<String> {
+    fn names(dir: &std::path::Path) -> Vec<String> {
+        std::fs::read_dir(dir)
+            .map(|r| {
+                r.flatten()
+                    .map(|e| e.file_name().to_string_lossy().into_owned())
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+    let mut s: std::collections::HashSet<String> = names(std::path::Path::new("/dev/shm"))
+        .into_iter()
+        .filter(|n| !n.ends_with(".global_mgmt"))
+        .map(|n| format!("shm:{n}"))
+        .collect();
+    for sub in ["nodes", "services"] {
+        let dir = std::env::temp_dir().join("iceoryx2").join(sub);
+        s.extend(names(&dir).into_iter().map(|n| format!("{sub}:{n}")));
+    }
+    s
+}
+
 fn service_name(s: &str) -> Result<ServiceName> {
     ServiceName::new(s).map_err(|e| anyhow!("service name {s:?}: {e:?}"))
 }

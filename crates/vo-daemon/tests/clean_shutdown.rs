@@ -4,37 +4,9 @@
 mod common;
 
 use common::{daemon, drive, finish, vo_infer};
-use std::collections::HashSet;
-use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
-
-fn entries(dir: &Path) -> HashSet<String> {
-    std::fs::read_dir(dir)
-        .map(|r| {
-            r.flatten()
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .collect()
-        })
-        .unwrap_or_default()
-}
-
-/// What iceoryx2 leaves on disk: shared memory and its node/service folders.
-fn ipc_footprint() -> HashSet<String> {
-    let mut s: HashSet<String> = entries(Path::new("/dev/shm"))
-        .into_iter()
-        .filter(|n| !n.ends_with(".global_mgmt"))
-        .map(|n| format!("shm:{n}"))
-        .collect();
-    for sub in ["nodes", "services"] {
-        s.extend(
-            entries(&std::env::temp_dir().join("iceoryx2").join(sub))
-                .into_iter()
-                .map(|n| format!("{sub}:{n}")),
-        );
-    }
-    s
-}
+use vo_daemon::link::ipc_footprint;
 
 #[test]
 fn pipeline_equals_vo_infer_and_leaves_nothing_behind() {

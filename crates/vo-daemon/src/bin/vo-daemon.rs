@@ -189,6 +189,10 @@ fn run(cli: Cli) -> Result<()> {
                 _ => println!("  t_rel      n/a (the drive is shorter than the metric's 100 m segments)"),
             }
             println!("  ATE rmse   {:.2} m (no alignment)", r.ate_rmse_m);
+            let [p50, p99, max] = r.arrival_to_pose_ms;
+            println!(
+                "  latency    file in camera folder -> pose written: p50 {p50:.0} ms, p99 {p99:.0} ms, max {max:.0} ms (incl. the 100 ms settle wait)"
+            );
             println!("outputs in {}:", out.display());
             for p in &r.outputs {
                 println!("  {}", p.display());
