@@ -2,8 +2,10 @@
 //! with the resident memory of the daemon and of each stage sampled every second. Reports
 //! RSS early vs late per process, frames/s over time, and whether anything of ours is left in
 //! /dev/shm or iceoryx2's folders afterwards. Writes the samples to `soak-rss.csv`.
-//! `cargo build --release -p vo-daemon && cargo bench -p vo-daemon --bench soak -- [FRAMES]`
-//! (default 20000; a small 64 x 64 model, so the run measures the pipeline, not the CNN).
+//! `cargo build --release -p vo-daemon && cargo bench -p vo-daemon --bench soak -- [FRAMES]
+//! [ring]` (default 20000; a small 64 x 64 model, so the run measures the pipeline, not the
+//! CNN). `ring`: the feeder deletes frames once they have a pose, as a camera ring buffer
+//! would, so the directory stays small and any growth left is the pipeline's own.
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -66,6 +68,7 @@ fn lines(p: &Path) -> usize {
 
 fn main() {
     let n: usize = std::env::args().skip(1).find_map(|s| s.parse().ok()).unwrap_or(20000);
+    let ring = std::env::args().any(|a| a == "ring");
     let exe = std::env::current_exe().unwrap();
     let daemon = exe.parent().unwrap().parent().unwrap().join("vo-daemon");
     assert!(daemon.exists(), "build first: cargo build --release -p vo-daemon");
@@ -122,9 +125,20 @@ fn main() {
     // poses (the camera directory is the buffer; this bounds the disk, not the daemon).
     let (cam2, out2) = (cam.clone(), out.clone());
     let feeder = std::thread::spawn(move || {
+        let (mut posed, mut deleted) = (0, 0);
         for k in 0..n {
-            while k >= lines(&out2) + 1000 {
+            // Counting the trajectory's lines costs a read of it: only every 250 frames.
+            while k >= posed + 1000 || (k % 250 == 0 && k > 0) {
+                posed = lines(&out2);
+                if k < posed + 1000 {
+                    break;
+                }
                 std::thread::sleep(Duration::from_millis(20));
+            }
+            // Keep the last posed frame: a restart would decode it again as context.
+            while ring && deleted + 1 < posed {
+                std::fs::remove_file(cam2.join(frame_name(deleted))).unwrap();
+                deleted += 1;
             }
             let tmp = cam2.join(format!(".{k}.tmp"));
             std::fs::write(&tmp, &pngs[k % distinct]).unwrap();
@@ -159,7 +173,14 @@ fn main() {
     let wall = t0.elapsed().as_secs_f64();
     let poses = lines(&out);
     let events = lines(&out.with_extension("events.jsonl"));
-    println!("{n} frames 64x64 through the pipeline in {wall:.0} s: {poses} poses, {events} event records");
+    println!(
+        "{n} frames 64x64 through the pipeline in {wall:.0} s{}: {poses} poses, {events} event records",
+        if ring {
+            " (ring buffer: frames deleted once posed)"
+        } else {
+            " (all frames kept in the camera directory)"
+        }
+    );
     assert_eq!((poses, events), (n, n), "every frame exactly once");
     // Throughput in the first and last quarter of the run (poses per second).
     let q = progress.len() / 4;

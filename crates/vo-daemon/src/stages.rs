@@ -147,23 +147,43 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
         tracing::info!("decode: resuming at frame {frame} ({} files done)", done.len());
     }
     let mut stopping = false;
+    // The directory is listed again only when its mtime moved (a file was created, renamed or
+    // removed), while files wait to settle, or every 500 ms (file systems with coarse mtimes):
+    // a camera directory of 100 000 files is not re-read every 15 ms.
+    let mut listed: Option<(std::time::SystemTime, Instant)> = None;
     while !stopping {
         if node.wait(Duration::from_millis(15)).is_err() || stop_requested() {
             stopping = true; // drain what is complete, then end the stream
         }
+        let dir_mtime = std::fs::metadata(camera).and_then(|m| m.modified()).ok();
+        let unchanged = matches!((listed, dir_mtime), (Some((m, t)), Some(now))
+            if m == now && t.elapsed() < Duration::from_millis(500));
+        if unchanged && pending.is_empty() && !stopping {
+            continue;
+        }
+        listed = dir_mtime.map(|m| (m, Instant::now()));
         let mut ready = Vec::new();
         let entries = std::fs::read_dir(camera).with_context(|| format!("cannot list {}", camera.display()))?;
         let mut refused: Vec<(String, String)> = Vec::new();
+        // Names still in the directory: `done` forgets the others, so a camera folder whose
+        // old files are removed (a ring buffer) keeps decode's memory flat over days.
+        let mut present: HashSet<String> = HashSet::with_capacity(done.len() + 16);
         for e in entries.flatten() {
             let raw = e.file_name();
             let Some(name) = raw.to_str().map(str::to_owned) else {
                 let lossy = raw.to_string_lossy().into_owned();
-                if done.insert(format!("\0{lossy}")) {
+                let key = format!("\0{lossy}");
+                present.insert(key.clone());
+                if done.insert(key) {
                     refused.push((lossy, "file name is not valid UTF-8: skipped".into()));
                 }
                 continue;
             };
-            if !is_image_name(&name) || done.contains(&name) {
+            if !is_image_name(&name) {
+                continue;
+            }
+            present.insert(name.clone());
+            if done.contains(&name) {
                 continue;
             }
             let Ok(link) = std::fs::symlink_metadata(e.path()) else {
@@ -203,6 +223,9 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
                 ready.push((name, meta));
             }
         }
+        done.retain(|n| present.contains(n));
+        pending.retain(|n, _| present.contains(n));
+        drop(present);
         refused.sort_by(|a, b| natural_cmp(&a.0, &b.0));
         for (name, why) in refused {
             tracing::warn!("decode: {name}: {why}");

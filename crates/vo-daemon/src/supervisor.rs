@@ -328,8 +328,8 @@ fn sink_loop(
         out: opt.out.display().to_string(),
         ..Default::default()
     };
-    let mut lat: Vec<f64> = Vec::new();
-    let mut stage_ms: [Vec<f64>; 3] = Default::default();
+    let mut lat = Recent::default();
+    let mut stage_ms: [Recent; 3] = Default::default();
     let started = Instant::now();
     let mut last_status = Instant::now() - Duration::from_secs(10);
     loop {
@@ -438,16 +438,36 @@ fn sink_loop(
     }
 }
 
+/// The last [`Recent::KEEP`] values of a timing and how many there were in all: status
+/// percentiles are over recent frames, and a daemon that runs for days keeps flat memory.
+#[derive(Default)]
+struct Recent {
+    values: std::collections::VecDeque<f64>,
+    count: u64,
+}
+
+impl Recent {
+    const KEEP: usize = 200;
+
+    fn push(&mut self, v: f64) {
+        if self.values.len() == Self::KEEP {
+            self.values.pop_front();
+        }
+        self.values.push_back(v);
+        self.count += 1;
+    }
+}
+
 fn write_status(
     opt: &RunOptions,
     st: &mut Status,
-    lat: &[f64],
-    stage_ms: &[Vec<f64>; 3],
+    lat: &Recent,
+    stage_ms: &[Recent; 3],
     started: Instant,
     stages: &[Stage],
 ) {
-    let tail = |v: &[f64]| v[v.len().saturating_sub(200)..].to_vec();
-    st.files_in_camera_dir = vo_io::dataset::list_images(&opt.camera_dir).map_or(0, |v| v.len() as u64);
+    let tail = |r: &Recent| r.values.iter().copied().collect::<Vec<f64>>();
+    st.files_in_camera_dir = vo_io::dataset::count_images(&opt.camera_dir).map_or(0, |n| n as u64);
     st.lag_files = st.files_in_camera_dir.saturating_sub(st.frames_written + st.errors);
     st.end_to_end_latency_ms_p50 = percentile(&tail(lat), 0.5);
     st.end_to_end_latency_ms_p99 = percentile(&tail(lat), 0.99);
@@ -458,7 +478,7 @@ fn write_status(
         .map(|(name, v)| StageStatus {
             stage: name.to_string(),
             pid: stages.iter().find(|s| s.name == *name).map_or(0, |s| s.child.id()),
-            frames_per_s: v.len() as f64 / elapsed,
+            frames_per_s: v.count as f64 / elapsed,
             latency_ms_p50: percentile(&tail(v), 0.5),
             latency_ms_p99: percentile(&tail(v), 0.99),
         })

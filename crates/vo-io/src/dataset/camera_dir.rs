@@ -13,6 +13,20 @@ pub fn is_image_name(name: &str) -> bool {
     lower.ends_with(".png") || lower.ends_with(".jpg") || lower.ends_with(".jpeg")
 }
 
+/// How many images [`list_images`] would return, without building the list (the daemon's
+/// status counts a camera directory of any size every second).
+pub fn count_images(dir: &Path) -> Result<usize> {
+    let rd = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+    let mut n = 0;
+    for entry in rd {
+        let entry = entry.map_err(|e| Error::io(dir, e))?;
+        if entry.file_name().to_str().is_some_and(is_image_name) && entry.file_type().is_ok_and(|t| t.is_file()) {
+            n += 1;
+        }
+    }
+    Ok(n)
+}
+
 /// The images of `dir` in natural order (plain files only; links are left to the caller).
 pub fn list_images(dir: &Path) -> Result<Vec<PathBuf>> {
     let rd = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
@@ -40,6 +54,7 @@ mod tests {
         for n in ["10.png", "9.PNG", "x.txt", ".11.png", "2.jpeg"] {
             std::fs::write(d.path().join(n), b"").unwrap();
         }
+        assert_eq!(count_images(d.path()).unwrap(), 3);
         std::fs::create_dir(d.path().join("1.png")).unwrap();
         let names: Vec<String> = list_images(d.path())
             .unwrap()

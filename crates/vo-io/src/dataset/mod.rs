@@ -12,7 +12,7 @@ mod natural_sort;
 mod sequence;
 
 pub use calib::{Calib, read_calib, read_times};
-pub use camera_dir::{is_image_name, list_images};
+pub use camera_dir::{count_images, is_image_name, list_images};
 pub use kitti_tree::{kitti_sequence, list_kitti_sequences};
 pub use natural_sort::{natural_cmp, natural_sort};
 pub use sequence::{IMAGE_DIR_CANDIDATES, SequenceDir};
