@@ -1,4 +1,4 @@
-//! DeepVO learns: trained by `vo-train` on synthetic drives (four seeds), validated on two
+//! DeepVO learns: trained by `vo-train` on synthetic drives (six seeds), validated on two
 //! others, evaluated on one more it never saw. A narrow model (Table I's channels / 4, hidden 32)
 //! keeps it inside CI's minutes: windows first, then the LSTM state carried along tracks, as
 //! inference carries it. Asserted: validation loss below half its first-epoch value (the head
@@ -32,8 +32,8 @@ fn t_rel(gt: &[Se3], est: &[Se3]) -> f64 {
 #[test]
 fn learns_on_synthetic_drives_and_beats_the_mean_motion_baseline() {
     let d = tempfile::tempdir().unwrap();
-    let train_seeds = [1u64, 2, 3, 4];
-    for s in 1..=7 {
+    let train_seeds = [1u64, 2, 3, 4, 8, 9];
+    for s in 1..=9 {
         render(&d.path().join(format!("d{s}")), s, if s == 6 { 250 } else { 150 });
     }
     let p = |s: &str| d.path().join(s).to_str().unwrap().to_owned();
