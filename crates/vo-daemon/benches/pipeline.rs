@@ -3,7 +3,8 @@
 //! `cargo build --release -p vo-daemon && cargo bench -p vo-daemon --bench pipeline --
 //! [WIDTH HEIGHT HIDDEN FRAMES THREADS]` (default 608 184 1000 40 2).
 
-use std::process::Command;
+mod common;
+
 use std::time::Instant;
 use vo_daemon::engine::{DeepVo, config};
 use vo_io::model::{ModelDir, Preset};
@@ -25,14 +26,7 @@ fn main() {
         *a.get(3).unwrap_or(&40),
         *a.get(4).unwrap_or(&2),
     );
-    let daemon = std::env::current_exe()
-        .unwrap()
-        .parent()
-        .unwrap()
-        .parent()
-        .unwrap()
-        .join("vo-daemon");
-    assert!(daemon.exists(), "build first: cargo build --release -p vo-daemon");
+    common::daemon_exe();
     let d = tempfile::tempdir().unwrap();
     let cfg = config(Preset::Paper, h, w, hidden);
     let mdir = d.path().join("model");
@@ -104,25 +98,8 @@ fn main() {
         println!("--- pipeline, LSTM stage on {lstm_impl}");
         let out = d.path().join(format!("traj-{lstm_impl}.txt"));
         let t0 = Instant::now();
-        let st = Command::new(&daemon)
-            .args([
-                "run",
-                "--camera-dir",
-                cam.to_str().unwrap(),
-                "--model",
-                mdir.to_str().unwrap(),
-            ])
-            .args([
-                "--out",
-                out.to_str().unwrap(),
-                "--lstm-impl",
-                lstm_impl,
-                "--exit-after-idle",
-                "3",
-                "--threads",
-                &threads.to_string(),
-            ])
-            .args(["--status-file", d.path().join("status.json").to_str().unwrap()])
+        let st = common::run_command(&cam, &mdir, &out, 3, threads, d.path())
+            .args(["--lstm-impl", lstm_impl])
             .output()
             .unwrap();
         assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));

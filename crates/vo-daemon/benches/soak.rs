@@ -7,10 +7,12 @@
 //! CNN). `ring`: the feeder deletes frames once they have a pose, as a camera ring buffer
 //! would, so the directory stays small and any growth left is the pipeline's own.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 use vo_daemon::engine::{DeepVo, config};
 use vo_daemon::link::ipc_footprint;
@@ -69,9 +71,7 @@ fn lines(p: &Path) -> usize {
 fn main() {
     let n: usize = std::env::args().skip(1).find_map(|s| s.parse().ok()).unwrap_or(20000);
     let ring = std::env::args().any(|a| a == "ring");
-    let exe = std::env::current_exe().unwrap();
-    let daemon = exe.parent().unwrap().parent().unwrap().join("vo-daemon");
-    assert!(daemon.exists(), "build first: cargo build --release -p vo-daemon");
+    common::daemon_exe();
     let d = tempfile::tempdir().unwrap();
     let mut cfg = config(Preset::Paper, 64, 64, 16);
     cfg.channels = Some(vo_cnn::TABLE_I_CHANNELS.map(|c| c / 8));
@@ -99,23 +99,7 @@ fn main() {
     let out = d.path().join("traj.txt");
     let before = ipc_footprint();
     let t0 = Instant::now();
-    let mut child = Command::new(&daemon)
-        .args([
-            "run",
-            "--camera-dir",
-            cam.to_str().unwrap(),
-            "--model",
-            mdir.to_str().unwrap(),
-        ])
-        .args([
-            "--out",
-            out.to_str().unwrap(),
-            "--exit-after-idle",
-            "5",
-            "--threads",
-            "1",
-        ])
-        .args(["--status-file", d.path().join("status.json").to_str().unwrap()])
+    let mut child = common::run_command(&cam, &mdir, &out, 5, 1, d.path())
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()

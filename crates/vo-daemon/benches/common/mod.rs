@@ -1,0 +1,38 @@
+//! What the pipeline benches share: the built `vo-daemon` and its `run` command line.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// `target/release/vo-daemon`, next to the bench's own `deps/` folder.
+pub fn daemon_exe() -> PathBuf {
+    let exe = std::env::current_exe().expect("bench executable");
+    let d = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target dir")
+        .join("vo-daemon");
+    assert!(d.exists(), "build first: cargo build --release -p vo-daemon");
+    d
+}
+
+/// `vo-daemon run` on `cam` with `model`, writing `out`, exiting after `idle_s` idle seconds,
+/// its status file in `status_dir`.
+pub fn run_command(cam: &Path, model: &Path, out: &Path, idle_s: u32, threads: usize, status_dir: &Path) -> Command {
+    let mut c = Command::new(daemon_exe());
+    c.arg("run")
+        .arg("--camera-dir")
+        .arg(cam)
+        .arg("--model")
+        .arg(model)
+        .arg("--out")
+        .arg(out)
+        .args([
+            "--exit-after-idle",
+            &idle_s.to_string(),
+            "--threads",
+            &threads.to_string(),
+        ])
+        .arg("--status-file")
+        .arg(status_dir.join("status.json"));
+    c
+}
