@@ -154,16 +154,18 @@ fn run(a: Args) -> Result<()> {
         let div_ch = (a.channel_div > 1).then(|| vo_cnn::TABLE_I_CHANNELS.map(|c| c / a.channel_div));
         if (c.height, c.width, c.hidden, c.preset, c.channels) != (a.height, a.width, a.hidden, a.preset, div_ch) {
             bail!(
-                "checkpoint {} is for {}x{} hidden {} ({:?}), not {}x{} hidden {} ({:?})",
+                "checkpoint {} is for {}x{} hidden {} ({:?}, channels {:?}), not {}x{} hidden {} ({:?}, channels {:?})",
                 ckpt.display(),
                 c.width,
                 c.height,
                 c.hidden,
                 c.preset,
+                c.channels.unwrap_or(vo_cnn::TABLE_I_CHANNELS),
                 a.width,
                 a.height,
                 a.hidden,
-                a.preset
+                a.preset,
+                div_ch.unwrap_or(vo_cnn::TABLE_I_CHANNELS)
             );
         }
         (TrainNet::new(m.encoder, m.lstm, a.kappa, a.dropout), st)
