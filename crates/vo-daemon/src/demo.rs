@@ -80,8 +80,17 @@ fn lines(p: &Path) -> usize {
 struct Daemon(Child);
 
 impl Drop for Daemon {
+    /// On an early return: SIGTERM (the daemon drains and stops its stages), SIGKILL after 10 s.
     fn drop(&mut self) {
         if matches!(self.0.try_wait(), Ok(None)) {
+            // SAFETY: kill(2) on our own child's pid.
+            unsafe {
+                libc::kill(self.0.id() as i32, libc::SIGTERM);
+            }
+            let deadline = Instant::now() + Duration::from_secs(10);
+            while matches!(self.0.try_wait(), Ok(None)) && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(50));
+            }
             let _ = self.0.kill();
             let _ = self.0.wait();
         }
