@@ -6,29 +6,27 @@ use crate::net::{Carry, Grads, TrainNet};
 use crate::optim::Optimizer;
 use vo_io::rng::SplitMix64;
 
+/// `f` summed over `items`, the items split into one contiguous chunk per thread.
+fn sum_on_threads<T: Sync>(items: &[T], threads: usize, f: impl Fn(&T) -> f64 + Sync) -> f64 {
+    let per = items.len().div_ceil(threads.max(1)).max(1);
+    let f = &f;
+    std::thread::scope(|s| {
+        items
+            .chunks(per)
+            .map(|chunk| s.spawn(move || chunk.iter().map(f).sum::<f64>()))
+            .collect::<Vec<_>>()
+            .into_iter()
+            .map(|h| h.join().expect("worker"))
+            .sum()
+    })
+}
+
 /// Mean loss of `samples` (no dropout), computed on `threads` threads.
 pub fn evaluate(net: &TrainNet, samples: &[Sample<'_>], threads: usize) -> f64 {
     if samples.is_empty() {
         return f64::NAN;
     }
-    let per = samples.len().div_ceil(threads.max(1));
-    let total: f64 = std::thread::scope(|s| {
-        samples
-            .chunks(per)
-            .map(|chunk| {
-                s.spawn(move || {
-                    chunk
-                        .iter()
-                        .map(|x| net.loss(&x.frames, &x.targets, None, None))
-                        .sum::<f64>()
-                })
-            })
-            .collect::<Vec<_>>()
-            .into_iter()
-            .map(|h| h.join().expect("worker"))
-            .sum()
-    });
-    total / samples.len() as f64
+    sum_on_threads(samples, threads, |x| net.loss(&x.frames, &x.targets, None, None)) / samples.len() as f64
 }
 
 /// Mean loss over whole tracks with the LSTM state carried from window to window, as a
@@ -38,25 +36,10 @@ pub fn evaluate_tracks(net: &TrainNet, tracks: &[Vec<Sample<'_>>], threads: usiz
     if n == 0 {
         return f64::NAN;
     }
-    let per = tracks.len().div_ceil(threads.max(1));
-    let total: f64 = std::thread::scope(|s| {
-        tracks
-            .chunks(per)
-            .map(|chunk| {
-                s.spawn(move || {
-                    let mut sum = 0.0;
-                    for t in chunk {
-                        let mut carry = net.zero_carry();
-                        for x in t {
-                            sum += net.loss_carried(&x.frames, &x.targets, None, None, &mut carry);
-                        }
-                    }
-                    sum
-                })
-            })
-            .collect::<Vec<_>>()
-            .into_iter()
-            .map(|h| h.join().expect("worker"))
+    let total = sum_on_threads(tracks, threads, |t| {
+        let mut carry = net.zero_carry();
+        t.iter()
+            .map(|x| net.loss_carried(&x.frames, &x.targets, None, None, &mut carry))
             .sum()
     });
     total / n as f64
