@@ -97,6 +97,13 @@ struct PairArgs {
     json: bool,
 }
 
+impl PairArgs {
+    /// The ground truth and estimate, paired (KITTI by row, TUM by timestamp).
+    fn load(&self) -> Result<vo_eval::trajectory::Pairing> {
+        Ok(load_pair(&self.gt, &self.est, self.format, self.t_max_diff)?)
+    }
+}
+
 fn main() {
     vo_io::logging::init();
     if let Err(e) = run(Cli::parse()) {
@@ -114,18 +121,8 @@ fn run(cli: Cli) -> Result<()> {
             json,
             plot: plot_dir,
         } => cmd_kitti(&gt, &est, mode, json, plot_dir.as_deref()),
-        Cmd::Ape {
-            pair:
-                PairArgs {
-                    format,
-                    gt,
-                    est,
-                    align: mode,
-                    t_max_diff,
-                    json,
-                },
-        } => {
-            let pair = load_pair(&gt, &est, format, t_max_diff)?;
+        Cmd::Ape { pair: args } => {
+            let (pair, mode, json) = (args.load()?, args.align, args.json);
             let a = ape(&pair.gt, &pair.est, mode)?;
             print_stats(
                 &format!("APE translation [m], alignment {mode}, {} poses", pair.gt.len()),
@@ -139,20 +136,12 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Cmd::Rpe {
-            pair:
-                PairArgs {
-                    format,
-                    gt,
-                    est,
-                    align: mode,
-                    t_max_diff,
-                    json,
-                },
+            pair: args,
             delta,
             delta_unit,
             rotation,
         } => {
-            let pair = load_pair(&gt, &est, format, t_max_diff)?;
+            let (pair, mode, json) = (args.load()?, args.align, args.json);
             let (est_aligned, _) = align(&pair.gt, &pair.est, mode)?;
             let part = if rotation {
                 RpePart::Rotation
