@@ -7,7 +7,7 @@ use crate::contract::{
 use crate::engine::DeepVo;
 use crate::link::{Input, Node, Output};
 use anyhow::{Context, Result, anyhow};
-use std::collections::{HashMap, HashSet};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use vo_io::Se3;
@@ -66,6 +66,8 @@ fn producer(name: &str) -> [u8; 32] {
 struct Pending {
     size: u64,
     since: Instant,
+    /// The directory listing that last saw the file (see `listing` in `run_decode`).
+    seen: u64,
 }
 
 fn mtime_ns(meta: &std::fs::Metadata) -> u64 {
@@ -116,12 +118,13 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
     out.wait_ready(node, CONNECT_TIMEOUT)?;
     tracing::info!("decode: watching {} ({size})", camera.display());
     let camera_root = std::fs::canonicalize(camera).with_context(|| format!("cannot resolve {}", camera.display()))?;
-    let mut done: HashSet<String> = HashSet::new();
+    // Names already handled, each with the number of the listing that last saw it.
+    let mut done: HashMap<String, u64> = HashMap::new();
     let mut pending: HashMap<String, Pending> = HashMap::new();
     let mut frame = 0u64;
     if let Some(r) = resume {
         frame = r.next_frame;
-        done.extend(r.done);
+        done.extend(r.done.into_iter().map(|n| (n, 0)));
         if let Some(ctx) = r.context {
             let path = camera.join(&ctx);
             let mut sample = out
@@ -151,6 +154,7 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
     // removed), while files wait to settle, or every 500 ms (file systems with coarse mtimes):
     // a camera directory of 100 000 files is not re-read every 15 ms.
     let mut listed: Option<(std::time::SystemTime, Instant)> = None;
+    let mut listing = 0u64;
     while !stopping {
         if node.wait(Duration::from_millis(15)).is_err() || stop_requested() {
             stopping = true; // drain what is complete, then end the stream
@@ -162,19 +166,15 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
             continue;
         }
         listed = dir_mtime.map(|m| (m, Instant::now()));
+        listing += 1;
         let mut ready = Vec::new();
         let entries = std::fs::read_dir(camera).with_context(|| format!("cannot list {}", camera.display()))?;
         let mut refused: Vec<(String, String)> = Vec::new();
-        // Names still in the directory: `done` forgets the others, so a camera folder whose
-        // old files are removed (a ring buffer) keeps decode's memory flat over days.
-        let mut present: HashSet<String> = HashSet::with_capacity(done.len() + 16);
         for e in entries.flatten() {
             let raw = e.file_name();
             let Some(name) = raw.to_str().map(str::to_owned) else {
                 let lossy = raw.to_string_lossy().into_owned();
-                let key = format!("\0{lossy}");
-                present.insert(key.clone());
-                if done.insert(key) {
+                if done.insert(format!("\0{lossy}"), listing).is_none() {
                     refused.push((lossy, "file name is not valid UTF-8: skipped".into()));
                 }
                 continue;
@@ -182,8 +182,8 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
             if !is_image_name(&name) {
                 continue;
             }
-            present.insert(name.clone());
-            if done.contains(&name) {
+            if let Some(seen) = done.get_mut(&name) {
+                *seen = listing;
                 continue;
             }
             let Ok(link) = std::fs::symlink_metadata(e.path()) else {
@@ -199,7 +199,7 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
                     Err(err) => Some(format!("symbolic link that cannot be followed ({err}): refused")),
                 };
                 if let Some(why) = why {
-                    done.insert(name.clone());
+                    done.insert(name.clone(), listing);
                     refused.push((name, why));
                     continue;
                 }
@@ -213,19 +213,19 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
             let p = pending.entry(name.clone()).or_insert(Pending {
                 size: meta.len(),
                 since: Instant::now(),
+                seen: listing,
             });
+            p.seen = listing;
             if p.size != meta.len() {
-                *p = Pending {
-                    size: meta.len(),
-                    since: Instant::now(),
-                };
+                (p.size, p.since) = (meta.len(), Instant::now());
             } else if p.since.elapsed() >= settle {
                 ready.push((name, meta));
             }
         }
-        done.retain(|n| present.contains(n));
-        pending.retain(|n, _| present.contains(n));
-        drop(present);
+        // Names this listing did not see are gone from the directory: forgetting them keeps
+        // decode's memory flat over days when old files are removed (a ring buffer).
+        done.retain(|_, seen| *seen == listing);
+        pending.retain(|_, p| p.seen == listing);
         refused.sort_by(|a, b| natural_cmp(&a.0, &b.0));
         for (name, why) in refused {
             tracing::warn!("decode: {name}: {why}");
@@ -252,7 +252,7 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
             }
             let path = camera.join(&name);
             pending.remove(&name);
-            done.insert(name.clone());
+            done.insert(name.clone(), listing);
             let t0 = Instant::now();
             let mut hdr = FrameHeader {
                 sequence,
@@ -285,6 +285,7 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
                     Pending {
                         size: now.len(),
                         since: Instant::now(),
+                        seen: listing,
                     },
                 );
                 continue;
