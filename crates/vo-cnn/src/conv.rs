@@ -72,6 +72,18 @@ fn epilogue(row: &mut [f32], b: f32, act: Activation) {
     }
 }
 
+/// `dst[j] = src[2 j]`, written over exact pairs so that the compiler emits shuffles instead
+/// of one scalar load per element (stride-2 layers spend most of their im2col time here).
+fn every_other(src: &[f32], dst: &mut [f32]) {
+    let Some((last, head)) = dst.split_last_mut() else {
+        return;
+    };
+    for (d, pair) in head.iter_mut().zip(src.chunks_exact(2)) {
+        *d = pair[0];
+    }
+    *last = src[2 * head.len()];
+}
+
 struct SendPtr(*mut f32);
 // SAFETY: the pointer is only used to write disjoint column ranges of one output buffer, each
 // range owned by exactly one thread for the duration of a `thread::scope`.
@@ -206,8 +218,11 @@ impl Conv2d {
                             seg[qb..].fill(0.0);
                             if qb > qa {
                                 let start = (((ox0 + qa) * s) as isize + off) as usize;
+                                let len = qb - qa;
                                 if s == 1 {
-                                    seg[qa..qb].copy_from_slice(&src[start..start + (qb - qa)]);
+                                    seg[qa..qb].copy_from_slice(&src[start..start + len]);
+                                } else if s == 2 {
+                                    every_other(&src[start..start + 2 * len - 1], &mut seg[qa..qb]);
                                 } else {
                                     for (d, v) in seg[qa..qb].iter_mut().zip(src[start..].iter().step_by(s)) {
                                         *d = *v;
