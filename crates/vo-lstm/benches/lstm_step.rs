@@ -40,5 +40,22 @@ fn main() {
             times[0],
             bytes / med / 1e6
         );
+        // Queued frames: the first layer's weights read once for a batch (the LSTM stage
+        // does this when frames wait behind the one it has).
+        for k in [2, 4] {
+            let xs: Vec<f32> = (0..k).flat_map(|_| x.iter().copied()).collect();
+            let mut times = Vec::new();
+            for _ in 0..5 {
+                let t0 = Instant::now();
+                m.seq(&xs, k, &mut st, th).unwrap();
+                times.push(t0.elapsed().as_secs_f64() * 1e3 / k as f64);
+            }
+            times.sort_by(|a, b| a.partial_cmp(b).unwrap());
+            println!(
+                "ours lstm batch of {k} threads {th}: median {:.2} ms per step ({:.2}x the single step)",
+                times[2],
+                times[2] / med
+            );
+        }
     }
 }

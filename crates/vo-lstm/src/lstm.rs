@@ -1,9 +1,7 @@
 //! Stacked LSTM + Linear head, PyTorch semantics.
 
-use crate::matvec::matvec;
+use crate::matvec::{matvec, matvecs};
 use crate::{Error, Result};
-use faer::linalg::matmul::matmul;
-use faer::{Accum, MatMut, MatRef, Par};
 use vo_io::rng::SplitMix64;
 use vo_io::tensors::{Tensor, TensorMap};
 
@@ -159,23 +157,31 @@ impl PoseLstm {
                 found: feature.len(),
             });
         }
-        self.check_state(state)?;
-        let hs = self.hidden();
-        let mut wx = vec![0.0f32; 4 * hs];
-        let mut gates = vec![0.0f32; 4 * hs];
-        let mut x: Vec<f32> = Vec::new();
-        for (l, layer) in self.layers.iter().enumerate() {
-            let input: &[f32] = if l == 0 { feature } else { &x };
-            matvec(&layer.w_ih, 4 * hs, layer.input, input, &mut wx, threads);
-            layer.cell(&wx, &mut state.h[l], &mut state.c[l], &mut gates, threads);
-            x.clone_from(&state.h[l]);
-        }
-        Ok(self.head(&state.h[self.layers.len() - 1]))
+        let mut y = [0.0f32; 6];
+        self.seq_each(feature, 1, state, threads, |_, _, v| y = v)?;
+        Ok(y)
     }
 
-    /// `steps` features (row-major `steps x input`) → one 6-vector per step. The first layer's
-    /// input projection for all steps is one GEMM; the recurrence then runs step by step.
+    /// `steps` features (row-major `steps x input`) → one 6-vector per step, equal bit for bit
+    /// to `steps` calls of [`PoseLstm::step`].
     pub fn seq(&self, features: &[f32], steps: usize, state: &mut LstmState, threads: usize) -> Result<Vec<[f32; 6]>> {
+        let mut out = Vec::with_capacity(steps);
+        self.seq_each(features, steps, state, threads, |_, _, v| out.push(v))?;
+        Ok(out)
+    }
+
+    /// [`PoseLstm::seq`], calling `each(t, state after step t, output t)` after every step (a
+    /// stage saves the state of every frame). The first layer's input projection, nearly all
+    /// of the weights, is computed for all steps in one pass over the weights; the recurrence
+    /// then runs step by step.
+    pub fn seq_each(
+        &self,
+        features: &[f32],
+        steps: usize,
+        state: &mut LstmState,
+        threads: usize,
+        mut each: impl FnMut(usize, &LstmState, [f32; 6]),
+    ) -> Result<()> {
         let inp = self.input_len();
         if features.len() != steps * inp {
             return Err(Error::BufferLen {
@@ -186,31 +192,26 @@ impl PoseLstm {
         }
         self.check_state(state)?;
         let hs = self.hidden();
-        let mut layer_in = features.to_vec();
-        let mut layer_out = vec![0.0f32; steps * hs];
+        let first = &self.layers[0];
+        let mut wx_first = vec![0.0f32; steps * 4 * hs];
+        matvecs(&first.w_ih, 4 * hs, inp, features, steps, &mut wx_first, threads);
+        let mut wx = vec![0.0f32; 4 * hs];
         let mut gates = vec![0.0f32; 4 * hs];
-        for (l, layer) in self.layers.iter().enumerate() {
-            // wx[t, :] = W_ih · x_t for all t: (steps x in) · (in x 4H).
-            let mut wx = vec![0.0f32; steps * 4 * hs];
-            let x = MatRef::from_row_major_slice(&layer_in, steps, layer.input);
-            let w = MatRef::from_row_major_slice(&layer.w_ih, 4 * hs, layer.input);
-            let dst = MatMut::from_row_major_slice_mut(&mut wx, steps, 4 * hs);
-            let par = Par::Seq;
-            matmul(dst, Accum::Replace, x, w.transpose(), 1.0f32, par);
-            for t in 0..steps {
-                layer.cell(
-                    &wx[t * 4 * hs..(t + 1) * 4 * hs],
-                    &mut state.h[l],
-                    &mut state.c[l],
-                    &mut gates,
-                    threads,
-                );
-                layer_out[t * hs..(t + 1) * hs].copy_from_slice(&state.h[l]);
+        let mut x: Vec<f32> = Vec::new();
+        for t in 0..steps {
+            for (l, layer) in self.layers.iter().enumerate() {
+                let wx: &[f32] = if l == 0 {
+                    &wx_first[t * 4 * hs..(t + 1) * 4 * hs]
+                } else {
+                    matvec(&layer.w_ih, 4 * hs, layer.input, &x, &mut wx, threads);
+                    &wx
+                };
+                layer.cell(wx, &mut state.h[l], &mut state.c[l], &mut gates, threads);
+                x.clone_from(&state.h[l]);
             }
-            std::mem::swap(&mut layer_in, &mut layer_out);
-            layer_out.resize(steps * hs, 0.0);
+            each(t, state, self.head(&x));
         }
-        Ok((0..steps).map(|t| self.head(&layer_in[t * hs..(t + 1) * hs])).collect())
+        Ok(())
     }
 }
 
@@ -294,9 +295,13 @@ mod tests {
             .collect();
         let mut s2 = m.zero_state();
         let seq = m.seq(&xs, t, &mut s2, 2).unwrap();
-        for (a, b) in steps.iter().flatten().zip(seq.iter().flatten()) {
-            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
-        }
+        assert_eq!(steps, seq, "the batched input projection changes no bit");
+        assert_eq!(s1, s2);
+        let mut s3 = m.zero_state();
+        let mut states = Vec::new();
+        m.seq_each(&xs, t, &mut s3, 1, |k, st, _| states.push((k, st.clone()))).unwrap();
+        assert_eq!(states.len(), t);
+        assert_eq!(states[t - 1], (t - 1, s1.clone()));
         // Hand-over: serialise the state mid-stream, continue from the copy, same outputs.
         let json = serde_json::to_string(&s1).unwrap();
         let mut restored: LstmState = serde_json::from_str(&json).unwrap();

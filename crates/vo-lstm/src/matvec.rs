@@ -1,48 +1,78 @@
 //! `y = A x` for a large row-major A, rows split across threads (the LSTM step is bound by
-//! reading A once from memory, so every core should stream its own rows).
+//! reading A once from memory, so every core should stream its own rows), and the same for
+//! several vectors at once, which reads A once for all of them.
+//!
+//! Every output element is computed by the same sequence of operations whichever entry point,
+//! thread count or row block produced it, so [`matvecs`] equals [`matvec`] per vector bit for
+//! bit: the LSTM stage may batch queued frames without changing a digit of the trajectory.
 
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
 /// `y[r] = Σ_c a[r * cols + c] · x[c]`.
 pub fn matvec(a: &[f32], rows: usize, cols: usize, x: &[f32], y: &mut [f32], threads: usize) {
+    matvecs(a, rows, cols, x, 1, y, threads)
+}
+
+/// `ys[j * rows + r] = Σ_c a[r * cols + c] · xs[j * cols + c]` for `k` vectors.
+pub fn matvecs(a: &[f32], rows: usize, cols: usize, xs: &[f32], k: usize, ys: &mut [f32], threads: usize) {
     assert_eq!(a.len(), rows * cols);
-    assert_eq!(x.len(), cols);
-    assert_eq!(y.len(), rows);
+    assert_eq!(xs.len(), k * cols);
+    assert_eq!(ys.len(), k * rows);
+    if rows == 0 || k == 0 {
+        return;
+    }
     // A thread start costs ≈ 50 µs, more than a small matrix takes on one core.
-    let threads = if rows * cols < SMALL {
-        1
-    } else {
-        threads.clamp(1, rows.max(1))
-    };
+    let threads = if rows * cols < SMALL { 1 } else { threads.clamp(1, rows) };
     let per = rows.div_ceil(threads);
+    // Each thread fills `k x n` for its rows; they are scattered into `ys` afterwards.
+    let mut parts: Vec<Vec<f32>> = Vec::new();
     std::thread::scope(|s| {
-        let mut chunks = y.chunks_mut(per).enumerate().peekable();
-        while let Some((t, chunk)) = chunks.next() {
-            let r0 = t * per;
-            let n = chunk.len();
+        let mut handles = Vec::new();
+        let mut r0 = 0;
+        while r0 < rows {
+            let n = per.min(rows - r0);
             let block = &a[r0 * cols..(r0 + n) * cols];
-            let mut work = move || rows_dot(block, n, cols, x, chunk);
-            if chunks.peek().is_none() {
-                work();
+            let work = move || {
+                let mut out = vec![0.0f32; k * n];
+                rows_dot(block, n, cols, xs, k, &mut out);
+                out
+            };
+            if r0 + n == rows {
+                parts.push(work());
             } else {
-                s.spawn(work);
+                handles.push(s.spawn(work));
             }
+            r0 += n;
         }
+        let last = parts.pop();
+        parts.extend(handles.into_iter().map(|h| h.join().expect("matvec thread panicked")));
+        parts.extend(last);
     });
+    let mut r0 = 0;
+    for part in &parts {
+        let n = part.len() / k;
+        for j in 0..k {
+            ys[j * rows + r0..j * rows + r0 + n].copy_from_slice(&part[j * n..(j + 1) * n]);
+        }
+        r0 += n;
+    }
 }
 
 /// Below this many weights a matrix-vector product stays on the calling thread.
 const SMALL: usize = 1 << 16;
 
-/// `y = block · x` on this thread: our AVX2/FMA loop where the CPU has it, else faer's.
-fn rows_dot(block: &[f32], rows: usize, cols: usize, x: &[f32], y: &mut [f32]) {
+/// `out[j * rows + r] = block[r, ..] · xs[j]` on this thread: our AVX2/FMA loop where the CPU
+/// has it, else faer's, one vector at a time.
+fn rows_dot(block: &[f32], rows: usize, cols: usize, xs: &[f32], k: usize, out: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
     if fma::available() {
-        // SAFETY: AVX2 and FMA are present; `matvec` asserted the slice lengths.
-        return unsafe { fma::rows_dot(block, rows, cols, x, y) };
+        // SAFETY: AVX2 and FMA are present; `matvecs` asserted the slice lengths.
+        return unsafe { fma::rows_dot(block, rows, cols, xs, k, out) };
     }
-    rows_dot_faer(block, rows, cols, x, y)
+    for j in 0..k {
+        rows_dot_faer(block, rows, cols, &xs[j * cols..(j + 1) * cols], &mut out[j * rows..(j + 1) * rows]);
+    }
 }
 
 fn rows_dot_faer(block: &[f32], rows: usize, cols: usize, x: &[f32], y: &mut [f32]) {
@@ -52,8 +82,10 @@ fn rows_dot_faer(block: &[f32], rows: usize, cols: usize, x: &[f32], y: &mut [f3
     matmul(dst, Accum::Replace, lhs, xv, 1.0f32, Par::Seq);
 }
 
-/// Streams four rows at a time with two accumulators each: the step is bound by reading the
-/// weights, and faer's general GEMM path reads them at ≈ 2/3 of this loop's rate on one core.
+/// One 8-lane accumulator per (row, vector), FMA over 8 columns at a time, then a fixed
+/// horizontal sum and the scalar tail. With one vector, four rows share each load of `x`; with
+/// several, each load of a row feeds every vector (the weights are read once per batch, which
+/// is what bounds the step: faer's general GEMM path reads them at ≈ 2/3 of this rate).
 #[cfg(target_arch = "x86_64")]
 mod fma {
     use std::arch::x86_64::*;
@@ -63,52 +95,97 @@ mod fma {
     }
 
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn hsum(v: __m256) -> f32 {
+    fn hsum(v: __m256) -> f32 {
         let s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
         let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
         let s = _mm_add_ss(s, _mm_shuffle_ps(s, s, 1));
         _mm_cvtss_f32(s)
     }
 
-    /// `y[r] = a[r, ..] · x` for `rows` rows of `a` (row-major, `cols` wide), four rows per
-    /// pass so that each load of `x` feeds four FMAs.
+    /// Rows `r..r + R` against vectors `j..j + K`.
     ///
     /// # Safety
-    /// The CPU must have AVX2 and FMA, `a.len() >= rows * cols`, `x.len() >= cols`.
+    /// AVX2 and FMA; rows and vectors in bounds of `a` and `xs`, outputs of `out`.
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn rows_dot(a: &[f32], rows: usize, cols: usize, x: &[f32], y: &mut [f32]) {
-        assert!(a.len() >= rows * cols && x.len() >= cols && y.len() >= rows);
-        let main = cols / 16 * 16;
-        let xp = x.as_ptr();
-        let mut r = 0;
-        while r + 4 <= rows {
-            let p: [*const f32; 4] = std::array::from_fn(|i| unsafe { a.as_ptr().add((r + i) * cols) });
-            let mut acc = [_mm256_setzero_ps(); 8];
-            let mut c = 0;
-            while c < main {
-                let x0 = unsafe { _mm256_loadu_ps(xp.add(c)) };
-                let x1 = unsafe { _mm256_loadu_ps(xp.add(c + 8)) };
-                for i in 0..4 {
-                    let a0 = unsafe { _mm256_loadu_ps(p[i].add(c)) };
-                    let a1 = unsafe { _mm256_loadu_ps(p[i].add(c + 8)) };
-                    acc[2 * i] = _mm256_fmadd_ps(a0, x0, acc[2 * i]);
-                    acc[2 * i + 1] = _mm256_fmadd_ps(a1, x1, acc[2 * i + 1]);
+    #[inline]
+    unsafe fn block<const R: usize, const K: usize>(
+        a: &[f32],
+        r: usize,
+        cols: usize,
+        xs: &[f32],
+        j: usize,
+        rows: usize,
+        out: &mut [f32],
+    ) {
+        debug_assert!((r + R) * cols <= a.len() && (j + K) * cols <= xs.len());
+        let main = cols / 8 * 8;
+        let ap: [*const f32; R] = std::array::from_fn(|i| unsafe { a.as_ptr().add((r + i) * cols) });
+        let xp: [*const f32; K] = std::array::from_fn(|q| unsafe { xs.as_ptr().add((j + q) * cols) });
+        let mut acc = [[_mm256_setzero_ps(); K]; R];
+        let mut c = 0;
+        while c < main {
+            let av: [__m256; R] = std::array::from_fn(|i| unsafe { _mm256_loadu_ps(ap[i].add(c)) });
+            for q in 0..K {
+                let xv = unsafe { _mm256_loadu_ps(xp[q].add(c)) };
+                for i in 0..R {
+                    acc[i][q] = _mm256_fmadd_ps(av[i], xv, acc[i][q]);
                 }
-                c += 16;
             }
-            for i in 0..4 {
-                let mut v = unsafe { hsum(_mm256_add_ps(acc[2 * i], acc[2 * i + 1])) };
+            c += 8;
+        }
+        for i in 0..R {
+            for q in 0..K {
+                let mut v = hsum(acc[i][q]);
                 for cc in main..cols {
-                    v += a[(r + i) * cols + cc] * x[cc];
+                    v += a[(r + i) * cols + cc] * xs[(j + q) * cols + cc];
                 }
-                y[r + i] = v;
+                out[(j + q) * rows + r + i] = v;
             }
-            r += 4;
+        }
+    }
+
+    /// Vectors `j..j + K` against all rows, `R` rows per block.
+    ///
+    /// # Safety
+    /// AVX2 and FMA; `j + K` vectors in `xs`, lengths as in [`rows_dot`].
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn pass<const R: usize, const K: usize>(
+        a: &[f32],
+        rows: usize,
+        cols: usize,
+        xs: &[f32],
+        j: usize,
+        out: &mut [f32],
+    ) {
+        let mut r = 0;
+        // SAFETY (both calls): r + R <= rows, resp. r < rows; the caller bounds j + K.
+        while r + R <= rows {
+            unsafe { block::<R, K>(a, r, cols, xs, j, rows, out) };
+            r += R;
         }
         while r < rows {
-            let row = &a[r * cols..(r + 1) * cols];
-            y[r] = row.iter().zip(x).map(|(p, q)| p * q).sum();
+            unsafe { block::<1, K>(a, r, cols, xs, j, rows, out) };
             r += 1;
+        }
+    }
+
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn rows_dot(a: &[f32], rows: usize, cols: usize, xs: &[f32], k: usize, out: &mut [f32]) {
+        assert!(a.len() >= rows * cols && xs.len() >= k * cols && out.len() >= k * rows);
+        // Register budget (16 ymm): R·K accumulators + R rows + one vector chunk.
+        let mut j = 0;
+        // SAFETY (all calls): j + K <= k.
+        while j + 4 <= k {
+            unsafe { pass::<2, 4>(a, rows, cols, xs, j, out) };
+            j += 4;
+        }
+        match k - j {
+            3 => unsafe { pass::<3, 3>(a, rows, cols, xs, j, out) },
+            2 => unsafe { pass::<4, 2>(a, rows, cols, xs, j, out) },
+            1 => unsafe { pass::<4, 1>(a, rows, cols, xs, j, out) },
+            _ => {}
         }
     }
 }
@@ -117,11 +194,16 @@ mod fma {
 mod tests {
     use super::*;
 
+    fn data(r: usize, c: usize, k: usize) -> (Vec<f32>, Vec<f32>) {
+        let a: Vec<f32> = (0..r * c).map(|i| ((i * 7919) % 97) as f32 / 97.0 - 0.5).collect();
+        let x: Vec<f32> = (0..k * c).map(|i| (i as f32 * 0.37).sin()).collect();
+        (a, x)
+    }
+
     #[test]
     fn matches_naive() {
         let (r, c) = (37, 53);
-        let a: Vec<f32> = (0..r * c).map(|i| ((i * 7919) % 97) as f32 / 97.0 - 0.5).collect();
-        let x: Vec<f32> = (0..c).map(|i| (i as f32 * 0.37).sin()).collect();
+        let (a, x) = data(r, c, 1);
         let check = |y: &[f32], what: &str| {
             for (i, yi) in y.iter().enumerate() {
                 let want: f64 = (0..c).map(|j| a[i * c + j] as f64 * x[j] as f64).sum();
@@ -133,16 +215,30 @@ mod tests {
             matvec(&a, r, c, &x, &mut y, t);
             check(&y, &format!("{t} threads"));
         }
-        // Both kernels, whichever `matvec` picks on this CPU.
+        // faer's kernel too, whichever `matvec` picks on this CPU.
         let mut y = vec![0.0; r];
         rows_dot_faer(&a, r, c, &x, &mut y);
         check(&y, "faer");
-        #[cfg(target_arch = "x86_64")]
-        if fma::available() {
-            let mut y = vec![0.0; r];
-            // SAFETY: checked just above; lengths match.
-            unsafe { fma::rows_dot(&a, r, c, &x, &mut y) };
-            check(&y, "fma");
+    }
+
+    #[test]
+    fn batches_and_thread_counts_give_the_same_bits() {
+        // Big enough to use threads; odd sizes for every row and column remainder.
+        for (r, c) in [(4003, 37), (37, 53), (6, 8), (1, 1)] {
+            let k = 7;
+            let (a, xs) = data(r, c, k);
+            let mut alone = vec![0.0; k * r];
+            for j in 0..k {
+                matvec(&a, r, c, &xs[j * c..(j + 1) * c], &mut alone[j * r..(j + 1) * r], 1);
+            }
+            for (kk, t) in [(7, 1), (7, 2), (6, 3), (5, 3), (4, 2), (2, 1), (1, 2)] {
+                let mut ys = vec![0.0; kk * r];
+                matvecs(&a, r, c, &xs[..kk * c], kk, &mut ys, t);
+                assert!(
+                    ys.iter().zip(&alone).all(|(p, q)| p.to_bits() == q.to_bits()),
+                    "{r}x{c}: {kk} vectors on {t} threads differ from one at a time"
+                );
+            }
         }
     }
 }
