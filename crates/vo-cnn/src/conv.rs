@@ -2,11 +2,12 @@
 //!
 //! The column matrix is built a tile of output pixels at a time so that it stays in L2 while
 //! the GEMM consumes it, and bias + activation are applied to each tile right after its GEMM.
-//! Many pixels: threads take whole tiles. Few pixels (late layers): one column matrix, threads
+//! Many pixels: threads take whole tiles from a shared counter. Few pixels (late layers): one column matrix, threads
 //! split the output channels.
 
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Activation {
@@ -125,14 +126,23 @@ impl Conv2d {
         let weight = MatRef::from_row_major_slice(&self.weight, self.cout, kk);
         let tiles = n.div_ceil(tile);
         if tiles >= 2 * threads || threads == 1 {
-            // Pixel tiles, dealt out round-robin.
+            // Pixel tiles, taken from a shared counter: when another process holds a core
+            // (the LSTM stage in the pipeline), the thread that runs takes more tiles instead
+            // of waiting for the one that does not. Every tile is computed the same way
+            // whichever thread takes it, so the output does not depend on the schedule.
             let ptr = SendPtr(out.as_mut_ptr());
             let ptr = &ptr;
+            let next = AtomicUsize::new(0);
+            let next = &next;
             std::thread::scope(|s| {
                 for (t, col) in scratch.cols.iter_mut().take(threads).enumerate() {
                     let mut run = move || {
                         col.resize(kk * tile, 0.0);
-                        for ti in (t..tiles).step_by(threads) {
+                        loop {
+                            let ti = next.fetch_add(1, Ordering::Relaxed);
+                            if ti >= tiles {
+                                break;
+                            }
                             let (p0, p1) = (ti * tile, ((ti + 1) * tile).min(n));
                             let tn = p1 - p0;
                             self.im2col(input, h, w, ow, p0, p1, &mut col[..kk * tn]);
