@@ -120,13 +120,27 @@ fn main() {
                 pct(&col(k), 0.99)
             );
         }
+        // Steady state: from the first pose written after frame 0 to the last. The LSTM
+        // writes a batch of poses at once (each fsynced, so a burst spans a few ms), so the
+        // frames of that first burst do not count.
         let written = col("written_ns");
+        let first_burst = written.iter().filter(|t| **t - written[0] < 50e6).count();
         let span = (written[written.len() - 1] - written[0]) * 1e-9;
-        let e2e = (written.len() - 1) as f64 / span;
+        let e2e = (written.len() - first_burst) as f64 / span;
+        let batches = col("lstm_batch");
         println!(
-            "end to end: {e2e:.2} frames/s (steady state, frames 2..{n}); slowest stage alone {:.2} frames/s; ratio {:.0} %",
+            "end to end: {e2e:.2} frames/s (steady state, frames {}..{n}); slowest stage alone {:.2} frames/s; ratio {:.0} %; LSTM batch p50 {:.0}",
+            first_burst + 1,
             1e3 / slowest,
-            100.0 * e2e / (1e3 / slowest)
+            100.0 * e2e / (1e3 / slowest),
+            pct(&batches, 0.5)
+        );
+        // The whole backlog, fill and drain included: first file taken to last pose written.
+        let taken = ev[0]["written_ns"].as_f64().unwrap() - ev[0]["latency_ms"].as_f64().unwrap() * 1e6;
+        let whole = (n - 1) as f64 / ((written[written.len() - 1] - taken) * 1e-9);
+        println!(
+            "whole backlog: {whole:.2} frames/s ({:.0} % of the slowest stage alone)",
+            100.0 * whole / (1e3 / slowest)
         );
         let lat = col("latency_ms");
         println!(

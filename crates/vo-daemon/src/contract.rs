@@ -26,9 +26,11 @@ use iceoryx2::prelude::*;
 pub const TEXT_LEN: usize = 240;
 /// Contract version; a stage built against another refuses to connect (service type names
 /// carry it too).
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 /// Samples a subscriber may queue before its publisher blocks.
 pub const LINK_BUFFER: usize = 4;
+/// Most frames the LSTM stage computes in one batch (see [`FrameHeader::backlog`]).
+pub const MAX_BATCH: usize = 4;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u32)]
@@ -61,7 +63,7 @@ pub const STAGE_LSTM: usize = 2;
 /// The user header of every sample on every link.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("DeepVoFrameHeaderV1")]
+#[type_name("DeepVoFrameHeaderV2")]
 pub struct FrameHeader {
     /// Identifies the daemon run (stream); frames of another run are refused.
     pub sequence: u64,
@@ -77,6 +79,12 @@ pub struct FrameHeader {
     pub kind: u32,
     /// Contract [`VERSION`].
     pub version: u32,
+    /// Complete files that were waiting behind this one when decode took it. While it is
+    /// above 0 more frames are on their way, so the LSTM stage may wait for them and compute
+    /// up to [`MAX_BATCH`] together (one pass over its weights); at 0 it answers at once.
+    pub backlog: u32,
+    /// Frames the LSTM stage computed together with this one (1: alone).
+    pub batch: u32,
     /// Time each stage spent on this frame (ns), indexed by `STAGE_*`.
     pub stage_ns: [u64; 4],
     /// Name of the implementation that produced this sample and its version.
@@ -97,6 +105,8 @@ impl Default for FrameHeader {
             shape: [0; 4],
             kind: Kind::Data as u32,
             version: VERSION,
+            backlog: 0,
+            batch: 0,
             stage_ns: [0; 4],
             producer: [0; 32],
             name: [0; TEXT_LEN],

@@ -2,6 +2,7 @@
 //! the result straight into a sample loaned from its output link, send, wake the next stage.
 
 use crate::contract::{
+    MAX_BATCH,
     FEATURES, FRAMES, FrameHeader, Kind, Names, POSES, PoseMsg, STAGE_CNN, STAGE_DECODE, STAGE_LSTM, now_ns, put_text,
 };
 use crate::engine::DeepVo;
@@ -243,7 +244,8 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
             send_marker(&out, hdr)?;
         }
         ready.sort_by(|a, b| natural_cmp(&a.0, &b.0));
-        for (name, meta) in ready {
+        let listed_ready = ready.len();
+        for (taken, (name, meta)) in ready.into_iter().enumerate() {
             // A drain (shutdown, swap) ends the stream at the next frame boundary; files not
             // taken yet stay in the camera directory for the next run.
             if stopping || stop_requested() || node.wait(Duration::ZERO).is_err() {
@@ -259,6 +261,7 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
                 frame,
                 capture_ns: mtime_ns(&meta),
                 arrival_ns: now_ns(),
+                backlog: (listed_ready - 1 - taken) as u32,
                 producer: producer("decode"),
                 ..Default::default()
             };
@@ -451,6 +454,12 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 
 /// LSTM: the stateful pose regressor. Publishes the 6-vector and the absolute pose (f64,
 /// composed exactly as `vo-infer` composes it).
+///
+/// While decode reports files waiting behind a frame ([`FrameHeader::backlog`]), up to
+/// [`MAX_BATCH`] features are collected and computed together: the first layer's weights, nearly
+/// all of the model, are then read once per batch instead of once per frame, which leaves more
+/// of the cores to the CNN when the pipeline runs behind the camera. The numbers are the same
+/// bit for bit ([`vo_lstm::PoseLstm::seq_each`]); a frame with nothing behind it is answered at once.
 pub fn run_lstm(
     node: &Node,
     names: &Names,
@@ -478,46 +487,88 @@ pub fn run_lstm(
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
     out.wait_ready(node, CONNECT_TIMEOUT)?;
+    // Emits one pose: state snapshot first (durable), then the sample.
+    let publish = |mut hdr: FrameHeader, relative: [f32; 6], pose: &Se3, state: &vo_lstm::LstmState| -> Result<()> {
+        if let Some(dir) = state_dir {
+            let snap = Snapshot::new(hdr.frame, state, pose);
+            write_atomic(&snapshot_path(dir, hdr.frame), &serde_json::to_vec(&snap)?)?;
+            if hdr.frame >= SNAPSHOTS_KEPT {
+                let _ = std::fs::remove_file(snapshot_path(dir, hdr.frame - SNAPSHOTS_KEPT));
+            }
+        }
+        let mut o = out
+            .publisher
+            .loan_slice(1)
+            .map_err(|e| anyhow!("loan on poses: {e:?}"))?;
+        o.payload_mut()[0] = PoseMsg {
+            relative,
+            absolute: pose.to_kitti_row(),
+        };
+        hdr.shape = [1, 0, 0, 0];
+        hdr.producer = producer("lstm-faer");
+        *o.user_header_mut() = hdr;
+        o.send().map_err(|e| anyhow!("send on poses: {e:?}"))?;
+        out.notify();
+        Ok(())
+    };
+    let mut batch = Batch::default();
+    let flush = |batch: &mut Batch, state: &mut vo_lstm::LstmState, pose: &mut Se3| -> Result<()> {
+        let k = batch.headers.len();
+        if k == 0 {
+            return Ok(());
+        }
+        let t0 = Instant::now();
+        let mut steps = Vec::with_capacity(k);
+        m.lstm
+            .seq_each(&batch.features, k, state, threads, |_, st, v| steps.push((st.clone(), v)))?;
+        let per_frame = t0.elapsed().as_nanos() as u64 / k as u64;
+        for (mut hdr, (st, v)) in batch.headers.drain(..).zip(steps) {
+            *pose = pose.compose(&PoseVector::from_f32(&v).to_se3());
+            hdr.batch = k as u32;
+            hdr.stage_ns[STAGE_LSTM] = per_frame;
+            publish(hdr, v, pose, &st)?;
+        }
+        batch.features.clear();
+        batch.since = None;
+        if k > 1 {
+            tracing::debug!("lstm: {k} frames in one batch");
+        }
+        Ok(())
+    };
     loop {
         let Some(sample) = input.next(Duration::from_millis(100))? else {
+            // Upstream went quiet with frames announced: answer what we have.
+            if batch.since.is_some_and(|t| t.elapsed() > BATCH_WAIT) {
+                flush(&mut batch, &mut state, &mut pose)?;
+            }
             continue;
         };
-        let mut hdr = *sample.user_header();
-        hdr.producer = producer("lstm-faer");
+        let hdr = *sample.user_header();
         match hdr.kind() {
-            Some(Kind::Data) => {
-                let t0 = Instant::now();
-                let relative = if sample.payload().is_empty() {
-                    [0.0f32; 6]
-                } else {
-                    let v = m.lstm.step(sample.payload(), &mut state, threads)?;
-                    pose = pose.compose(&PoseVector::from_f32(&v).to_se3());
-                    v
-                };
-                drop(sample);
-                if let Some(dir) = state_dir {
-                    let snap = Snapshot::new(hdr.frame, &state, &pose);
-                    write_atomic(&snapshot_path(dir, hdr.frame), &serde_json::to_vec(&snap)?)?;
-                    if hdr.frame >= SNAPSHOTS_KEPT {
-                        let _ = std::fs::remove_file(snapshot_path(dir, hdr.frame - SNAPSHOTS_KEPT));
-                    }
+            Some(Kind::Data) if !sample.payload().is_empty() => {
+                if batch.headers.is_empty() {
+                    batch.since = Some(Instant::now());
                 }
-                let mut o = out
-                    .publisher
-                    .loan_slice(1)
-                    .map_err(|e| anyhow!("loan on poses: {e:?}"))?;
-                o.payload_mut()[0] = PoseMsg {
-                    relative,
-                    absolute: pose.to_kitti_row(),
-                };
-                hdr.shape = [1, 0, 0, 0];
-                hdr.stage_ns[STAGE_LSTM] = t0.elapsed().as_nanos() as u64;
-                *o.user_header_mut() = hdr;
-                o.send().map_err(|e| anyhow!("send on poses: {e:?}"))?;
-                out.notify();
+                batch.features.extend_from_slice(sample.payload());
+                batch.headers.push(hdr);
+                drop(sample);
+                if hdr.backlog == 0 || batch.headers.len() >= MAX_BATCH {
+                    flush(&mut batch, &mut state, &mut pose)?;
+                }
+            }
+            Some(Kind::Data) => {
+                // The first good frame: no pair yet, the identity pose.
+                drop(sample);
+                flush(&mut batch, &mut state, &mut pose)?;
+                let mut hdr = hdr;
+                hdr.batch = 1;
+                publish(hdr, [0.0; 6], &pose, &state)?;
             }
             Some(k @ (Kind::Error | Kind::End)) => {
                 drop(sample);
+                flush(&mut batch, &mut state, &mut pose)?;
+                let mut hdr = hdr;
+                hdr.producer = producer("lstm-faer");
                 if pass_on(&out, hdr, k)? {
                     return Ok(());
                 }
@@ -528,6 +579,17 @@ pub fn run_lstm(
         }
     }
 }
+
+/// Features waiting to be computed together, with their headers.
+#[derive(Default)]
+struct Batch {
+    headers: Vec<FrameHeader>,
+    features: Vec<f32>,
+    since: Option<Instant>,
+}
+
+/// Longest wait for the rest of an announced batch before answering the frames held.
+const BATCH_WAIT: Duration = Duration::from_secs(2);
 
 /// Where the stage executables are: next to the running one.
 /// The built-in stage executable: `vo-stage` beside this one, else this executable itself

@@ -357,7 +357,7 @@ fn sink_loop(
                     let ms = |i: usize| hdr.stage_ns[i] as f64 * 1e-6;
                     let rec = serde_json::json!({
                         "frame": hdr.frame, "file": name, "decode_ms": ms(STAGE_DECODE), "cnn_ms": ms(STAGE_CNN),
-                        "lstm_ms": ms(STAGE_LSTM), "latency_ms": latency, "written_ns": written,
+                        "lstm_ms": ms(STAGE_LSTM), "lstm_batch": hdr.batch, "latency_ms": latency, "written_ns": written,
                         "producer": hdr.producer(),
                     });
                     writeln!(events, "{rec}")?;
