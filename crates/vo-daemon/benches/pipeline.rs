@@ -1,7 +1,7 @@
 //! Per-stage and end-to-end throughput: each stage alone on recorded inputs, then the whole
 //! pipeline (real processes) on the same frames, end-to-end frames/s against the slowest stage.
 //! `cargo build --release -p vo-daemon && cargo bench -p vo-daemon --bench pipeline --
-//! [WIDTH HEIGHT HIDDEN FRAMES THREADS]` (default 608 184 1000 40 2).
+//! [WIDTH HEIGHT HIDDEN FRAMES THREADS]` (default 608 184 1000 100 2).
 
 mod common;
 
@@ -23,7 +23,7 @@ fn main() {
         *a.first().unwrap_or(&608),
         *a.get(1).unwrap_or(&184),
         *a.get(2).unwrap_or(&1000),
-        *a.get(3).unwrap_or(&40),
+        *a.get(3).unwrap_or(&100),
         *a.get(4).unwrap_or(&2),
     );
     common::daemon_exe();

@@ -2,8 +2,8 @@
 //! the result straight into a sample loaned from its output link, send, wake the next stage.
 
 use crate::contract::{
-    MAX_BATCH,
-    FEATURES, FRAMES, FrameHeader, Kind, Names, POSES, PoseMsg, STAGE_CNN, STAGE_DECODE, STAGE_LSTM, now_ns, put_text,
+    FEATURES, FRAMES, FrameHeader, Kind, MAX_BATCH, Names, POSES, PoseMsg, STAGE_CNN, STAGE_DECODE, STAGE_LSTM, now_ns,
+    put_text,
 };
 use crate::engine::DeepVo;
 use crate::link::{Input, Node, Output};
@@ -519,8 +519,9 @@ pub fn run_lstm(
         }
         let t0 = Instant::now();
         let mut steps = Vec::with_capacity(k);
-        m.lstm
-            .seq_each(&batch.features, k, state, threads, |_, st, v| steps.push((st.clone(), v)))?;
+        m.lstm.seq_each(&batch.features, k, state, threads, |_, st, v| {
+            steps.push((st.clone(), v))
+        })?;
         let per_frame = t0.elapsed().as_nanos() as u64 / k as u64;
         for (mut hdr, (st, v)) in batch.headers.drain(..).zip(steps) {
             *pose = pose.compose(&PoseVector::from_f32(&v).to_se3());

@@ -1,5 +1,6 @@
 //! A clean shutdown of the pipeline (its own test binary, so that no other test's services
-//! are in /dev/shm meanwhile): same trajectory as vo-infer, nothing of ours left behind.
+//! are in /dev/shm meanwhile): same trajectory as vo-infer, batched LSTM included, nothing of
+//! ours left behind.
 
 mod common;
 
@@ -38,6 +39,13 @@ fn pipeline_equals_vo_infer_and_leaves_nothing_behind() {
         first["cnn_ms"].as_f64().unwrap() > 0.0 && first["file"] == "000001.png",
         "{first}"
     );
+    // The 40 files were there before the start, so the LSTM stage batched them: the equality
+    // above covers the batched path too.
+    let batched = events
+        .lines()
+        .filter(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["lstm_batch"] == 4)
+        .count();
+    assert!(batched >= 4, "{batched} frames computed in batches of 4");
     let after = ipc_footprint();
     let leaked: Vec<&String> = after.difference(&before).collect();
     assert!(leaked.is_empty(), "left behind: {leaked:?}");

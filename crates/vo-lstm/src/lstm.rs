@@ -299,7 +299,8 @@ mod tests {
         assert_eq!(s1, s2);
         let mut s3 = m.zero_state();
         let mut states = Vec::new();
-        m.seq_each(&xs, t, &mut s3, 1, |k, st, _| states.push((k, st.clone()))).unwrap();
+        m.seq_each(&xs, t, &mut s3, 1, |k, st, _| states.push((k, st.clone())))
+            .unwrap();
         assert_eq!(states.len(), t);
         assert_eq!(states[t - 1], (t - 1, s1.clone()));
         // Hand-over: serialise the state mid-stream, continue from the copy, same outputs.

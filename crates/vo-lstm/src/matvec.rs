@@ -71,7 +71,13 @@ fn rows_dot(block: &[f32], rows: usize, cols: usize, xs: &[f32], k: usize, out: 
         return unsafe { fma::rows_dot(block, rows, cols, xs, k, out) };
     }
     for j in 0..k {
-        rows_dot_faer(block, rows, cols, &xs[j * cols..(j + 1) * cols], &mut out[j * rows..(j + 1) * rows]);
+        rows_dot_faer(
+            block,
+            rows,
+            cols,
+            &xs[j * cols..(j + 1) * cols],
+            &mut out[j * rows..(j + 1) * rows],
+        );
     }
 }
 
