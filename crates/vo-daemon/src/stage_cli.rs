@@ -62,6 +62,9 @@ enum Stage {
         /// Start from the state saved after this frame.
         #[arg(long)]
         resume_frame: Option<u64>,
+        /// Most frames computed together while decode reports files waiting behind them.
+        #[arg(long, default_value_t = crate::contract::MAX_BATCH as u32, value_parser = clap::value_parser!(u32).range(1..=64))]
+        max_batch: u32,
     },
 }
 
@@ -113,9 +116,19 @@ where
             threads,
             state_dir,
             resume_frame,
+            max_batch,
         } => {
             let node = link::node(&format!("lstm-{}", cli.id), false)?;
-            stages::run_lstm(&node, &names, &model, threads, state_dir.as_deref(), resume_frame)
+            let state_dir = state_dir.as_deref();
+            stages::run_lstm(
+                &node,
+                &names,
+                &model,
+                threads,
+                state_dir,
+                resume_frame,
+                max_batch as usize,
+            )
         }
     })();
     match res {

@@ -2,8 +2,7 @@
 //! the result straight into a sample loaned from its output link, send, wake the next stage.
 
 use crate::contract::{
-    FEATURES, FRAMES, FrameHeader, Kind, MAX_BATCH, Names, POSES, PoseMsg, STAGE_CNN, STAGE_DECODE, STAGE_LSTM, now_ns,
-    put_text,
+    FEATURES, FRAMES, FrameHeader, Kind, Names, POSES, PoseMsg, STAGE_CNN, STAGE_DECODE, STAGE_LSTM, now_ns, put_text,
 };
 use crate::engine::DeepVo;
 use crate::link::{Input, Node, Output};
@@ -456,7 +455,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// composed exactly as `vo-infer` composes it).
 ///
 /// While decode reports files waiting behind a frame ([`FrameHeader::backlog`]), up to
-/// [`MAX_BATCH`] features are collected and computed together: the first layer's weights, nearly
+/// `max_batch` ([`crate::contract::MAX_BATCH`] by default) features are collected and computed together: the first layer's weights, nearly
 /// all of the model, are then read once per batch instead of once per frame, which leaves more
 /// of the cores to the CNN when the pipeline runs behind the camera. The numbers are the same
 /// bit for bit ([`vo_lstm::PoseLstm::seq_each`]); a frame with nothing behind it is answered at once.
@@ -467,6 +466,7 @@ pub fn run_lstm(
     threads: usize,
     state_dir: Option<&Path>,
     resume_frame: Option<u64>,
+    max_batch: usize,
 ) -> Result<()> {
     let m = DeepVo::load(model)?;
     let mut input = Input::<f32>::open(node, names, FEATURES)?;
@@ -553,7 +553,7 @@ pub fn run_lstm(
                 batch.features.extend_from_slice(sample.payload());
                 batch.headers.push(hdr);
                 drop(sample);
-                if hdr.backlog == 0 || batch.headers.len() >= MAX_BATCH {
+                if hdr.backlog == 0 || batch.headers.len() >= max_batch {
                     flush(&mut batch, &mut state, &mut pose)?;
                 }
             }

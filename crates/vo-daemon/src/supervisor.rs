@@ -22,6 +22,8 @@ pub struct RunOptions {
     pub exit_after_idle: Option<Duration>,
     pub threads: usize,
     pub settle_ms: u64,
+    /// Most frames the LSTM stage computes in one batch (see `contract::MAX_BATCH`).
+    pub max_batch: usize,
     /// Implementations to start with (`vo-daemon swap` changes them while running).
     pub impls: Impls,
 }
@@ -219,6 +221,10 @@ fn run_once(opt: &RunOptions, exe: &Path, generation: u32, impls: &Impls) -> Res
         threads.clone(),
     ];
     lstm_args.extend(["--state-dir".into(), state_dir.display().to_string()]);
+    // Only when asked, so that an external LSTM stage that does not batch needs no such flag.
+    if opt.max_batch != crate::contract::MAX_BATCH {
+        lstm_args.extend(["--max-batch".into(), opt.max_batch.to_string()]);
+    }
     let _ = std::fs::remove_file(stop_path(opt));
     let mut decode_args: Vec<String> = vec![
         "decode".into(),

@@ -137,6 +137,32 @@ fn bad_files_give_one_error_record_each_and_the_stream_goes_on() {
 }
 
 #[test]
+fn max_batch_1_answers_every_frame_alone_with_the_same_digits() {
+    let d = tempfile::tempdir().unwrap();
+    let m = model(d.path());
+    let cam = d.path().join("cam");
+    common::write_frames(&drive(192, 64, 20, 5), &cam);
+    let reference = d.path().join("ref.txt");
+    vo_infer(&m, &cam, &reference);
+    for (max, want) in [("1", 1), ("3", 3)] {
+        let out = d.path().join(format!("traj-{max}.txt"));
+        let child = daemon(&cam, &m, &out, 1.0, &["--max-batch", max]).spawn().unwrap();
+        let o = finish(child, Duration::from_secs(120));
+        assert!(o.status.success(), "daemon: {}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(
+            std::fs::read_to_string(&out).unwrap(),
+            std::fs::read_to_string(&reference).unwrap()
+        );
+        let biggest = common::events(&out)
+            .iter()
+            .map(|e| e["lstm_batch"].as_u64().unwrap())
+            .max()
+            .unwrap();
+        assert_eq!(biggest, want, "--max-batch {max}");
+    }
+}
+
+#[test]
 fn missing_camera_dir_or_model_is_a_clear_error() {
     let d = tempfile::tempdir().unwrap();
     let m = model(d.path());

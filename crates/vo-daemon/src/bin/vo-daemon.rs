@@ -54,6 +54,11 @@ enum Cmd {
         /// LSTM implementation: faer, faer-1t or an executable.
         #[arg(long, default_value = "faer")]
         lstm_impl: String,
+        /// Most frames the LSTM computes together while files wait behind them (one pass
+        /// over its weights per batch; the same numbers). 1 answers every frame at once, for
+        /// the lowest latency when the camera outruns the CNN.
+        #[arg(long, default_value_t = vo_daemon::contract::MAX_BATCH as u32, value_parser = clap::value_parser!(u32).range(1..=64))]
+        max_batch: u32,
     },
     /// Swap a stage of the running daemon: it drains to a frame boundary, starts the new
     /// implementation, hands the LSTM state over and continues with no frame lost or repeated.
@@ -127,6 +132,7 @@ fn run(cli: Cli) -> Result<()> {
             status_file,
             cnn_impl,
             lstm_impl,
+            max_batch,
         } => {
             let events = events.unwrap_or_else(|| out.with_extension("events.jsonl"));
             supervisor::run(&RunOptions {
@@ -139,6 +145,7 @@ fn run(cli: Cli) -> Result<()> {
                 exit_after_idle: exit_after_idle.map(Duration::from_secs_f64),
                 threads,
                 settle_ms,
+                max_batch: max_batch as usize,
                 impls: supervisor::Impls {
                     cnn: cnn_impl,
                     lstm: lstm_impl,
