@@ -1,7 +1,7 @@
 //! Soak: many synthetic frames fed at full speed through `vo-daemon run` (real processes),
 //! with the resident memory of the daemon and of each stage sampled every second. Reports
 //! RSS early vs late per process, frames/s over time, and whether anything of ours is left in
-//! /dev/shm or iceoryx2's folders afterwards. Writes the samples to `soak-rss.csv`.
+//! /dev/shm or iceoryx2's folders afterwards. Writes the samples to `target/tmp/soak-rss.csv`.
 //! `cargo build --release -p vo-daemon && cargo bench -p vo-daemon --bench soak -- [FRAMES]
 //! [ring]` (default 20000; a small 64 x 64 model, so the run measures the pipeline, not the
 //! CNN). `ring`: the feeder deletes frames once they have a pose, as a camera ring buffer
@@ -129,7 +129,8 @@ fn main() {
             std::fs::rename(&tmp, cam2.join(frame_name(k))).unwrap();
         }
     });
-    let csv_path = std::env::current_dir().unwrap().join("soak-rss.csv");
+    // Under target/, so that a run leaves nothing in the source tree.
+    let csv_path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("soak-rss.csv");
     let mut csv = std::fs::File::create(&csv_path).unwrap();
     writeln!(csv, "seconds,poses,process,rss_kib").unwrap();
     let mut samples: BTreeMap<String, Vec<(f64, u64)>> = BTreeMap::new();
