@@ -2,8 +2,8 @@
 //!
 //! The column matrix is built a tile of output pixels at a time so that it stays in L2 while
 //! the GEMM consumes it, and bias + activation are applied to each tile right after its GEMM.
-//! Many pixels: threads take whole tiles from a shared counter. Few pixels (late layers): one column matrix, threads
-//! split the output channels.
+//! Many pixels: threads take whole tiles from a shared counter. Few pixels (late layers): one
+//! column matrix, threads split the output channels.
 
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};

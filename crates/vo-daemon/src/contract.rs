@@ -81,7 +81,8 @@ pub struct FrameHeader {
     pub version: u32,
     /// Complete files that were waiting behind this one when decode took it. While it is
     /// above 0 more frames are on their way, so the LSTM stage may wait for them and compute
-    /// up to [`MAX_BATCH`] together (one pass over its weights); at 0 it answers at once.
+    /// up to `--max-batch` ([`MAX_BATCH`]) together (one pass over its weights); at 0 it
+    /// answers at once.
     pub backlog: u32,
     /// Frames the LSTM stage computed together with this one (1: alone).
     pub batch: u32,

@@ -455,10 +455,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// composed exactly as `vo-infer` composes it).
 ///
 /// While decode reports files waiting behind a frame ([`FrameHeader::backlog`]), up to
-/// `max_batch` ([`crate::contract::MAX_BATCH`] by default) features are collected and computed together: the first layer's weights, nearly
-/// all of the model, are then read once per batch instead of once per frame, which leaves more
-/// of the cores to the CNN when the pipeline runs behind the camera. The numbers are the same
-/// bit for bit ([`vo_lstm::PoseLstm::seq_each`]); a frame with nothing behind it is answered at once.
+/// `max_batch` ([`crate::contract::MAX_BATCH`] by default) features are collected and computed
+/// together: the first layer's weights, nearly all of the model, are then read once per batch
+/// instead of once per frame, which leaves more of the cores to the CNN when the pipeline runs
+/// behind the camera. The numbers are the same bit for bit ([`vo_lstm::PoseLstm::seq_each`]);
+/// a frame with nothing behind it is answered at once.
 pub fn run_lstm(
     node: &Node,
     names: &Names,
