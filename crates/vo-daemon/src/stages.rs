@@ -65,10 +65,18 @@ fn producer(name: &str) -> [u8; 32] {
 /// A file in the camera directory waiting to be complete.
 struct Pending {
     size: u64,
+    /// Last change of size.
     since: Instant,
+    /// When the file was first seen incomplete (for [`HOLD_BACK`]).
+    first_seen: Instant,
     /// The directory listing that last saw the file (see `listing` in `run_decode`).
     seen: u64,
 }
+
+/// Longest time a file that is still being written holds back the files named after it.
+/// Capture order is name order, so a frame renamed into place must not overtake an earlier one
+/// still being written in place; a file that keeps changing longer than this stops blocking.
+const HOLD_BACK: Duration = Duration::from_secs(10);
 
 fn mtime_ns(meta: &std::fs::Metadata) -> u64 {
     meta.modified()
@@ -168,6 +176,8 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
         listed = dir_mtime.map(|m| (m, Instant::now()));
         listing += 1;
         let mut ready = Vec::new();
+        // The first file (in name order) that is still incomplete: nothing after it is sent.
+        let mut hold_from: Option<String> = None;
         let entries = std::fs::read_dir(camera).with_context(|| format!("cannot list {}", camera.display()))?;
         let mut refused: Vec<(String, String)> = Vec::new();
         for e in entries.flatten() {
@@ -213,13 +223,22 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
             let p = pending.entry(name.clone()).or_insert(Pending {
                 size: meta.len(),
                 since: Instant::now(),
+                first_seen: Instant::now(),
                 seen: listing,
             });
             p.seen = listing;
+            let settled = p.size == meta.len() && p.since.elapsed() >= settle;
             if p.size != meta.len() {
                 (p.size, p.since) = (meta.len(), Instant::now());
-            } else if p.since.elapsed() >= settle {
+            }
+            if settled {
                 ready.push((name, meta));
+            } else if p.first_seen.elapsed() < HOLD_BACK
+                && hold_from
+                    .as_ref()
+                    .is_none_or(|h: &String| natural_cmp(&name, h).is_lt())
+            {
+                hold_from = Some(name);
             }
         }
         // Names this listing did not see are gone from the directory: forgetting them keeps
@@ -243,6 +262,9 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
             send_marker(&out, hdr)?;
         }
         ready.sort_by(|a, b| natural_cmp(&a.0, &b.0));
+        if let Some(h) = &hold_from {
+            ready.retain(|(name, _)| natural_cmp(name, h).is_lt());
+        }
         let listed_ready = ready.len();
         for (taken, (name, meta)) in ready.into_iter().enumerate() {
             // A drain (shutdown, swap) ends the stream at the next frame boundary; files not
@@ -287,10 +309,12 @@ pub fn run_decode(node: &Node, names: &Names, opt: DecodeOptions<'_>) -> Result<
                     Pending {
                         size: now.len(),
                         since: Instant::now(),
+                        first_seen: Instant::now(),
                         seen: listing,
                     },
                 );
-                continue;
+                // The files after it wait for it (see HOLD_BACK) from the next listing on.
+                break;
             }
             frame += 1;
             match res {

@@ -70,6 +70,54 @@ fn live_feed_at_10_hz_by_rename_and_slow_writes() {
 }
 
 #[test]
+fn a_file_still_being_written_is_not_overtaken_by_later_ones() {
+    // 000001 is written in place over ≈ 1 s (pauses a sixth of the settle time) while
+    // 000002 and 000003 are renamed into place: they are complete first, but capture order
+    // is name order, so they wait for 000001.
+    let d = tempfile::tempdir().unwrap();
+    let m = model(d.path());
+    let cam = d.path().join("cam");
+    std::fs::create_dir_all(&cam).unwrap();
+    let dr = drive(192, 64, 5, 23);
+    let staging = d.path().join("staging");
+    common::write_frames(&dr, &staging);
+    let name = vo_io::synth::frame_name;
+    let out = d.path().join("traj.txt");
+    let child = daemon(&cam, &m, &out, 1.5, &["--settle-ms", "300"]).spawn().unwrap();
+    std::fs::rename(staging.join(name(0)), cam.join(name(0))).unwrap();
+    let slow = std::fs::read(staging.join(name(1))).unwrap();
+    let mut f = std::fs::File::create(cam.join(name(1))).unwrap();
+    let chunks = 20;
+    for (i, part) in slow.chunks(slow.len().div_ceil(chunks)).enumerate() {
+        use std::io::Write;
+        f.write_all(part).unwrap();
+        f.flush().unwrap();
+        if i == 2 {
+            std::fs::rename(staging.join(name(2)), cam.join(name(2))).unwrap();
+        }
+        if i == 6 {
+            std::fs::rename(staging.join(name(3)), cam.join(name(3))).unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    drop(f);
+    std::fs::rename(staging.join(name(4)), cam.join(name(4))).unwrap();
+    let o = finish(child, Duration::from_secs(120));
+    assert!(o.status.success(), "daemon: {}", String::from_utf8_lossy(&o.stderr));
+    let files: Vec<String> = common::events(&out)
+        .iter()
+        .map(|e| e["file"].as_str().unwrap().to_owned())
+        .collect();
+    assert_eq!(files, (0..5).map(name).collect::<Vec<_>>(), "poses in name order");
+    let reference = d.path().join("ref.txt");
+    vo_infer(&m, &cam, &reference);
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        std::fs::read_to_string(&reference).unwrap()
+    );
+}
+
+#[test]
 fn bad_files_give_one_error_record_each_and_the_stream_goes_on() {
     let d = tempfile::tempdir().unwrap();
     let m = model(d.path());
