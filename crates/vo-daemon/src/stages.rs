@@ -530,7 +530,6 @@ pub fn run_lstm(
             absolute: pose.to_kitti_row(),
         };
         hdr.shape = [1, 0, 0, 0];
-        hdr.producer = producer("lstm-faer");
         *o.user_header_mut() = hdr;
         o.send().map_err(|e| anyhow!("send on poses: {e:?}"))?;
         out.notify();
@@ -569,7 +568,8 @@ pub fn run_lstm(
             }
             continue;
         };
-        let hdr = *sample.user_header();
+        let mut hdr = *sample.user_header();
+        hdr.producer = producer("lstm-faer");
         match hdr.kind() {
             Some(Kind::Data) if !sample.payload().is_empty() => {
                 if batch.headers.is_empty() {
@@ -586,15 +586,12 @@ pub fn run_lstm(
                 // The first good frame: no pair yet, the identity pose.
                 drop(sample);
                 flush(&mut batch, &mut state, &mut pose)?;
-                let mut hdr = hdr;
                 hdr.batch = 1;
                 publish(hdr, [0.0; 6], &pose, &state)?;
             }
             Some(k @ (Kind::Error | Kind::End)) => {
                 drop(sample);
                 flush(&mut batch, &mut state, &mut pose)?;
-                let mut hdr = hdr;
-                hdr.producer = producer("lstm-faer");
                 if pass_on(&out, hdr, k)? {
                     return Ok(());
                 }
