@@ -11,12 +11,18 @@ fn model(dir: &Path) -> std::path::PathBuf {
     common::model(dir, 64, 128, 16, 11)
 }
 
-#[test]
-fn live_feed_at_10_hz_by_rename_and_slow_writes() {
+/// A scratch folder with the test model and an empty camera folder `cam`.
+fn scratch() -> (tempfile::TempDir, std::path::PathBuf, std::path::PathBuf) {
     let d = tempfile::tempdir().unwrap();
     let m = model(d.path());
     let cam = d.path().join("cam");
     std::fs::create_dir_all(&cam).unwrap();
+    (d, m, cam)
+}
+
+#[test]
+fn live_feed_at_10_hz_by_rename_and_slow_writes() {
+    let (d, m, cam) = scratch();
     let n = 30;
     let dr = drive(192, 64, n, 22);
     let out = d.path().join("traj.txt");
@@ -74,10 +80,7 @@ fn a_file_still_being_written_is_not_overtaken_by_later_ones() {
     // 000001 is written in place over ≈ 1 s (pauses a sixth of the settle time) while
     // 000002 and 000003 are renamed into place: they are complete first, but capture order
     // is name order, so they wait for 000001.
-    let d = tempfile::tempdir().unwrap();
-    let m = model(d.path());
-    let cam = d.path().join("cam");
-    std::fs::create_dir_all(&cam).unwrap();
+    let (d, m, cam) = scratch();
     let dr = drive(192, 64, 5, 23);
     let staging = d.path().join("staging");
     common::write_frames(&dr, &staging);
@@ -119,11 +122,8 @@ fn a_file_still_being_written_is_not_overtaken_by_later_ones() {
 
 #[test]
 fn bad_files_give_one_error_record_each_and_the_stream_goes_on() {
-    let d = tempfile::tempdir().unwrap();
-    let m = model(d.path());
-    let cam = d.path().join("cam");
+    let (d, m, cam) = scratch();
     let good = d.path().join("good");
-    std::fs::create_dir_all(&cam).unwrap();
     std::fs::create_dir_all(&good).unwrap();
     let dr = drive(192, 64, 12, 23);
     let mut buf = Vec::new();
