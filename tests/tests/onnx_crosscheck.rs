@@ -4,7 +4,8 @@
 //! for both presets. Small config in CI; `VO_CROSSCHECK_FULL=1` adds 608 x 184, hidden 1000.
 
 use std::process::Command;
-use vo_daemon::engine::{DeepVo, config};
+use vo_engine::DeepVo;
+use vo_io::model::ModelConfig;
 use vo_io::model::{ModelDir, Preset};
 use vo_io::rng::SplitMix64;
 use vo_io::tensors::StoreAs;
@@ -31,7 +32,7 @@ fn rel_diff(a: &[f32], b: &[f32]) -> f64 {
 }
 
 fn check(preset: Preset, height: usize, width: usize, hidden: usize, steps: usize) {
-    check_with(config(preset, height, width, hidden), steps)
+    check_with(ModelConfig::new(preset, height, width, hidden), steps)
 }
 
 fn check_with(cfg: vo_io::model::ModelConfig, steps: usize) {
@@ -114,7 +115,7 @@ fn deepvo_pytorch_preset_small() {
 /// A narrower model (the bundled demo model's shape): channels come from the weights.
 #[test]
 fn narrow_channels() {
-    let mut cfg = config(Preset::Paper, 64, 192, 16);
+    let mut cfg = ModelConfig::new(Preset::Paper, 64, 192, 16);
     cfg.channels = Some(vo_cnn::TABLE_I_CHANNELS.map(|c| c / 4));
     check_with(cfg, 3);
 }

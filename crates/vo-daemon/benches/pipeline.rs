@@ -6,10 +6,11 @@
 mod common;
 
 use std::time::Instant;
-use vo_daemon::engine::{DeepVo, config};
+use vo_engine::DeepVo;
+use vo_io::model::ModelConfig;
 use vo_io::model::{ModelDir, Preset};
-use vo_io::synth::{Drive, SynthConfig, frame_name};
 use vo_io::tensors::StoreAs;
+use vo_synth::{Drive, SynthConfig, frame_name};
 
 fn pct(v: &[f64], q: f64) -> f64 {
     let mut s = v.to_vec();
@@ -28,7 +29,7 @@ fn main() {
     );
     common::daemon_exe();
     let d = tempfile::tempdir().unwrap();
-    let cfg = config(Preset::Paper, h, w, hidden);
+    let cfg = ModelConfig::new(Preset::Paper, h, w, hidden);
     let mdir = d.path().join("model");
     ModelDir::write(&mdir, &cfg, &DeepVo::init_tensors(&cfg, 1, false), StoreAs::F32).unwrap();
     let cam = d.path().join("cam");

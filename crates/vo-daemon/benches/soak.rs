@@ -14,11 +14,12 @@ use std::io::Write;
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
-use vo_daemon::engine::{DeepVo, config};
 use vo_daemon::link::ipc_footprint;
+use vo_engine::DeepVo;
+use vo_io::model::ModelConfig;
 use vo_io::model::{ModelDir, Preset};
-use vo_io::synth::{Drive, SynthConfig, frame_name};
 use vo_io::tensors::StoreAs;
+use vo_synth::{Drive, SynthConfig, frame_name};
 
 fn rss_kib(pid: u32) -> Option<u64> {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
@@ -73,7 +74,7 @@ fn main() {
     let ring = std::env::args().any(|a| a == "ring");
     common::daemon_exe();
     let d = tempfile::tempdir().unwrap();
-    let mut cfg = config(Preset::Paper, 64, 64, 16);
+    let mut cfg = ModelConfig::new(Preset::Paper, 64, 64, 16);
     cfg.channels = Some(vo_cnn::TABLE_I_CHANNELS.map(|c| c / 8));
     let mdir = d.path().join("model");
     ModelDir::write(&mdir, &cfg, &DeepVo::init_tensors(&cfg, 1, false), StoreAs::F32).unwrap();

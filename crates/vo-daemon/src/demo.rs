@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use vo_io::Se3;
 use vo_io::model::ModelDir;
 use vo_io::poses::{read_kitti, write_kitti};
-use vo_io::synth::{Drive, SynthConfig, frame_name};
+use vo_synth::{Drive, SynthConfig, frame_name};
 
 pub struct DemoOptions {
     pub out: PathBuf,

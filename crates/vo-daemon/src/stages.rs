@@ -4,12 +4,12 @@
 use crate::contract::{
     FEATURES, FRAMES, FrameHeader, Kind, Names, POSES, PoseMsg, STAGE_CNN, STAGE_DECODE, STAGE_LSTM, now_ns, put_text,
 };
-use crate::engine::DeepVo;
 use crate::link::{Input, Node, Output};
 use anyhow::{Context, Result, anyhow};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use vo_engine::DeepVo;
 use vo_io::Se3;
 use vo_io::dataset::{is_image_name, natural_cmp};
 use vo_io::geometry::PoseVector;

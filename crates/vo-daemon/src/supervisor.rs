@@ -89,7 +89,7 @@ pub fn run(opt: &RunOptions) -> Result<()> {
         bail!("camera directory {} does not exist", opt.camera_dir.display());
     }
     // Validate the model here so that a bad one is one clear error at start.
-    crate::engine::DeepVo::load(&opt.model)?;
+    vo_engine::DeepVo::load(&opt.model)?;
     let exe = crate::stages::stage_exe()?;
     let exe = exe.as_path();
     if !exe.exists() {

@@ -18,8 +18,7 @@ fn pipeline_equals_vo_infer_and_leaves_nothing_behind() {
     let dr = drive(192, 64, 40, 21);
     let mut buf = Vec::new();
     for k in 0..dr.len() {
-        dr.write_png(k, &cam.join(vo_io::synth::frame_name(k)), &mut buf)
-            .unwrap();
+        dr.write_png(k, &cam.join(vo_synth::frame_name(k)), &mut buf).unwrap();
     }
     let reference = d.path().join("ref.txt");
     vo_infer(&m, &cam, &reference);

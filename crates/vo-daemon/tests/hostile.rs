@@ -8,7 +8,7 @@ use std::ffi::OsStr;
 use std::os::unix::ffi::OsStrExt;
 use std::path::Path;
 use std::time::Duration;
-use vo_io::synth::{Drive, SynthConfig, frame_name};
+use vo_synth::{Drive, SynthConfig, frame_name};
 
 fn run_daemon(cam: &Path, m: &Path, out: &Path) -> std::process::Output {
     finish(daemon(cam, m, out, 2.0, &[]).spawn().unwrap(), Duration::from_secs(240))

@@ -32,7 +32,7 @@ fn live_feed_at_10_hz_by_rename_and_slow_writes() {
     std::fs::create_dir_all(&staging).unwrap();
     let t0 = Instant::now();
     for k in 0..n {
-        let name = vo_io::synth::frame_name(k);
+        let name = vo_synth::frame_name(k);
         let tmp = staging.join(&name);
         dr.write_png(k, &tmp, &mut buf).unwrap();
         if k % 2 == 0 {
@@ -84,7 +84,7 @@ fn a_file_still_being_written_is_not_overtaken_by_later_ones() {
     let dr = drive(192, 64, 5, 23);
     let staging = d.path().join("staging");
     common::write_frames(&dr, &staging);
-    let name = vo_io::synth::frame_name;
+    let name = vo_synth::frame_name;
     let out = d.path().join("traj.txt");
     let child = daemon(&cam, &m, &out, 1.5, &["--settle-ms", "300"]).spawn().unwrap();
     std::fs::rename(staging.join(name(0)), cam.join(name(0))).unwrap();
@@ -128,10 +128,9 @@ fn bad_files_give_one_error_record_each_and_the_stream_goes_on() {
     let dr = drive(192, 64, 12, 23);
     let mut buf = Vec::new();
     for k in 0..dr.len() {
-        dr.write_png(k, &good.join(vo_io::synth::frame_name(k)), &mut buf)
-            .unwrap();
+        dr.write_png(k, &good.join(vo_synth::frame_name(k)), &mut buf).unwrap();
         std::fs::copy(
-            good.join(vo_io::synth::frame_name(k)),
+            good.join(vo_synth::frame_name(k)),
             cam.join(format!("{:06}.png", 2 * k)),
         )
         .unwrap();
@@ -151,7 +150,7 @@ fn bad_files_give_one_error_record_each_and_the_stream_goes_on() {
     std::fs::create_dir_all(&good_named).unwrap();
     for k in 0..dr.len() {
         std::fs::copy(
-            good.join(vo_io::synth::frame_name(k)),
+            good.join(vo_synth::frame_name(k)),
             good_named.join(format!("{:06}.png", 2 * k)),
         )
         .unwrap();

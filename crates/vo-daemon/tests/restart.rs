@@ -6,7 +6,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
-use vo_io::synth::frame_name;
+use vo_synth::frame_name;
 
 fn daemon(cam: &Path, m: &Path, out: &Path) -> Command {
     common::daemon(cam, m, out, 2.0, &[])
@@ -34,18 +34,7 @@ fn kill_9_everything_then_restart_loses_and_repeats_nothing() {
     for k in 0..n {
         std::fs::copy(cam.join(frame_name(k)), good.join(frame_name(k))).unwrap();
     }
-    let o = Command::new(env!("CARGO_BIN_EXE_vo-infer"))
-        .args([
-            "--model",
-            m.to_str().unwrap(),
-            "--images",
-            good.to_str().unwrap(),
-            "--out",
-            reference.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success());
+    common::vo_infer(&m, &good, &reference);
 
     let out = d.path().join("traj.txt");
     let mut kills = 0;

@@ -6,7 +6,6 @@
 //! - [`dataset`]: sequence directories, the KITTI odometry tree, camera directories.
 //! - [`frame`]: decode, resize and normalise an image into a caller-provided CHW f32 slice.
 //! - [`samples`]: sub-sequences and their relative-pose targets for training.
-//! - [`synth`]: procedurally rendered road drives with exact ground truth (`vo-synth`).
 //! - [`tensors`], [`model`]: safetensors weights and the model directory (`config.json`).
 //!
 //! Compute crates (vo-cnn, vo-lstm) never see a path: they get the tensors this crate fills.
@@ -20,7 +19,6 @@ pub mod model;
 pub mod poses;
 pub mod rng;
 pub mod samples;
-pub mod synth;
 pub mod tensors;
 
 pub use error::{Error, Result};

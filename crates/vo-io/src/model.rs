@@ -1,7 +1,7 @@
 //! A model directory: `config.json` + `model.safetensors` (DeepVO-pytorch state-dict names).
 
 use crate::frame::{FrameSize, Normalization};
-use crate::tensors::{StoreAs, TensorMap, read_safetensors, safetensors_bytes};
+use crate::tensors::{StoreAs, TensorMap, read_safetensors_where, safetensors_bytes};
 use crate::{Error, Result};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -68,6 +68,25 @@ pub struct ModelConfig {
 }
 
 impl ModelConfig {
+    /// A config with the defaults every model directory gets for fields it leaves out
+    /// (2 layers, BatchNorm ε 1e-5, LeakyReLU slope 0.1, Table I channels) and a placeholder
+    /// normalisation (`mean` 0.5, `std` 0.25) that training replaces with the data's.
+    pub fn new(preset: Preset, height: usize, width: usize, hidden: usize) -> Self {
+        Self {
+            preset,
+            height,
+            width,
+            hidden,
+            layers: default_layers(),
+            mean: [0.5; 3],
+            std: [0.25; 3],
+            bn_eps: default_bn_eps(),
+            leaky_slope: default_slope(),
+            channels: None,
+            notes: BTreeMap::new(),
+        }
+    }
+
     /// The input size; any size from 64 up loads, so that DeepVO-pytorch's 608 x 184 works.
     pub fn frame_size(&self) -> Result<FrameSize> {
         FrameSize::any(self.width, self.height)
@@ -99,6 +118,22 @@ pub struct ModelDir {
 
 impl ModelDir {
     pub fn read(dir: &Path) -> Result<Self> {
+        Self::read_part(dir, |_| true)
+    }
+
+    /// The config and only the tensors `keep` accepts (each pipeline stage loads its part).
+    pub fn read_part(dir: &Path, keep: impl Fn(&str) -> bool) -> Result<Self> {
+        let config = Self::read_config(dir)?;
+        let tensors = read_safetensors_where(&Self::weights_path(dir), keep)?;
+        Ok(Self {
+            dir: dir.to_owned(),
+            config,
+            tensors,
+        })
+    }
+
+    /// `config.json` alone, validated.
+    pub fn read_config(dir: &Path) -> Result<ModelConfig> {
         if !dir.is_dir() {
             return Err(Error::dataset(dir, "model directory does not exist"));
         }
@@ -107,12 +142,11 @@ impl ModelDir {
         let config: ModelConfig = serde_json::from_str(&text)
             .map_err(|e| Error::parse(&cfg_path, e.line(), format!("invalid model config: {e}")))?;
         config.validate(&cfg_path)?;
-        let tensors = read_safetensors(&dir.join("model.safetensors"))?;
-        Ok(Self {
-            dir: dir.to_owned(),
-            config,
-            tensors,
-        })
+        Ok(config)
+    }
+
+    pub fn weights_path(dir: &Path) -> PathBuf {
+        dir.join("model.safetensors")
     }
 
     /// Writes `config.json` and `model.safetensors` (creating `dir`).

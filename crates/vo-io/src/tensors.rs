@@ -29,6 +29,19 @@ pub struct TensorError {
     pub msg: String,
 }
 
+impl TensorError {
+    pub fn new(path: &Path, name: &str, msg: impl Into<String>) -> Self {
+        Self {
+            path: path.to_owned(),
+            name: name.to_owned(),
+            msg: msg.into(),
+        }
+    }
+}
+
+/// What [`TensorMap::finish`] says of a tensor nobody took.
+pub const UNEXPECTED: &str = "unexpected (not part of this model)";
+
 /// Tensors by name, remembering where they came from (for errors) and which were taken.
 #[derive(Clone, Debug, Default)]
 pub struct TensorMap {
@@ -65,11 +78,7 @@ impl TensorMap {
     }
 
     fn err(&self, name: &str, msg: impl Into<String>) -> Error {
-        Error::Tensor(TensorError {
-            path: self.source.clone(),
-            name: name.to_owned(),
-            msg: msg.into(),
-        })
+        Error::Tensor(TensorError::new(&self.source, name, msg))
     }
 
     /// Removes `name`, checking its shape and that every value is finite.
@@ -87,7 +96,7 @@ impl TensorMap {
     /// Errors on the first tensor nobody took.
     pub fn finish(self) -> Result<()> {
         match self.tensors.keys().next() {
-            Some(n) => Err(self.err(n, "unexpected (not part of this model)")),
+            Some(n) => Err(self.err(n, UNEXPECTED)),
             None => Ok(()),
         }
     }
@@ -95,37 +104,154 @@ impl TensorMap {
 
 /// Reads a `.safetensors` file; f16 and bf16 are converted to f32, other dtypes refused.
 pub fn read_safetensors(path: &Path) -> Result<TensorMap> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    parse_safetensors(path, &bytes)
+    read_safetensors_where(path, |_| true)
+}
+
+/// Reads only the tensors whose names `keep` accepts (a pipeline stage loads its own part of
+/// a model); the header of every tensor is still checked.
+pub fn read_safetensors_where(path: &Path, keep: impl Fn(&str) -> bool) -> Result<TensorMap> {
+    use std::io::{Read, Seek, SeekFrom};
+    let (mut f, data_start, index) = open_index(path)?;
+    let mut map = TensorMap::new(path);
+    let mut raw = Vec::new();
+    for e in index.entries.iter().filter(|e| keep(&e.name)) {
+        raw.resize((e.end - e.start) as usize, 0);
+        f.seek(SeekFrom::Start(data_start + e.start))
+            .and_then(|_| f.read_exact(&mut raw))
+            .map_err(|err| Error::io(path, err))?;
+        map.insert(e.name.clone(), Tensor::new(e.shape.clone(), e.dtype.decode(&raw)));
+    }
+    Ok(map)
+}
+
+/// The tensor names of a `.safetensors` file (header only, every entry checked).
+pub fn safetensors_names(path: &Path) -> Result<Vec<String>> {
+    Ok(open_index(path)?.2.entries.into_iter().map(|e| e.name).collect())
+}
+
+/// The file, where its data section starts, and its checked header.
+fn open_index(path: &Path) -> Result<(std::fs::File, u64, Index)> {
+    use std::io::Read;
+    let io = |e| Error::io(path, e);
+    let mut f = std::fs::File::open(path).map_err(io)?;
+    let file_len = f.metadata().map_err(io)?.len();
+    if file_len < 8 {
+        return Err(Error::dataset(
+            path,
+            format!("{file_len} bytes is too short for a safetensors file"),
+        ));
+    }
+    let mut len = [0u8; 8];
+    f.read_exact(&mut len).map_err(io)?;
+    let n = u64::from_le_bytes(len);
+    if n > file_len - 8 {
+        return Err(header_too_long(path, n, file_len));
+    }
+    let mut header = vec![0u8; n as usize];
+    f.read_exact(&mut header).map_err(io)?;
+    let index = Index::parse(path, &header, file_len - 8 - n)?;
+    Ok((f, 8 + n, index))
+}
+
+fn header_too_long(path: &Path, n: u64, file_len: u64) -> Error {
+    Error::dataset(
+        path,
+        format!("safetensors header of {n} bytes is larger than the file ({file_len} bytes)"),
+    )
 }
 
 pub fn parse_safetensors(path: &Path, bytes: &[u8]) -> Result<TensorMap> {
-    let fail = |msg: String| Error::dataset(path, msg);
     if bytes.len() < 8 {
-        return Err(fail(format!(
-            "{} bytes is too short for a safetensors file",
-            bytes.len()
-        )));
+        return Err(Error::dataset(
+            path,
+            format!("{} bytes is too short for a safetensors file", bytes.len()),
+        ));
     }
     let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes"));
     if n > (bytes.len() - 8) as u64 {
-        return Err(fail(format!(
-            "safetensors header of {n} bytes is larger than the file ({} bytes)",
-            bytes.len()
-        )));
+        return Err(header_too_long(path, n, bytes.len() as u64));
     }
     let header_end = 8 + n as usize;
-    let header: serde_json::Map<String, serde_json::Value> = serde_json::from_slice(&bytes[8..header_end])
-        .map_err(|e| fail(format!("safetensors header is not valid JSON: {e}")))?;
     let data = &bytes[header_end..];
+    let index = Index::parse(path, &bytes[8..header_end], data.len() as u64)?;
     let mut map = TensorMap::new(path);
-    for (name, info) in &header {
-        // BatchNorm's int64 step counter plays no part at inference; PyTorch exports carry it.
-        if name == "__metadata__" || name.ends_with("num_batches_tracked") {
-            continue;
+    for e in index.entries {
+        let values = e.dtype.decode(&data[e.start as usize..e.end as usize]);
+        map.insert(e.name, Tensor::new(e.shape, values));
+    }
+    Ok(map)
+}
+
+#[derive(Clone, Copy)]
+enum Dtype {
+    F32,
+    F16,
+    Bf16,
+}
+
+impl Dtype {
+    fn width(self) -> usize {
+        match self {
+            Dtype::F32 => 4,
+            Dtype::F16 | Dtype::Bf16 => 2,
         }
-        let terr = |msg: String| map.err(name, msg);
-        let dtype = info["dtype"].as_str().ok_or_else(|| terr("no dtype".into()))?;
+    }
+
+    fn decode(self, raw: &[u8]) -> Vec<f32> {
+        match self {
+            Dtype::F32 => raw
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes(c.try_into().expect("4")))
+                .collect(),
+            Dtype::F16 => raw
+                .chunks_exact(2)
+                .map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32())
+                .collect(),
+            Dtype::Bf16 => raw
+                .chunks_exact(2)
+                .map(|c| half::bf16::from_le_bytes([c[0], c[1]]).to_f32())
+                .collect(),
+        }
+    }
+}
+
+struct Entry {
+    name: String,
+    dtype: Dtype,
+    shape: Vec<usize>,
+    /// Byte range in the data section.
+    start: u64,
+    end: u64,
+}
+
+/// The checked header of a safetensors file.
+struct Index {
+    entries: Vec<Entry>,
+}
+
+impl Index {
+    fn parse(path: &Path, header: &[u8], data_len: u64) -> Result<Self> {
+        let header: serde_json::Map<String, serde_json::Value> = serde_json::from_slice(header)
+            .map_err(|e| Error::dataset(path, format!("safetensors header is not valid JSON: {e}")))?;
+        let mut entries = Vec::with_capacity(header.len());
+        for (name, info) in &header {
+            // BatchNorm's int64 step counter plays no part at inference; PyTorch exports carry it.
+            if name == "__metadata__" || name.ends_with("num_batches_tracked") {
+                continue;
+            }
+            entries.push(Self::entry(path, name, info, data_len)?);
+        }
+        Ok(Self { entries })
+    }
+
+    fn entry(path: &Path, name: &str, info: &serde_json::Value, data_len: u64) -> Result<Entry> {
+        let terr = |msg: String| Error::Tensor(TensorError::new(path, name, msg));
+        let dtype = match info["dtype"].as_str().ok_or_else(|| terr("no dtype".into()))? {
+            "F32" => Dtype::F32,
+            "F16" => Dtype::F16,
+            "BF16" => Dtype::Bf16,
+            other => return Err(terr(format!("dtype {other} is not supported (F32, F16 or BF16)"))),
+        };
         let shape: Vec<usize> = info["shape"]
             .as_array()
             .ok_or_else(|| terr("no shape".into()))?
@@ -137,43 +263,28 @@ pub fn parse_safetensors(path: &Path, bytes: &[u8]) -> Result<TensorMap> {
             .as_array()
             .and_then(|a| a.iter().map(|v| v.as_u64()).collect())
             .ok_or_else(|| terr("no data_offsets".into()))?;
-        if offs.len() != 2 || offs[0] > offs[1] || offs[1] > data.len() as u64 {
+        if offs.len() != 2 || offs[0] > offs[1] || offs[1] > data_len {
             return Err(terr(format!(
-                "data_offsets {offs:?} outside the {} data bytes of the file",
-                data.len()
+                "data_offsets {offs:?} outside the {data_len} data bytes of the file"
             )));
         }
-        let raw = &data[offs[0] as usize..offs[1] as usize];
-        let numel: usize = shape.iter().product();
-        let width = match dtype {
-            "F32" => 4,
-            "F16" | "BF16" => 2,
-            other => return Err(terr(format!("dtype {other} is not supported (F32, F16 or BF16)"))),
-        };
-        if raw.len() != numel * width {
+        let numel = shape.iter().try_fold(1usize, |a, &d| a.checked_mul(d));
+        let want = numel.and_then(|n| n.checked_mul(dtype.width()));
+        let found = offs[1] - offs[0];
+        if want != Some(found as usize) {
             return Err(terr(format!(
-                "{} data bytes for shape {shape:?} of {dtype} ({} expected)",
-                raw.len(),
-                numel * width
+                "{found} data bytes for shape {shape:?} ({} expected)",
+                want.map_or("too many".to_string(), |w| w.to_string())
             )));
         }
-        let values: Vec<f32> = match dtype {
-            "F32" => raw
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes(c.try_into().expect("4")))
-                .collect(),
-            "F16" => raw
-                .chunks_exact(2)
-                .map(|c| half::f16::from_le_bytes([c[0], c[1]]).to_f32())
-                .collect(),
-            _ => raw
-                .chunks_exact(2)
-                .map(|c| half::bf16::from_le_bytes([c[0], c[1]]).to_f32())
-                .collect(),
-        };
-        map.insert(name.clone(), Tensor::new(shape, values));
+        Ok(Entry {
+            name: name.to_owned(),
+            dtype,
+            shape,
+            start: offs[0],
+            end: offs[1],
+        })
     }
-    Ok(map)
 }
 
 /// Storage precision when writing.

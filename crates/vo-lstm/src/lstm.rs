@@ -18,11 +18,34 @@ pub struct LstmLayer {
     pub b_hh: Vec<f32>,
 }
 
-/// Hidden and cell state of every layer; serialisable for hand-over and persistence.
+/// Hidden and cell state of every layer: what a stream carries from frame to frame, what a
+/// stage hands to its successor and what training carries from window to window.
+///
+/// Serialised with each float as its bit pattern (`u32`): decimal text read back through f64
+/// can land one f32 ulp away, and a resumed stream must continue to the bit.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LstmState {
+    #[serde(with = "f32_bits")]
     pub h: Vec<Vec<f32>>,
+    #[serde(with = "f32_bits")]
     pub c: Vec<Vec<f32>>,
+}
+
+mod f32_bits {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &[Vec<f32>], s: S) -> Result<S::Ok, S::Error> {
+        let bits: Vec<Vec<u32>> = v.iter().map(|l| l.iter().map(|x| x.to_bits()).collect()).collect();
+        bits.serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<Vec<f32>>, D::Error> {
+        let bits = Vec::<Vec<u32>>::deserialize(d)?;
+        Ok(bits
+            .into_iter()
+            .map(|l| l.into_iter().map(f32::from_bits).collect())
+            .collect())
+    }
 }
 
 /// The pose regressor: stacked LSTM layers and `linear` (6 x H).
@@ -306,7 +329,16 @@ mod tests {
         // Hand-over: serialise the state mid-stream, continue from the copy, same outputs.
         let json = serde_json::to_string(&s1).unwrap();
         let mut restored: LstmState = serde_json::from_str(&json).unwrap();
-        assert_eq!(restored, s1);
+        assert!(
+            restored
+                .h
+                .iter()
+                .chain(&restored.c)
+                .flatten()
+                .map(|x| x.to_bits())
+                .eq(s1.h.iter().chain(&s1.c).flatten().map(|x| x.to_bits())),
+            "every bit survives"
+        );
         let x = &xs[..33];
         assert_eq!(m.step(x, &mut s1, 1).unwrap(), m.step(x, &mut restored, 2).unwrap());
         let bad = LstmState {

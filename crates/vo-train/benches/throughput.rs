@@ -4,7 +4,8 @@
 //! sub-sequences of 5 frames (4 pairs) per optimiser step, random frames.
 
 use std::time::Instant;
-use vo_daemon::engine::{DeepVo, config};
+use vo_engine::DeepVo;
+use vo_io::model::ModelConfig;
 use vo_io::model::Preset;
 use vo_io::rng::SplitMix64;
 use vo_train::data::Sample;
@@ -22,7 +23,7 @@ fn main() {
         *a.get(4).unwrap_or(&2),
     );
     let div = *a.get(5).unwrap_or(&1);
-    let mut cfg = config(Preset::Paper, h, w, hidden);
+    let mut cfg = ModelConfig::new(Preset::Paper, h, w, hidden);
     let channels = vo_cnn::TABLE_I_CHANNELS.map(|c| c / div);
     cfg.channels = (div > 1).then_some(channels);
     let mut t = DeepVo::init_tensors(&cfg, 1, false);

@@ -5,7 +5,7 @@ use faer::{Accum, MatMut, MatRef, Par};
 use vo_cnn::{Activation, Conv2d, ConvScratch, Encoder};
 use vo_io::rng::SplitMix64;
 use vo_io::tensors::{Tensor, TensorMap};
-use vo_lstm::PoseLstm;
+use vo_lstm::{LstmState, PoseLstm};
 
 /// The trainable network: the encoder's convolutions and the pose LSTM, plus the loss weights.
 #[derive(Clone)]
@@ -42,14 +42,6 @@ struct LstmCache {
     c_prev: Vec<f32>,
     gates: Vec<f32>, // i f g o after their nonlinearity, 4H
     c: Vec<f32>,
-}
-
-/// LSTM state carried from one window to the next in stateful training (no gradient flows
-/// through it: truncated back-propagation through time).
-#[derive(Clone, Debug)]
-pub struct Carry {
-    pub h: Vec<Vec<f32>>,
-    pub c: Vec<Vec<f32>>,
 }
 
 fn sigmoid(x: f32) -> f32 {
@@ -218,12 +210,10 @@ impl TrainNet {
         self.loss_carried(frames, targets, grads, rng, &mut self.zero_carry())
     }
 
-    pub fn zero_carry(&self) -> Carry {
-        let (hs, nl) = (self.lstm.hidden(), self.lstm.layers.len());
-        Carry {
-            h: vec![vec![0.0; hs]; nl],
-            c: vec![vec![0.0; hs]; nl],
-        }
+    /// The LSTM state a window starts from; in stateful training each window gets the one the
+    /// previous window ended in (no gradient flows through it: truncated BPTT).
+    pub fn zero_carry(&self) -> LstmState {
+        self.lstm.zero_state()
     }
 
     /// [`TrainNet::loss`] starting from the LSTM state `carry`, which it replaces with the
@@ -234,7 +224,7 @@ impl TrainNet {
         targets: &[[f32; 6]],
         mut grads: Option<&mut Grads>,
         rng: Option<&mut SplitMix64>,
-        carry: &mut Carry,
+        carry: &mut LstmState,
     ) -> f64 {
         let t_len = targets.len();
         assert_eq!(frames.len(), t_len + 1, "T + 1 frames for T targets");
@@ -315,7 +305,7 @@ impl TrainNet {
             }
         }
         let loss = loss / t_len as f64;
-        *carry = Carry { h, c };
+        *carry = LstmState { h, c };
         let Some(grads) = grads else { return loss };
         // d loss / d h of the top layer at each step, through the head and the dropout mask.
         let mut dh_above: Vec<Vec<f32>> = (0..t_len)
@@ -408,11 +398,12 @@ fn outer_add(g: &mut [f32], u: &[f32], v: &[f32]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vo_daemon::engine::{DeepVo, config};
+    use vo_engine::DeepVo;
+    use vo_io::model::ModelConfig;
     use vo_io::model::Preset;
 
     fn tiny(hidden: usize, seed: u64) -> TrainNet {
-        let cfg = config(Preset::Paper, 64, 64, hidden);
+        let cfg = ModelConfig::new(Preset::Paper, 64, 64, hidden);
         let mut t = DeepVo::init_tensors(&cfg, seed, true);
         let m = DeepVo::from_tensors(cfg, &mut t).unwrap();
         TrainNet::new(m.encoder, m.lstm, 100.0, 0.0)

@@ -2,9 +2,10 @@
 //! stopping, a checkpoint every epoch.
 
 use crate::data::Sample;
-use crate::net::{Carry, Grads, TrainNet};
+use crate::net::{Grads, TrainNet};
 use crate::optim::Optimizer;
 use vo_io::rng::SplitMix64;
+use vo_lstm::LstmState;
 
 /// `f` summed over `items`, the items split into one contiguous chunk per thread.
 fn sum_on_threads<T: Sync>(items: &[T], threads: usize, f: impl Fn(&T) -> f64 + Sync) -> f64 {
@@ -50,7 +51,7 @@ pub fn step(
     net: &mut TrainNet,
     opt: &mut Optimizer,
     batch: &[&Sample<'_>],
-    carries: &mut [Carry],
+    carries: &mut [LstmState],
     threads: usize,
     rng: &mut SplitMix64,
 ) -> f64 {

@@ -8,11 +8,11 @@
 
 use std::path::Path;
 use std::process::Command;
-use vo_daemon::engine::{DeepVo, Stream};
+use vo_engine::DeepVo;
 use vo_io::Se3;
 use vo_io::dataset::SequenceDir;
 use vo_io::geometry::{PoseVector, integrate_vectors, relative_vectors};
-use vo_io::synth::{Drive, SynthConfig};
+use vo_synth::{Drive, SynthConfig};
 
 fn render(dir: &Path, seed: u64, frames: usize) {
     let d = Drive::generate(SynthConfig {
@@ -87,17 +87,13 @@ fn learns_on_synthetic_drives_and_beats_the_mean_motion_baseline() {
     // the LSTM state carried over the whole drive.
     let model = DeepVo::load(&out).unwrap();
     let seq = SequenceDir::open(&d.path().join("d6"), None).unwrap();
-    let mut dec = model.decoder().unwrap();
-    let mut stream = Stream::new(&model, 2);
-    let mut frame = vec![0.0; model.frame_size().unwrap().frame_len()];
-    let mut vecs = Vec::new();
-    for img in &seq.images {
-        dec.decode_file(img, &mut frame).unwrap();
-        if let Some(v) = stream.push(&frame).unwrap() {
-            vecs.push(PoseVector::from_f32(&v));
-        }
-    }
-    let est = integrate_vectors(Se3::IDENTITY, &vecs);
+    let run = vo_engine::offline::Offline {
+        images: &seq.images,
+        threads: 2,
+        cnn: Default::default(),
+        lstm: Default::default(),
+    };
+    let est = vo_engine::offline::infer(model, &run, &|| {}).unwrap().poses;
     let gt = seq.poses.clone().unwrap();
     // Baseline: the mean relative pose of the training drives, every step.
     let mut mean = [0.0f64; 6];

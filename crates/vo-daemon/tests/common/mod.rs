@@ -5,14 +5,15 @@
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
-use vo_daemon::engine::{DeepVo, config};
+use vo_engine::DeepVo;
+use vo_io::model::ModelConfig;
 use vo_io::model::{ModelDir, Preset};
-use vo_io::synth::{Drive, SynthConfig, frame_name};
 use vo_io::tensors::StoreAs;
+use vo_synth::{Drive, SynthConfig, frame_name};
 
 /// A freshly initialised deepvo-pytorch model of `h x w`, hidden `hidden`, in `dir/model`.
 pub fn model(dir: &Path, h: usize, w: usize, hidden: usize, seed: u64) -> PathBuf {
-    let cfg = config(Preset::DeepVoPytorch, h, w, hidden);
+    let cfg = ModelConfig::new(Preset::DeepVoPytorch, h, w, hidden);
     let m = dir.join("model");
     ModelDir::write(&m, &cfg, &DeepVo::init_tensors(&cfg, seed, true), StoreAs::F32).unwrap();
     m
@@ -37,14 +38,11 @@ pub fn write_frames(dr: &Drive, dir: &Path) {
     }
 }
 
-/// The in-process reference trajectory of an image folder.
+/// The in-process reference trajectory of an image folder (what `vo-infer` writes; its own
+/// test in vo-engine shows the binary writes exactly this).
 pub fn vo_infer(model: &Path, images: &Path, out: &Path) {
-    let o = Command::new(env!("CARGO_BIN_EXE_vo-infer"))
-        .args(["--model", model.to_str().unwrap(), "--images", images.to_str().unwrap()])
-        .args(["--out", out.to_str().unwrap(), "--threads", "2"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "vo-infer: {}", String::from_utf8_lossy(&o.stderr));
+    let t = vo_engine::offline::infer_folder(model, images, 2, Default::default(), Default::default()).unwrap();
+    std::fs::write(out, t.kitti_text()).unwrap();
 }
 
 /// `vo-daemon run` on `camera`, exiting after `idle_s` seconds without input.

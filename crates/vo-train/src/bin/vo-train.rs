@@ -5,7 +5,7 @@ use clap::Parser;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use vo_daemon::engine::DeepVo;
+use vo_engine::DeepVo;
 use vo_io::model::{ModelConfig, ModelDir, Preset};
 use vo_io::rng::SplitMix64;
 use vo_io::samples::SubsequenceSpec;
@@ -173,7 +173,7 @@ fn run(a: Args) -> Result<()> {
         let mut rng = SplitMix64::new(a.seed);
         let _ = rng.next_u64();
         let (mean, std) = data::channel_stats(&train, px);
-        let mut cfg = vo_daemon::engine::config(Preset::Paper, a.height, a.width, a.hidden);
+        let mut cfg = ModelConfig::new(Preset::Paper, a.height, a.width, a.hidden);
         (cfg.mean, cfg.std) = (mean, std);
         if a.channel_div > 1 {
             let ch = vo_cnn::TABLE_I_CHANNELS.map(|c| c / a.channel_div);

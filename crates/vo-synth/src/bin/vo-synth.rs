@@ -4,7 +4,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use std::path::PathBuf;
 use std::time::Instant;
-use vo_io::synth::{Drive, SynthConfig};
+use vo_synth::{Drive, SynthConfig};
 
 /// Render a synthetic drive (camera on a car through a procedural city) into DIR:
 /// image_2/000000.png..., poses.txt (KITTI, first pose identity), times.txt (10 Hz), calib.txt.

@@ -3,7 +3,7 @@
 
 use super::noise::{band, fbm, hash2, interval, value2};
 use super::path::{CAMERA_HEIGHT, Grid};
-use crate::rng::SplitMix64;
+use vo_io::rng::SplitMix64;
 
 const FAR: f64 = 260.0;
 const SIDEWALK: f64 = 3.0;

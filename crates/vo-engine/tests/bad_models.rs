@@ -2,16 +2,17 @@
 //! panic; f16 and bf16 weights load as f32.
 
 use std::path::Path;
-use vo_daemon::engine::{DeepVo, config};
+use vo_engine::DeepVo;
+use vo_io::model::ModelConfig;
 use vo_io::model::{ModelDir, Preset};
 use vo_io::tensors::{StoreAs, Tensor, TensorMap};
 
 fn write(dir: &Path, t: &TensorMap, preset: Preset) {
-    ModelDir::write(dir, &config(preset, 64, 64, 8), t, StoreAs::F32).unwrap();
+    ModelDir::write(dir, &ModelConfig::new(preset, 64, 64, 8), t, StoreAs::F32).unwrap();
 }
 
 fn fresh(preset: Preset) -> TensorMap {
-    DeepVo::init_tensors(&config(preset, 64, 64, 8), 1, false)
+    DeepVo::init_tensors(&ModelConfig::new(preset, 64, 64, 8), 1, false)
 }
 
 fn load_err(dir: &Path) -> String {
@@ -112,7 +113,7 @@ fn file_level_errors() {
 fn half_precision_weights_load() {
     let d = tempfile::tempdir().unwrap();
     let t = fresh(Preset::DeepVoPytorch);
-    let cfg = config(Preset::DeepVoPytorch, 64, 64, 8);
+    let cfg = ModelConfig::new(Preset::DeepVoPytorch, 64, 64, 8);
     ModelDir::write(&d.path().join("f16"), &cfg, &t, StoreAs::F16).unwrap();
     let m = DeepVo::load(&d.path().join("f16")).unwrap();
     let orig = &t.get("rnn.weight_ih_l0").unwrap().data;
@@ -134,4 +135,35 @@ fn half_precision_weights_load() {
     f.extend_from_slice(&bf);
     let map = vo_io::tensors::parse_safetensors(Path::new("bf.safetensors"), &f).unwrap();
     assert_eq!(map.get("w").unwrap().data, vec![1.5, -2.0]);
+}
+
+/// Each stage loads its own part: the encoder without the LSTM's tensors and the reverse, and
+/// the names check finds a tensor that belongs to neither without reading any weights.
+#[test]
+fn parts_load_alone_and_stray_tensors_are_named() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path().join("m");
+    write(&dir, &fresh(Preset::Paper), Preset::Paper);
+    let whole = DeepVo::load(&dir).unwrap();
+    let (_, enc) = vo_engine::load_encoder(&dir).unwrap();
+    let (_, lstm) = vo_engine::load_lstm(&dir).unwrap();
+    assert_eq!(enc.layers.len(), whole.encoder.layers.len());
+    assert_eq!(enc.layers[8].weight, whole.encoder.layers[8].weight);
+    assert_eq!(lstm.layers[0].w_ih, whole.lstm.layers[0].w_ih);
+    vo_engine::model::check_names(&dir).unwrap();
+    let mut extra = fresh(Preset::Paper);
+    extra.insert("decoder.weight", Tensor::new(vec![2], vec![0.0; 2]));
+    write(&dir, &extra, Preset::Paper);
+    let e = vo_engine::model::check_names(&dir).unwrap_err().to_string();
+    assert!(
+        e.contains("\"decoder.weight\": unexpected") && e.contains("model.safetensors"),
+        "{e}"
+    );
+    // A wrong shape in the LSTM part is found by the LSTM's loader, not the encoder's.
+    let mut shape = fresh(Preset::Paper);
+    shape.insert("rnn.weight_hh_l1", Tensor::new(vec![32, 7], vec![0.0; 224]));
+    write(&dir, &shape, Preset::Paper);
+    vo_engine::load_encoder(&dir).unwrap();
+    let e = vo_engine::load_lstm(&dir).err().unwrap().to_string();
+    assert!(e.contains("rnn.weight_hh_l1") && e.contains("wrong shape"), "{e}");
 }

@@ -1,9 +1,9 @@
 //! A car-like drive through a street grid: straights along the streets, quarter-circle turns
 //! at intersections, speed between about 3 and 15 m/s (slowing for turns), small pitch and roll.
 
-use crate::Se3;
-use crate::geometry::{Mat3, matrix_from_euler};
-use crate::rng::SplitMix64;
+use vo_io::Se3;
+use vo_io::geometry::{Mat3, matrix_from_euler};
+use vo_io::rng::SplitMix64;
 
 /// Camera height above the road (KITTI: 1.65 m). World y points down, the road is `y = +H`.
 pub const CAMERA_HEIGHT: f64 = 1.65;
@@ -182,8 +182,8 @@ mod tests {
         // Both turn directions occur and the path stays on streets (x or z on the grid lines).
         let yaws: Vec<f64> = poses
             .windows(2)
-            .map(|w| crate::geometry::relative_pose(&w[0], &w[1]))
-            .map(|r| crate::geometry::PoseVector::from_se3(&r).0[1])
+            .map(|w| vo_io::geometry::relative_pose(&w[0], &w[1]))
+            .map(|r| vo_io::geometry::PoseVector::from_se3(&r).0[1])
             .collect();
         assert!(yaws.iter().any(|y| *y > 0.02) && yaws.iter().any(|y| *y < -0.02));
         for p in poses.iter().step_by(7) {

@@ -2,12 +2,13 @@
 //! engine and with each other; bad arguments give clear errors.
 
 use std::process::Command;
-use vo_daemon::engine::{DeepVo, Stream, config};
+use vo_engine::{CnnImpl, DeepVo, Stream};
 use vo_io::geometry::{PoseVector, integrate_vectors};
+use vo_io::model::ModelConfig;
 use vo_io::model::{ModelDir, Preset};
 use vo_io::poses::read_kitti;
-use vo_io::synth::{Drive, SynthConfig};
 use vo_io::tensors::StoreAs;
+use vo_synth::{Drive, SynthConfig};
 
 #[test]
 fn runs_a_folder_and_matches_the_library() {
@@ -20,7 +21,7 @@ fn runs_a_folder_and_matches_the_library() {
     })
     .unwrap();
     drive.write_sequence(&d.path().join("seq"), 2, &|| {}).unwrap();
-    let cfg = config(Preset::DeepVoPytorch, 64, 128, 16);
+    let cfg = ModelConfig::new(Preset::DeepVoPytorch, 64, 128, 16);
     let mdir = d.path().join("model");
     ModelDir::write(&mdir, &cfg, &DeepVo::init_tensors(&cfg, 5, true), StoreAs::F32).unwrap();
     let (out, rel) = (d.path().join("traj.txt"), d.path().join("rel.txt"));
@@ -59,18 +60,17 @@ fn runs_a_folder_and_matches_the_library() {
     // Same numbers as the library's streaming engine.
     let model = DeepVo::load(&mdir).unwrap();
     let mut dec = model.decoder().unwrap();
-    let mut stream = Stream::new(&model, 1);
-    let mut frame = vec![0.0; model.frame_size().unwrap().frame_len()];
+    let mut stream = Stream::new(CnnImpl::Reference.build(model.encoder), &model.lstm, 1);
+    let mut frame = vec![0.0; model.config.frame_size().unwrap().frame_len()];
     let images = vo_io::dataset::list_images(&d.path().join("seq/image_2")).unwrap();
-    let mut k = 0;
-    for p in &images {
+    for (k, p) in images.iter().enumerate() {
         dec.decode_file(p, &mut frame).unwrap();
-        if let Some(v) = stream.push(&frame).unwrap() {
-            assert_eq!(v, rel_rows[k], "step {k}");
-            k += 1;
+        let step = stream.push(&frame).unwrap();
+        if k > 0 {
+            assert_eq!(step.relative, rel_rows[k - 1], "step {k}");
         }
+        assert_eq!(step.pose, traj[k], "pose {k}");
     }
-    assert_eq!(k, 11);
 }
 
 #[test]

@@ -3,8 +3,8 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
-use vo_daemon::engine::{DeepVo, config};
-use vo_io::model::{ModelDir, Preset};
+use vo_engine::DeepVo;
+use vo_io::model::{ModelConfig, ModelDir, Preset};
 use vo_io::tensors::StoreAs;
 
 #[derive(Parser, Debug)]
@@ -55,7 +55,7 @@ fn main() -> Result<()> {
             f16,
             perturb_batchnorm,
         } => {
-            let cfg = config(preset, height, width, hidden);
+            let cfg = ModelConfig::new(preset, height, width, hidden);
             cfg.frame_size()?;
             let t = DeepVo::init_tensors(&cfg, seed, perturb_batchnorm);
             ModelDir::write(&out, &cfg, &t, if f16 { StoreAs::F16 } else { StoreAs::F32 })?;

@@ -1,7 +1,7 @@
 //! Stateless value noise and box-filtered patterns: textures with no storage that stay
 //! stable from frame to frame and fade instead of aliasing when a pixel covers many texels.
 
-use crate::rng::mix64;
+use vo_io::rng::mix64;
 
 #[inline]
 pub fn hash2(seed: u64, x: i64, y: i64) -> u64 {

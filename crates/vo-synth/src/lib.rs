@@ -9,14 +9,14 @@ mod world;
 
 pub use path::{CAMERA_HEIGHT, FRAME_DT};
 
-use crate::geometry::relative_pose;
-use crate::poses::{fmt_f64, format_kitti_row};
-use crate::rng::SplitMix64;
-use crate::{Error, Result, Se3};
 use image::ImageEncoder;
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use path::{CarPath, Grid, drive_poses};
 use std::path::Path;
+use vo_io::geometry::relative_pose;
+use vo_io::poses::{fmt_f64, format_kitti_row};
+use vo_io::rng::SplitMix64;
+use vo_io::{Error, Result, Se3};
 use world::World;
 
 /// KITTI odometry's left camera (1241 x 376): fx = fy = 718.856, cx = 607.1928, cy = 185.2157.

@@ -4,13 +4,11 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use std::io::{IsTerminal, Write};
-use std::path::PathBuf;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
-use vo_daemon::engine::{DeepVo, Stream};
-use vo_io::Se3;
-use vo_io::geometry::PoseVector;
-use vo_io::poses::format_kitti_row;
+use vo_engine::offline::{Offline, infer};
+use vo_engine::{CnnImpl, DeepVo, LstmImpl};
 
 /// Estimate a trajectory from an image folder with a DeepVO model.
 ///
@@ -35,6 +33,12 @@ struct Args {
     /// Compute threads.
     #[arg(long, default_value_t = 2)]
     threads: usize,
+    /// CNN implementation.
+    #[arg(long, default_value_t = CnnImpl::default(), long_help = CnnImpl::help())]
+    cnn_impl: CnnImpl,
+    /// LSTM implementation.
+    #[arg(long, default_value_t = LstmImpl::default(), long_help = LstmImpl::help())]
+    lstm_impl: LstmImpl,
 }
 
 fn main() {
@@ -45,15 +49,16 @@ fn main() {
     }
 }
 
+fn write(p: &Path, text: &str) -> Result<()> {
+    std::fs::write(p, text).with_context(|| format!("cannot write {}", p.display()))
+}
+
 fn run(args: Args) -> Result<()> {
     let images = vo_io::dataset::list_images(&args.images)?;
     if images.is_empty() {
         bail!("{}: no PNG or JPEG images", args.images.display());
     }
     let model = DeepVo::load(&args.model)?;
-    let mut decoder = model.decoder()?;
-    let mut stream = Stream::new(&model, args.threads.max(1));
-    let mut frame = vec![0.0f32; model.frame_size()?.frame_len()];
     let bar = if std::io::stderr().is_terminal() {
         indicatif::ProgressBar::new(images.len() as u64).with_style(
             indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames  {per_sec}  eta {eta}")
@@ -63,43 +68,26 @@ fn run(args: Args) -> Result<()> {
         indicatif::ProgressBar::hidden()
     };
     let start = Instant::now();
-    let mut pose = Se3::IDENTITY;
-    let mut traj = String::new();
-    let mut rel = String::new();
-    traj.push_str(&format_kitti_row(&pose));
-    traj.push('\n');
-    for (k, path) in images.iter().enumerate() {
-        decoder.decode_file(path, &mut frame)?;
-        if let Some(v) = stream
-            .push(&frame)
-            .with_context(|| format!("frame {k} ({})", path.display()))?
-        {
-            let row: Vec<String> = v.iter().map(|x| x.to_string()).collect();
-            rel.push_str(&row.join(" "));
-            rel.push('\n');
-            pose = pose.compose(&PoseVector::from_f32(&v).to_se3());
-            traj.push_str(&format_kitti_row(&pose));
-            traj.push('\n');
-        }
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    let write = |p: &PathBuf, text: &str| -> Result<()> {
-        let mut f = std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display()))?;
-        f.write_all(text.as_bytes())
-            .with_context(|| format!("cannot write {}", p.display()))
+    let run = Offline {
+        images: &images,
+        threads: args.threads.max(1),
+        cnn: args.cnn_impl,
+        lstm: args.lstm_impl,
     };
-    write(&args.out, &traj)?;
+    let out = infer(model, &run, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    write(&args.out, &out.kitti_text())?;
     if let Some(r) = &args.relative {
-        write(r, &rel)?;
+        write(r, &out.relative_text())?;
     }
     let secs = start.elapsed().as_secs_f64();
     tracing::info!(
-        "{} frames in {:.1} s ({:.2} frames/s, {} threads) -> {}",
+        "{} frames in {secs:.1} s ({:.2} frames/s, {} threads, cnn {}, lstm {}) -> {}",
         images.len(),
-        secs,
         images.len() as f64 / secs,
         args.threads,
+        args.cnn_impl,
+        args.lstm_impl,
         args.out.display()
     );
     Ok(())

@@ -1,0 +1,85 @@
+//! The built-in implementations of the CNN and the LSTM, chosen by name (`--cnn-impl`,
+//! `--lstm-impl`, `vo-daemon swap`). Each is a type built once from the loaded weights; the
+//! layers never see a flag.
+
+use crate::{Error, Result};
+use vo_cnn::{Encoder, PairEncoder, ReferenceEncoder};
+use vo_lstm::PoseLstm;
+
+/// Names and their one parser, shared by every command line that takes them.
+macro_rules! named {
+    ($ty:ident, $what:literal, { $($var:ident => $name:literal, $doc:literal;)* }) => {
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+        pub enum $ty {
+            $(#[doc = $doc] $var,)*
+        }
+
+        impl $ty {
+            pub const ALL: &'static [$ty] = &[$($ty::$var),*];
+
+            pub fn name(self) -> &'static str {
+                match self { $($ty::$var => $name,)* }
+            }
+
+            /// `name: description` lines for `--help`.
+            pub fn help() -> String {
+                [$(concat!($name, ": ", $doc)),*].join("; ")
+            }
+        }
+
+        impl std::fmt::Display for $ty {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+
+        impl std::str::FromStr for $ty {
+            type Err = Error;
+            fn from_str(s: &str) -> Result<Self> {
+                Self::ALL.iter().copied().find(|i| i.name() == s).ok_or_else(|| Error::UnknownImpl {
+                    what: $what,
+                    name: s.to_owned(),
+                    known: Self::ALL.iter().map(|i| i.name()).collect::<Vec<_>>().join(", "),
+                })
+            }
+        }
+    };
+}
+
+named!(CnnImpl, "CNN", {
+    Reference => "reference", "tiled im2col + faer GEMM per layer (the oracle of the others)";
+});
+
+named!(LstmImpl, "LSTM", {
+    F32 => "f32", "f32 weights, AVX2/FMA matrix-vector kernel";
+});
+
+impl Default for CnnImpl {
+    fn default() -> Self {
+        CnnImpl::Reference
+    }
+}
+
+impl Default for LstmImpl {
+    fn default() -> Self {
+        LstmImpl::F32
+    }
+}
+
+impl CnnImpl {
+    /// The pair encoder of this implementation, built from the loaded weights.
+    pub fn build(self, encoder: Encoder) -> Box<dyn PairEncoder> {
+        match self {
+            CnnImpl::Reference => Box::new(ReferenceEncoder::new(encoder)),
+        }
+    }
+}
+
+impl LstmImpl {
+    /// The LSTM of this implementation, built from the loaded f32 weights.
+    pub fn build(self, lstm: PoseLstm) -> PoseLstm {
+        match self {
+            LstmImpl::F32 => lstm,
+        }
+    }
+}

@@ -1,0 +1,22 @@
+//! The DeepVO network in one process, the layer every path stands on.
+//!
+//! - [`model`]: [`DeepVo`] (encoder + LSTM from a model directory), or only the part a
+//!   pipeline stage runs ([`load_encoder`], [`load_lstm`]).
+//! - [`impls`]: the implementations a user chooses by name ([`CnnImpl`], [`LstmImpl`]).
+//! - [`stream`]: pairing consecutive frames ([`Pairing`]), chaining poses ([`next_pose`]) and
+//!   the whole stateful stream ([`Stream`]); the pipeline's stages use the same pieces, so the
+//!   in-process and multi-process paths compute the same numbers.
+//! - [`offline`]: a recorded folder to a trajectory (`vo-infer`).
+//!
+//! No IPC and no processes: those are vo-daemon's.
+
+pub mod error;
+pub mod impls;
+pub mod model;
+pub mod offline;
+pub mod stream;
+
+pub use error::{Error, Result};
+pub use impls::{CnnImpl, LstmImpl};
+pub use model::{DeepVo, is_encoder_tensor, is_lstm_tensor, load_encoder, load_lstm};
+pub use stream::{Pairing, Step, Stream, next_pose};
