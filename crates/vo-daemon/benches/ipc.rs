@@ -6,7 +6,7 @@ use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::process::{Command, Stdio};
 use std::time::Duration;
-use vo_daemon::contract::{FrameHeader, Names, now_ns};
+use vo_daemon::contract::{FrameHeader, Link, Names, now_ns};
 use vo_daemon::link::{self, Input, Output};
 
 const LEN: usize = 6 * 184 * 608;
@@ -45,6 +45,13 @@ fn child(role: &str, frames: usize, id: &str) -> std::process::Child {
         .unwrap()
 }
 
+/// This user's iceoryx2 folder, as the daemon uses it.
+fn ipc() -> link::Ipc {
+    link::Ipc {
+        root: vo_daemon::runtime::RuntimeDir::open().unwrap().ipc_root(),
+    }
+}
+
 fn read_result(c: std::process::Child) -> (f64, f64) {
     let out = c.wait_with_output().unwrap();
     let v: Vec<f64> = String::from_utf8_lossy(&out.stdout)
@@ -57,8 +64,8 @@ fn read_result(c: std::process::Child) -> (f64, f64) {
 fn iox_pub(frames: usize) -> (f64, f64) {
     let id = format!("ipcbench{}", std::process::id());
     let names = Names::new(&id);
-    let node = link::node("ipc-pub", false).unwrap();
-    let out = Output::<f32>::open(&node, &names, "bench", LEN).unwrap();
+    let node = ipc().node("ipc-pub", false).unwrap();
+    let out = Output::<f32>::open(&node, &names, Link::Frames, LEN).unwrap();
     let sub = child("iox-sub", frames, &id);
     out.wait_ready(&node, Duration::from_secs(30)).unwrap();
     for i in 0..frames {
@@ -78,8 +85,8 @@ fn iox_pub(frames: usize) -> (f64, f64) {
 
 fn iox_sub(frames: usize) {
     let names = Names::new(&std::env::var("VO_IPC_ID").unwrap());
-    let node = link::node("ipc-sub", false).unwrap();
-    let mut input = Input::<f32>::open(&node, &names, "bench").unwrap();
+    let node = ipc().node("ipc-sub", false).unwrap();
+    let mut input = Input::<f32>::open(&node, &names, Link::Frames).unwrap();
     let mut got = 0;
     let mut out = String::new();
     while got < frames {

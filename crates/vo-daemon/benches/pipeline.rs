@@ -95,20 +95,20 @@ fn main() {
 
     // The pipeline on the same frames (a backlog: throughput, not camera pacing), with the
     // LSTM stage on two threads and on one.
-    for lstm_impl in ["faer", "faer-1t"] {
+    for lstm_impl in ["f32"] {
         println!("--- pipeline, LSTM stage on {lstm_impl}");
         let out = d.path().join(format!("traj-{lstm_impl}.txt"));
         let t0 = Instant::now();
-        let st = common::run_command(&cam, &mdir, &out, 3, threads, d.path())
+        let st = common::run_command(&cam, &mdir, &out, 3, threads)
             .args(["--lstm-impl", lstm_impl])
             .output()
             .unwrap();
         assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
         let wall = t0.elapsed().as_secs_f64();
-        let ev: Vec<serde_json::Value> = std::fs::read_to_string(out.with_extension("events.jsonl"))
+        let ev: Vec<serde_json::Value> = vo_daemon::records::read_events(&out.with_extension("events.jsonl"))
             .unwrap()
-            .lines()
-            .map(|l| serde_json::from_str(l).unwrap())
+            .iter()
+            .map(|e| serde_json::to_value(e.pose().unwrap()).unwrap())
             .collect();
         assert_eq!(ev.len(), n);
         let col = |k: &str| ev[1..].iter().map(|e| e[k].as_f64().unwrap()).collect::<Vec<f64>>();

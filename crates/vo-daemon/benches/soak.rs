@@ -14,7 +14,13 @@ use std::io::Write;
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
-use vo_daemon::link::ipc_footprint;
+
+fn ipc_footprint() -> std::collections::HashSet<String> {
+    vo_daemon::link::Ipc {
+        root: vo_daemon::runtime::RuntimeDir::open().unwrap().ipc_root(),
+    }
+    .footprint()
+}
 use vo_engine::DeepVo;
 use vo_io::model::ModelConfig;
 use vo_io::model::{ModelDir, Preset};
@@ -100,7 +106,7 @@ fn main() {
     let out = d.path().join("traj.txt");
     let before = ipc_footprint();
     let t0 = Instant::now();
-    let mut child = common::run_command(&cam, &mdir, &out, 5, 1, d.path())
+    let mut child = common::run_command(&cam, &mdir, &out, 5, 1)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()

@@ -22,11 +22,15 @@
 
 use iceoryx2::prelude::*;
 
-/// Longest file name / error text carried in a header (bytes, UTF-8, NUL padded).
-pub const TEXT_LEN: usize = 240;
-/// Contract version; a stage built against another refuses to connect (service type names
-/// carry it too).
-pub const VERSION: u32 = 2;
+/// Longest file name carried in a header: Linux's NAME_MAX (255 bytes) and a NUL.
+pub const NAME_LEN: usize = 256;
+/// Longest error text carried in a header (bytes, UTF-8, NUL padded; longer texts are cut).
+pub const TEXT_LEN: usize = 256;
+/// Bytes of each stage's implementation name in [`FrameHeader::producers`].
+pub const PRODUCER_LEN: usize = 32;
+/// Contract version; a stage built against another cannot open the services (the header's
+/// type name carries it).
+pub const VERSION: u32 = 3;
 /// Samples a subscriber may queue before its publisher blocks.
 pub const LINK_BUFFER: usize = 4;
 /// Most frames the LSTM stage computes in one batch (see [`FrameHeader::backlog`]).
@@ -38,7 +42,7 @@ pub enum Kind {
     Data = 0,
     Error = 1,
     End = 2,
-    /// On resume: the last frame written before the restart, sent again only so that the CNN
+    /// On resume: the last frame posed before the restart, sent again only so that the CNN
     /// can pair the next frame with it; nothing downstream of the CNN sees it.
     Context = 3,
 }
@@ -55,30 +59,70 @@ impl Kind {
     }
 }
 
-/// Index of each stage's processing time in [`FrameHeader::stage_ns`].
-pub const STAGE_DECODE: usize = 0;
-pub const STAGE_CNN: usize = 1;
-pub const STAGE_LSTM: usize = 2;
+/// The three stages, in stream order; also the index of each in [`FrameHeader::stage_ns`] and
+/// [`FrameHeader::producers`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Stage {
+    Decode = 0,
+    Cnn = 1,
+    Lstm = 2,
+}
+
+impl Stage {
+    pub const ALL: [Stage; 3] = [Stage::Decode, Stage::Cnn, Stage::Lstm];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Decode => "decode",
+            Stage::Cnn => "cnn",
+            Stage::Lstm => "lstm",
+        }
+    }
+
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}
+
+impl std::fmt::Display for Stage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Stage {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Stage::ALL
+            .into_iter()
+            .find(|st| st.name() == s)
+            .ok_or_else(|| format!("unknown stage {s:?} (decode, cnn or lstm)"))
+    }
+}
 
 /// The user header of every sample on every link.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("DeepVoFrameHeaderV2")]
+#[type_name("DeepVoFrameHeaderV3")]
 pub struct FrameHeader {
-    /// Identifies the daemon run (stream); frames of another run are refused.
+    /// Identifies the daemon run; frames of another run are refused.
     pub sequence: u64,
-    /// Index of the frame in capture order (0, 1, ...), counting bad files too.
+    /// Index of the frame in its camera's capture order (0, 1, ...), counting bad files too.
     pub frame: u64,
     /// Capture time (ns since the Unix epoch): the file's modification time.
     pub capture_ns: u64,
     /// When decode saw the complete file (ns since the Unix epoch).
     pub arrival_ns: u64,
-    /// Tensor shape of the payload (unused dimensions 0), e.g. `[3, H, W, 0]`.
+    /// Tensor shape of the payload (unused dimensions 0), e.g. `[3, H, W, 0]`; on `features`
+    /// conv6's `[C, H/64, W/64, 0]` as the loaded encoder computes it.
     pub shape: [u32; 4],
     /// [`Kind`] as u32.
     pub kind: u32,
     /// Contract [`VERSION`].
     pub version: u32,
+    /// Which camera of the daemon the frame is from (0 with one camera).
+    pub camera: u32,
     /// Complete files that were waiting behind this one when decode took it. While it is
     /// above 0 more frames are on their way, so the LSTM stage may wait for them and compute
     /// up to `--max-batch` ([`MAX_BATCH`]) together (one pass over its weights); at 0 it
@@ -86,12 +130,13 @@ pub struct FrameHeader {
     pub backlog: u32,
     /// Frames the LSTM stage computed together with this one (1: alone).
     pub batch: u32,
-    /// Time each stage spent on this frame (ns), indexed by `STAGE_*`.
+    /// Time each stage spent on this frame (ns), indexed by [`Stage::index`].
     pub stage_ns: [u64; 4],
-    /// Name of the implementation that produced this sample and its version.
-    pub producer: [u8; 32],
+    /// Each stage's implementation name, indexed by [`Stage::index`] (each stage writes its
+    /// own; the event log records all three per frame).
+    pub producers: [[u8; PRODUCER_LEN]; 3],
     /// Source file name.
-    pub name: [u8; TEXT_LEN],
+    pub name: [u8; NAME_LEN],
     /// Error text for [`Kind::Error`].
     pub error: [u8; TEXT_LEN],
 }
@@ -106,11 +151,12 @@ impl Default for FrameHeader {
             shape: [0; 4],
             kind: Kind::Data as u32,
             version: VERSION,
+            camera: 0,
             backlog: 0,
             batch: 0,
             stage_ns: [0; 4],
-            producer: [0; 32],
-            name: [0; TEXT_LEN],
+            producers: [[0; PRODUCER_LEN]; 3],
+            name: [0; NAME_LEN],
             error: [0; TEXT_LEN],
         }
     }
@@ -118,7 +164,7 @@ impl Default for FrameHeader {
 
 /// Writes `s` into a fixed buffer, cut at a char boundary.
 pub fn put_text<const N: usize>(dst: &mut [u8; N], s: &str) {
-    let mut end = s.len().min(N);
+    let mut end = s.len().min(N - 1);
     while !s.is_char_boundary(end) {
         end -= 1;
     }
@@ -144,8 +190,14 @@ impl FrameHeader {
         get_text(&self.error)
     }
 
-    pub fn producer(&self) -> String {
-        get_text(&self.producer)
+    pub fn producer(&self, stage: Stage) -> String {
+        get_text(&self.producers[stage.index()])
+    }
+
+    /// Records that `stage` ran implementation `name` on this sample, and for how long.
+    pub fn stamp(&mut self, stage: Stage, name: &str, ns: u64) {
+        put_text(&mut self.producers[stage.index()], name);
+        self.stage_ns[stage.index()] = ns;
     }
 }
 
@@ -158,6 +210,27 @@ pub struct PoseMsg {
     /// `[rx, ry, rz, tx, ty, tz]`; zeros for the first frame.
     pub relative: [f32; 6],
     pub absolute: [f64; 12],
+}
+
+/// The links between the stages, in stream order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Link {
+    /// decode → cnn: one normalised CHW frame.
+    Frames,
+    /// cnn → lstm: conv6 flattened.
+    Features,
+    /// lstm → sink: [`PoseMsg`].
+    Poses,
+}
+
+impl Link {
+    pub fn name(self) -> &'static str {
+        match self {
+            Link::Frames => "frames",
+            Link::Features => "features",
+            Link::Poses => "poses",
+        }
+    }
 }
 
 /// Service names of one daemon.
@@ -173,26 +246,40 @@ impl Names {
         }
     }
 
-    pub fn link(&self, link: &str) -> String {
-        format!("{}/{link}", self.prefix)
+    pub fn link(&self, link: Link) -> String {
+        format!("{}/{}", self.prefix, link.name())
     }
 
-    pub fn wake(&self, link: &str) -> String {
-        format!("{}/{link}/wake", self.prefix)
+    pub fn wake(&self, link: Link) -> String {
+        format!("{}/{}/wake", self.prefix, link.name())
     }
 
-    pub fn ready(&self, link: &str) -> String {
-        format!("{}/{link}/ready", self.prefix)
+    pub fn ready(&self, link: Link) -> String {
+        format!("{}/{}/ready", self.prefix, link.name())
     }
 }
-
-pub const FRAMES: &str = "frames";
-pub const FEATURES: &str = "features";
-pub const POSES: &str = "poses";
 
 /// Nanoseconds since the Unix epoch.
 pub fn now_ns() -> u64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos() as u64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn text_fields_cut_at_a_char_boundary_and_keep_a_nul() {
+        let mut b = [0u8; 8];
+        put_text(&mut b, "abcdéfgh");
+        assert_eq!(get_text(&b), "abcdéf");
+        put_text(&mut b, "abcdefé");
+        assert_eq!(get_text(&b), "abcdef", "é does not fit whole");
+        let long = "x".repeat(255);
+        let mut n = [0u8; NAME_LEN];
+        put_text(&mut n, &long);
+        assert_eq!(get_text(&n), long, "a NAME_MAX file name fits");
+    }
 }

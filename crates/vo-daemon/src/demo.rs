@@ -99,8 +99,8 @@ impl Drop for Daemon {
 
 pub fn run(opt: &DemoOptions) -> Result<DemoReport> {
     let t0 = Instant::now();
-    let model =
-        ModelDir::read(&opt.model).with_context(|| format!("cannot load the demo model {}", opt.model.display()))?;
+    let config = ModelDir::read_config(&opt.model)
+        .with_context(|| format!("cannot load the demo model {}", opt.model.display()))?;
     if opt.frames < 2 {
         bail!("--frames must be at least 2");
     }
@@ -113,7 +113,7 @@ pub fn run(opt: &DemoOptions) -> Result<DemoReport> {
     )?;
     // The camera's images are twice the model's input; the decoder resizes them, as it
     // would a real camera's.
-    let (w, h) = (2 * model.config.width as u32, 2 * model.config.height as u32);
+    let (w, h) = (2 * config.width as u32, 2 * config.height as u32);
     let drive = Drive::generate(SynthConfig {
         width: w,
         height: h,
@@ -134,8 +134,6 @@ pub fn run(opt: &DemoOptions) -> Result<DemoReport> {
             .arg(&opt.model)
             .arg("--out")
             .arg(&traj)
-            .arg("--status-file")
-            .arg(opt.out.join("status.json"))
             .args(["--threads", &opt.threads.to_string()])
             .stdout(Stdio::null())
             .stderr(log)
@@ -225,21 +223,15 @@ fn unix_ns() -> u64 {
 
 /// p50, p99 and max of (pose written − file renamed into place), from the event log.
 fn arrival_to_pose(events: &Path, arrived_ns: &[u64]) -> Result<[f64; 3]> {
-    let text = std::fs::read_to_string(events).with_context(|| format!("cannot read {}", events.display()))?;
-    let mut ms: Vec<f64> = Vec::new();
-    for line in text.lines() {
-        let v: serde_json::Value =
-            serde_json::from_str(line).with_context(|| format!("{}: bad event line", events.display()))?;
-        if let (Some(k), Some(w)) = (v["frame"].as_u64(), v["written_ns"].as_u64())
-            && let Some(a) = arrived_ns.get(k as usize)
-        {
-            ms.push(w.saturating_sub(*a) as f64 / 1e6);
-        }
-    }
+    let mut ms: Vec<f64> = crate::records::read_events(events)?
+        .iter()
+        .filter_map(|e| Some((e.pose()?.written_ns, *arrived_ns.get(e.frame as usize)?)))
+        .map(|(w, a)| w.saturating_sub(a) as f64 / 1e6)
+        .collect();
     if ms.is_empty() {
         bail!("{}: no timed events", events.display());
     }
-    ms.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
+    ms.sort_by(f64::total_cmp);
     let q = |p: f64| ms[((ms.len() - 1) as f64 * p).round() as usize];
     Ok([q(0.5), q(0.99), ms[ms.len() - 1]])
 }

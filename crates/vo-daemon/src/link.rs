@@ -1,6 +1,6 @@
 //! Both ends of a lossless link (see [`crate::contract`]), with the ready handshake.
 
-use crate::contract::{FrameHeader, LINK_BUFFER, Names};
+use crate::contract::{FrameHeader, LINK_BUFFER, Link, Names};
 use anyhow::{Context, Result, anyhow};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -16,43 +16,67 @@ use std::time::{Duration, Instant};
 
 pub type Node = iceoryx2::node::Node<ipc::Service>;
 
-/// A node with iceoryx2's own logging quiet (we log through tracing).
-pub fn node(name: &str, handle_signals: bool) -> Result<Node> {
-    set_log_level(LogLevel::Error);
-    NodeBuilder::new()
-        .name(&NodeName::new(name).map_err(|e| anyhow!("node name {name:?}: {e:?}"))?)
-        .signal_handling_mode(if handle_signals {
-            SignalHandlingMode::HandleTerminationRequests
-        } else {
-            SignalHandlingMode::Disabled
-        })
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow!("cannot create iceoryx2 node {name}: {e:?}"))
+/// Where iceoryx2 keeps its files for one daemon and its stages: node and service folders
+/// under `root` (inside the daemon's private runtime directory) and shared memory named with
+/// this user's prefix, so that users never meet in /tmp/iceoryx2 or /dev/shm.
+#[derive(Clone, Debug)]
+pub struct Ipc {
+    pub root: std::path::PathBuf,
 }
 
-/// What iceoryx2 has on disk: shared-memory segments (`shm:NAME`, less the global management
-/// segment) and its node and service folders (`nodes:NAME`, `services:NAME`). Two snapshots
-/// around a run show what it left behind.
-pub fn ipc_footprint() -> std::collections::HashSet<String> {
-    fn names(dir: &std::path::Path) -> Vec<String> {
-        std::fs::read_dir(dir)
-            .map(|r| {
-                r.flatten()
-                    .map(|e| e.file_name().to_string_lossy().into_owned())
-                    .collect()
+impl Ipc {
+    fn config(&self) -> Result<Config> {
+        let mut cfg = Config::default();
+        let mut root = self.root.as_os_str().as_encoded_bytes().to_vec();
+        if !root.ends_with(b"/") {
+            root.push(b'/');
+        }
+        let path = iceoryx2::prelude::Path::new(&root).map_err(|e| anyhow!("iceoryx2 root {:?}: {e:?}", self.root))?;
+        cfg.global.set_root_path(&path);
+        let prefix = crate::runtime::ipc_prefix();
+        cfg.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| anyhow!("iceoryx2 prefix {prefix}: {e:?}"))?;
+        Ok(cfg)
+    }
+
+    /// A node with iceoryx2's own logging quiet (we log through tracing).
+    pub fn node(&self, name: &str, handle_signals: bool) -> Result<Node> {
+        set_log_level(LogLevel::Error);
+        NodeBuilder::new()
+            .name(&NodeName::new(name).map_err(|e| anyhow!("node name {name:?}: {e:?}"))?)
+            .config(&self.config()?)
+            .signal_handling_mode(if handle_signals {
+                SignalHandlingMode::HandleTerminationRequests
+            } else {
+                SignalHandlingMode::Disabled
             })
-            .unwrap_or_default()
+            .create::<ipc::Service>()
+            .map_err(|e| anyhow!("cannot create iceoryx2 node {name}: {e:?}"))
     }
-    let mut s: std::collections::HashSet<String> = names(std::path::Path::new("/dev/shm"))
-        .into_iter()
-        .filter(|n| !n.ends_with(".global_mgmt"))
-        .map(|n| format!("shm:{n}"))
-        .collect();
-    for sub in ["nodes", "services"] {
-        let dir = std::env::temp_dir().join("iceoryx2").join(sub);
-        s.extend(names(&dir).into_iter().map(|n| format!("{sub}:{n}")));
+
+    /// What iceoryx2 has on disk for this user: shared-memory segments with our prefix (less
+    /// the global management segment) and the node and service folders. Two snapshots around
+    /// a run show what it left behind.
+    pub fn footprint(&self) -> std::collections::HashSet<String> {
+        fn names(dir: &std::path::Path) -> Vec<String> {
+            std::fs::read_dir(dir)
+                .map(|r| {
+                    r.flatten()
+                        .map(|e| e.file_name().to_string_lossy().into_owned())
+                        .collect()
+                })
+                .unwrap_or_default()
+        }
+        let prefix = crate::runtime::ipc_prefix();
+        let mut s: std::collections::HashSet<String> = names(std::path::Path::new("/dev/shm"))
+            .into_iter()
+            .filter(|n| n.starts_with(&prefix) && !n.ends_with(".global_mgmt"))
+            .map(|n| format!("shm:{n}"))
+            .collect();
+        for sub in ["nodes", "services"] {
+            s.extend(names(&self.root.join(sub)).into_iter().map(|n| format!("{sub}:{n}")));
+        }
+        s
     }
-    s
 }
 
 fn service_name(s: &str) -> Result<ServiceName> {
@@ -66,6 +90,19 @@ fn event(node: &Node, name: &str) -> Result<iceoryx2::service::port_factory::eve
         .max_listeners(4)
         .open_or_create()
         .map_err(|e| anyhow!("event service {name}: {e:?}"))
+}
+
+/// A link's service (also opened by the daemon to see whether a stage's publisher is up).
+pub type Service<T> = PortFactory<ipc::Service, [T], FrameHeader>;
+
+/// Publishers connected to a link's service: 1 once its stage is loaded and ready.
+pub fn publishers<T: Debug + ZeroCopySend + 'static>(service: &Service<T>) -> usize {
+    service.dynamic_config().number_of_publishers()
+}
+
+/// Opens (or creates) a link's service with the contract's settings.
+pub fn service<T: Debug + ZeroCopySend + 'static>(node: &Node, names: &Names, link: Link) -> Result<Service<T>> {
+    pubsub::<T>(node, &names.link(link))
 }
 
 fn pubsub<T: Debug + ZeroCopySend + 'static>(
@@ -95,7 +132,7 @@ pub struct Output<T: Debug + ZeroCopySend + 'static> {
 
 impl<T: Debug + ZeroCopySend + 'static> Output<T> {
     /// A link carrying up to `max_len` elements per sample.
-    pub fn open(node: &Node, names: &Names, link: &str, max_len: usize) -> Result<Self> {
+    pub fn open(node: &Node, names: &Names, link: Link, max_len: usize) -> Result<Self> {
         let service = pubsub::<T>(node, &names.link(link))?;
         // The ready listener exists before the publisher, so no notification can be missed.
         let ready = event(node, &names.ready(link))?
@@ -109,7 +146,7 @@ impl<T: Debug + ZeroCopySend + 'static> Output<T> {
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
             .max_loaned_samples(2)
             .create()
-            .map_err(|e| anyhow!("publisher on {link}: {e:?}"))?;
+            .map_err(|e| anyhow!("publisher on {}: {e:?}", link.name()))?;
         let wake = event(node, &names.wake(link))?
             .notifier_builder()
             .create()
@@ -119,7 +156,7 @@ impl<T: Debug + ZeroCopySend + 'static> Output<T> {
             publisher,
             wake,
             ready,
-            link: link.to_owned(),
+            link: link.name().to_owned(),
         })
     }
 
@@ -160,13 +197,13 @@ pub struct Input<T: Debug + ZeroCopySend + 'static> {
 }
 
 impl<T: Debug + ZeroCopySend + 'static> Input<T> {
-    pub fn open(node: &Node, names: &Names, link: &str) -> Result<Self> {
-        let service = pubsub::<T>(node, &names.link(link)).with_context(|| format!("opening {link}"))?;
+    pub fn open(node: &Node, names: &Names, link: Link) -> Result<Self> {
+        let service = pubsub::<T>(node, &names.link(link)).with_context(|| format!("opening {}", link.name()))?;
         let subscriber = service
             .subscriber_builder()
             .buffer_size(LINK_BUFFER)
             .create()
-            .map_err(|e| anyhow!("subscriber on {link}: {e:?}"))?;
+            .map_err(|e| anyhow!("subscriber on {}: {e:?}", link.name()))?;
         let wake = event(node, &names.wake(link))?
             .listener_builder()
             .create()
@@ -181,7 +218,7 @@ impl<T: Debug + ZeroCopySend + 'static> Input<T> {
             wake,
             ready,
             publishers_seen: 0,
-            link: link.to_owned(),
+            link: link.name().to_owned(),
         })
     }
 

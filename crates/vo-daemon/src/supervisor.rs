@@ -1,597 +1,585 @@
-//! `vo-daemon run`: starts the stage processes, writes what comes out (the sink), watches the
-//! children, and stops cleanly on SIGINT/SIGTERM or after an idle period.
+//! `vo-daemon run`: owns the outputs, starts the stage processes, writes what comes out (the
+//! sink), watches the children and restarts them, swaps implementations on request, and stops
+//! cleanly on SIGINT/SIGTERM (a second one forces) or once decode reports the cameras idle.
+//!
+//! Every start of the stages — the first, after a crash, after a swap — goes through the same
+//! path: [`crate::resume::prepare`] turns each stream's durable output into a resume point,
+//! and the stages continue from it.
 
-use crate::contract::{Kind, Names, POSES, PoseMsg, STAGE_CNN, STAGE_DECODE, STAGE_LSTM, now_ns};
-use crate::link::{self, Input};
+use crate::camera::Camera;
+use crate::contract::{FrameHeader, Kind, Link, Names, PoseMsg, Stage, now_ns};
+use crate::control::DaemonDir;
+use crate::durable::StreamIdentity;
+use crate::impls::Impls;
+use crate::link::{Input, Ipc, Service, publishers};
+use crate::lock::OutputLock;
+use crate::process::{builtin_stage_exe, proc_state, signals};
+use crate::records::{CameraStatus, StageStatus, Status, SwapOutcome};
+use crate::resume::Resumed;
+use crate::runtime::RuntimeDir;
+use crate::sink::{CameraSink, Recent};
+use crate::stage_cli::{CnnArgs, DecodeArgs, LstmArgs, StageArgs, StageCli};
 use anyhow::{Context, Result, anyhow, bail};
-use std::io::Write;
-use std::os::unix::process::CommandExt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Child;
 use std::time::{Duration, Instant};
-use vo_io::Se3;
-use vo_io::poses::{PoseFormat, TumPose, format_kitti_row, format_tum_row};
+use vo_io::model::{ModelConfig, ModelDir};
 
 pub struct RunOptions {
-    pub camera_dir: PathBuf,
+    pub cameras: Vec<Camera>,
     pub model: PathBuf,
-    pub out: PathBuf,
-    pub format: PoseFormat,
-    pub events: PathBuf,
-    pub status: PathBuf,
+    /// Decode ends the stream once no file was complete or being written for this long.
     pub exit_after_idle: Option<Duration>,
     pub threads: usize,
     pub settle_ms: u64,
+    pub retry_ms: u64,
     /// Most frames the LSTM stage computes in one batch (see `contract::MAX_BATCH`).
-    pub max_batch: usize,
+    pub max_batch: u32,
     /// Implementations to start with (`vo-daemon swap` changes them while running).
     pub impls: Impls,
 }
 
-/// Running statistics for `vo-daemon status`.
-#[derive(Default, serde::Serialize)]
-struct Status {
-    pid: u32,
-    camera_dir: String,
-    out: String,
-    frames_written: u64,
-    errors: u64,
-    files_in_camera_dir: u64,
-    lag_files: u64,
-    stages: Vec<StageStatus>,
-    end_to_end_latency_ms_p50: f64,
-    end_to_end_latency_ms_p99: f64,
-    updated_unix_s: f64,
-}
-
-#[derive(Default, serde::Serialize)]
-struct StageStatus {
-    stage: String,
-    pid: u32,
-    frames_per_s: f64,
-    latency_ms_p50: f64,
-    latency_ms_p99: f64,
-}
-
-fn percentile(v: &[f64], q: f64) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    let mut s = v.to_vec();
-    s.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
-    s[((s.len() - 1) as f64 * q).round() as usize]
-}
-
-struct Stage {
-    name: &'static str,
-    child: Child,
-}
-
-fn spawn(exe: &Path, id: &str, args: &[String]) -> Result<Child> {
-    crate::stages::stage_command(exe)
-        .arg("--id")
-        .arg(id)
-        .args(args)
-        // Own process group: a terminal's Ctrl-C reaches the daemon only, which then drains.
-        .process_group(0)
-        .spawn()
-        .with_context(|| format!("cannot start {}", exe.display()))
-}
-
-/// The file whose existence tells decode to end the stream at the next frame boundary (a
-/// signal could interrupt decode while it waits to send).
-fn stop_path(opt: &RunOptions) -> PathBuf {
-    opt.out.with_extension("state").join("stop")
-}
-
-pub fn run(opt: &RunOptions) -> Result<()> {
-    if !opt.camera_dir.is_dir() {
-        bail!("camera directory {} does not exist", opt.camera_dir.display());
-    }
-    // Validate the model here so that a bad one is one clear error at start.
-    vo_engine::DeepVo::load(&opt.model)?;
-    let exe = crate::stages::stage_exe()?;
-    let exe = exe.as_path();
-    if !exe.exists() {
-        bail!(
-            "stage executable {} not found (build the vo-daemon package)",
-            exe.display()
-        );
-    }
-    // A dead stage restarts the whole pipeline from the durable output (see `prepare_resume`):
-    // the frames that were in flight are replayed and the LSTM continues from its saved state.
-    let mut restarts = 0;
-    let mut generation = 0;
-    let mut impls = opt.impls.clone();
-    for name in [&impls.decode, &impls.cnn, &impls.lstm] {
-        resolve(exe, name, 1)?;
-    }
-    loop {
-        match run_once(opt, exe, generation, &impls) {
-            Err(e) if e.downcast_ref::<StageDied>().is_some() && restarts < MAX_RESTARTS => {
-                restarts += 1;
-                tracing::warn!(
-                    "{e:#}; restarting the stages ({restarts}/{MAX_RESTARTS}) and replaying frames in flight"
-                );
-            }
-            Ok(Some((stage, name))) => {
-                tracing::info!("swap: {stage} now runs {name}");
-                impls.set(&stage, name);
-            }
-            Ok(None) => return Ok(()),
-            Err(e) => return Err(e),
-        }
-        generation += 1;
-    }
-}
-
-/// Which implementation each stage runs: a built-in name or the path of an executable that
-/// follows the stage contract (see `vo_daemon::contract` and README "Swapping a stage").
-#[derive(Clone, Debug)]
-pub struct Impls {
-    pub decode: String,
-    pub cnn: String,
-    pub lstm: String,
-}
-
-impl Default for Impls {
-    fn default() -> Self {
-        Self {
-            decode: "builtin".into(),
-            cnn: "faer".into(),
-            lstm: "faer".into(),
-        }
-    }
-}
-
-impl Impls {
-    fn set(&mut self, stage: &str, name: String) {
-        match stage {
-            "decode" => self.decode = name,
-            "cnn" => self.cnn = name,
-            _ => self.lstm = name,
-        }
-    }
-}
-
-/// Built-in implementations: `faer` (the compute threads of `--threads`) and `faer-1t` (one
-/// thread: the same arithmetic, another thread layout). Anything else is an executable path.
-pub const BUILTIN_IMPLS: [&str; 3] = ["builtin", "faer", "faer-1t"];
-
-/// The executable and thread count of an implementation.
-fn resolve(exe: &Path, name: &str, threads: usize) -> Result<(PathBuf, usize)> {
-    match name {
-        "builtin" | "faer" => Ok((exe.to_path_buf(), threads)),
-        "faer-1t" => Ok((exe.to_path_buf(), 1)),
-        path => {
-            let p = PathBuf::from(path);
-            if !p.is_file() {
-                bail!(
-                    "implementation {path:?} is neither built in ({}) nor an executable file",
-                    BUILTIN_IMPLS.join(", ")
-                );
-            }
-            Ok((p, threads))
-        }
-    }
-}
-
-/// `vo-daemon swap`: asks the running daemon (found by its status file) to swap a stage.
-pub fn request_swap(status: &Path, stage: &str, name: &str) -> Result<()> {
-    if !["decode", "cnn", "lstm"].contains(&stage) {
-        bail!("unknown stage {stage:?} (decode, cnn or lstm)");
-    }
-    resolve(Path::new("vo-stage"), name, 1)?;
-    let ctl = control_path(status);
-    crate::stages::write_atomic(
-        &ctl,
-        serde_json::json!({"stage": stage, "impl": name}).to_string().as_bytes(),
-    )?;
-    Ok(())
-}
-
-fn control_path(status: &Path) -> PathBuf {
-    status.with_extension("control.json")
-}
-
-/// Stage deaths tolerated in one run before the daemon gives up.
-const MAX_RESTARTS: u32 = 20;
+/// More stage crashes than this within [`RESTART_WINDOW`] and the daemon gives up.
+const MAX_RESTARTS: usize = 20;
+const RESTART_WINDOW: Duration = Duration::from_secs(600);
+/// The pipeline counts as stalled after this long without a pose while files wait.
+const STALL: Duration = Duration::from_secs(10);
 
 /// A stage process ended before the end of the stream.
 #[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-struct StageDied(String);
+#[error("stage {stage} (pid {pid}) {what}")]
+struct StageDied {
+    stage: Stage,
+    pid: u32,
+    what: String,
+    /// Whether it had connected its output (a crash) or not (a failed start).
+    ready: bool,
+}
 
-/// One generation of stage processes; `Some((stage, impl))` when it ended for a swap.
-fn run_once(opt: &RunOptions, exe: &Path, generation: u32, impls: &Impls) -> Result<Option<(String, String)>> {
-    let id = format!("{}-{generation}", std::process::id());
-    let names = Names::new(&id);
-    let node = link::node(&format!("daemon-{id}"), true)?;
-    let mut poses = Input::<PoseMsg>::open(&node, &names, POSES)?;
-    let model = opt.model.display().to_string();
-    let threads = opt.threads.to_string();
-    let state_dir = opt.out.with_extension("state");
-    std::fs::create_dir_all(&state_dir).with_context(|| format!("cannot create {}", state_dir.display()))?;
-    let resume = prepare_resume(opt)?;
-    let mut lstm_args: Vec<String> = vec![
-        "lstm".into(),
-        "--model".into(),
-        model.clone(),
-        "--threads".into(),
-        threads.clone(),
-    ];
-    lstm_args.extend(["--state-dir".into(), state_dir.display().to_string()]);
-    // Only when asked, so that an external LSTM stage that does not batch needs no such flag.
-    if opt.max_batch != crate::contract::MAX_BATCH {
-        lstm_args.extend(["--max-batch".into(), opt.max_batch.to_string()]);
+/// How a generation of stages ended.
+enum Ended {
+    /// The stream ended: a drain asked for, or decode found the cameras idle.
+    Stream { drained: bool, left: u32 },
+    /// Drained for these swaps.
+    Swap(Vec<(String, Stage, String, Impls)>),
+}
+
+struct Supervisor<'a> {
+    opt: &'a RunOptions,
+    config: ModelConfig,
+    ipc: Ipc,
+    dir: DaemonDir,
+    impls: Impls,
+    started: Instant,
+    restarts: Vec<Instant>,
+    swaps: Vec<SwapOutcome>,
+    /// Swaps applied to the generation starting now, confirmed once their stage is ready.
+    unconfirmed: Vec<(SwapOutcome, Impls)>,
+}
+
+/// Runs the daemon until the stream ends; see the module doc.
+pub fn run(opt: &RunOptions) -> Result<()> {
+    for cam in &opt.cameras {
+        cam.check().map_err(anyhow::Error::msg)?;
     }
-    let _ = std::fs::remove_file(stop_path(opt));
-    let mut decode_args: Vec<String> = vec![
-        "decode".into(),
-        "--camera-dir".into(),
-        opt.camera_dir.display().to_string(),
-        "--model".into(),
-        model.clone(),
-        "--sequence".into(),
-        std::process::id().to_string(),
-        "--settle-ms".into(),
-        opt.settle_ms.to_string(),
-        "--stop-file".into(),
-        stop_path(opt).display().to_string(),
-    ];
-    if let Some((r, last_pose_frame)) = &resume {
-        let rp = state_dir.join("resume.json");
-        crate::stages::write_atomic(&rp, &serde_json::to_vec(r)?)?;
-        decode_args.extend(["--resume".into(), rp.display().to_string()]);
-        lstm_args.extend(["--resume-frame".into(), last_pose_frame.to_string()]);
-        tracing::info!(
-            "resuming after frame {} ({} files done)",
-            r.next_frame - 1,
-            r.done.len()
-        );
+    let config = vo_engine::model::check_names(&opt.model)?;
+    opt.impls.recheck().map_err(anyhow::Error::msg)?;
+    let rt = RuntimeDir::open()?;
+    let _locks = opt
+        .cameras
+        .iter()
+        .map(|c| OutputLock::acquire(&c.out, &c.state))
+        .collect::<Result<Vec<_>, _>>()?;
+    let model = vo_io::digest::fingerprint(&[&opt.model.join("config.json"), &ModelDir::weights_path(&opt.model)])?;
+    for cam in &opt.cameras {
+        let id = StreamIdentity {
+            camera_dir: std::fs::canonicalize(&cam.dir)?.into_os_string().into_encoded_bytes(),
+            model: model.clone(),
+            width: config.width,
+            height: config.height,
+            format: cam.format.to_string(),
+        };
+        crate::resume::check_identity(cam, &id)?;
     }
-    let (lstm_exe, lstm_threads) = resolve(exe, &impls.lstm, opt.threads)?;
-    let (cnn_exe, cnn_threads) = resolve(exe, &impls.cnn, opt.threads)?;
-    let (decode_exe, _) = resolve(exe, &impls.decode, opt.threads)?;
-    lstm_args[4] = lstm_threads.to_string();
-    let _ = threads;
-    let cnn_args: Vec<String> = vec![
-        "cnn".into(),
-        "--model".into(),
-        model,
-        "--threads".into(),
-        cnn_threads.to_string(),
-    ];
-    let mut stages = vec![
-        Stage {
-            name: "lstm",
-            child: spawn(&lstm_exe, &id, &lstm_args)?,
-        },
-        Stage {
-            name: "cnn",
-            child: spawn(&cnn_exe, &id, &cnn_args)?,
-        },
-        Stage {
-            name: "decode",
-            child: spawn(&decode_exe, &id, &decode_args)?,
-        },
-    ];
-    tracing::info!(
-        "vo-daemon {id}: stages lstm={} cnn={} decode={}, camera {} -> {}",
-        stages[0].child.id(),
-        stages[1].child.id(),
-        stages[2].child.id(),
-        opt.camera_dir.display(),
-        opt.out.display()
-    );
-    let res = sink_loop(opt, &node, &mut poses, &mut stages);
-    // Our subscriber going away is what lets the stages, lingering on their last samples, exit.
-    drop(poses);
-    if res.is_err() {
-        for s in &mut stages {
-            let _ = s.child.kill();
-        }
-    }
-    for s in &mut stages {
-        let st = s.child.wait()?;
-        if res.is_ok() && !st.success() {
-            bail!("stage {} exited with {st}", s.name);
-        }
-    }
-    if res.is_err() {
-        // Free what the killed stages held in shared memory.
-        let _ = node.try_cleanup_dead_nodes();
-    }
-    drop(node);
+    let outs: Vec<PathBuf> = opt.cameras.iter().map(|c| c.out.clone()).collect();
+    let dir = DaemonDir::for_outputs(&rt, &outs)?;
+    dir.create()?;
+    crate::process::install_signal_handlers();
+    let mut sup = Supervisor {
+        opt,
+        config,
+        ipc: Ipc { root: rt.ipc_root() },
+        dir,
+        impls: opt.impls.clone(),
+        started: Instant::now(),
+        restarts: Vec::new(),
+        swaps: Vec::new(),
+        unconfirmed: Vec::new(),
+    };
+    let res = sup.generations();
+    sup.final_status();
     res
 }
 
-fn sink_loop(
-    opt: &RunOptions,
-    node: &link::Node,
-    poses: &mut Input<PoseMsg>,
-    stages: &mut [Stage],
-) -> Result<Option<(String, String)>> {
-    let mut swap: Option<(String, String)> = None;
-    let mut signalled = false;
-    let open = |p: &Path| {
-        std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(p)
-            .with_context(|| format!("cannot open {}", p.display()))
-    };
-    let mut traj = open(&opt.out)?;
-    let mut events = open(&opt.events)?;
-    if opt.format == PoseFormat::Tum && traj.metadata()?.len() == 0 {
-        writeln!(traj, "# timestamp tx ty tz qx qy qz qw")?;
-    }
-    let mut last_activity = Instant::now();
-    let mut stopping = false;
-    let mut status = Status {
-        pid: std::process::id(),
-        camera_dir: opt.camera_dir.display().to_string(),
-        out: opt.out.display().to_string(),
-        ..Default::default()
-    };
-    let mut lat = Recent::default();
-    let mut stage_ms: [Recent; 3] = Default::default();
-    let started = Instant::now();
-    let mut last_status = Instant::now() - Duration::from_secs(10);
-    loop {
-        if let Some(sample) = poses.next(Duration::from_millis(50))? {
-            last_activity = Instant::now();
-            let hdr = *sample.user_header();
-            let name = hdr.name();
-            match hdr.kind() {
-                Some(Kind::Data) => {
-                    let msg = sample
-                        .payload()
-                        .first()
-                        .copied()
-                        .ok_or_else(|| anyhow!("empty pose sample"))?;
-                    drop(sample);
-                    let pose = Se3::from_kitti_row(&msg.absolute);
-                    let row = match opt.format {
-                        PoseFormat::Kitti => format_kitti_row(&pose),
-                        PoseFormat::Tum => format_tum_row(&TumPose::from_se3(hdr.capture_ns as f64 * 1e-9, &pose)),
-                    };
-                    writeln!(traj, "{row}").with_context(|| format!("cannot write {}", opt.out.display()))?;
-                    traj.sync_data()?;
-                    let written = now_ns();
-                    let latency = (written.saturating_sub(hdr.arrival_ns)) as f64 * 1e-6;
-                    let ms = |i: usize| hdr.stage_ns[i] as f64 * 1e-6;
-                    let rec = serde_json::json!({
-                        "frame": hdr.frame, "file": name, "decode_ms": ms(STAGE_DECODE), "cnn_ms": ms(STAGE_CNN),
-                        "lstm_ms": ms(STAGE_LSTM), "lstm_batch": hdr.batch, "latency_ms": latency, "written_ns": written,
-                        "producer": hdr.producer(),
-                    });
-                    writeln!(events, "{rec}")?;
-                    events.sync_data()?;
-                    lat.push(latency);
-                    for (v, i) in stage_ms.iter_mut().zip([STAGE_DECODE, STAGE_CNN, STAGE_LSTM]) {
-                        v.push(ms(i));
+impl Supervisor<'_> {
+    fn generations(&mut self) -> Result<()> {
+        let mut generation = 0u32;
+        loop {
+            let res = self.generation(generation);
+            generation += 1;
+            match res {
+                Ok(Ended::Stream { drained, left }) => return self.finish(drained, left),
+                Ok(Ended::Swap(swaps)) => {
+                    for (request, stage, implementation, impls) in swaps {
+                        tracing::info!("swap: {stage} → {implementation}");
+                        self.impls = impls.clone();
+                        let o = SwapOutcome {
+                            request,
+                            stage,
+                            implementation,
+                            error: None,
+                        };
+                        self.unconfirmed.push((o, impls));
                     }
-                    status.frames_written += 1;
                 }
-                Some(Kind::Error) => {
-                    drop(sample);
-                    let rec = serde_json::json!({"frame": hdr.frame, "file": name, "error": hdr.error()});
-                    tracing::warn!("frame {} ({name}): {}", hdr.frame, hdr.error());
-                    writeln!(events, "{rec}")?;
-                    events.sync_data()?;
-                    status.errors += 1;
-                }
-                Some(Kind::End) => {
-                    drop(sample);
-                    events.flush()?;
-                    traj.sync_all()?;
-                    tracing::info!(
-                        "end of stream: {} poses, {} errors",
-                        status.frames_written,
-                        status.errors
-                    );
-                    write_status(opt, &mut status, &lat, &stage_ms, started, stages);
-                    return Ok(swap);
-                }
-                Some(Kind::Context) | None => bail!("unexpected sample kind {}", hdr.kind),
+                Err(e) => match e.downcast::<StageDied>() {
+                    Ok(died) => self.after_death(died)?,
+                    Err(e) => return Err(e),
+                },
             }
         }
-        if !stopping && let Ok(text) = std::fs::read_to_string(control_path(&opt.status)) {
-            let _ = std::fs::remove_file(control_path(&opt.status));
-            let v: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
-            let (stage, name) = (v["stage"].as_str().unwrap_or(""), v["impl"].as_str().unwrap_or(""));
-            let exe = crate::stages::stage_exe()?;
-            match resolve(&exe, name, 1) {
-                Ok(_) if ["decode", "cnn", "lstm"].contains(&stage) => {
-                    tracing::info!("swap {stage} -> {name} requested: draining to a frame boundary");
-                    swap = Some((stage.to_owned(), name.to_owned()));
-                    stopping = true;
-                }
-                Ok(_) => tracing::error!("swap request for unknown stage {stage:?} ignored"),
-                Err(e) => tracing::error!("swap request ignored: {e:#}"),
+    }
+
+    /// A stage died: fall back from a swap that failed to start, or restart after a crash.
+    fn after_death(&mut self, died: StageDied) -> Result<()> {
+        if !died.ready {
+            if let Some(pos) = self.unconfirmed.iter().position(|(o, _)| o.stage == died.stage) {
+                let (mut o, _) = self.unconfirmed.remove(pos);
+                let back = self.previous_impls(died.stage);
+                let err = format!("{died}; {} stays on {}", died.stage, back.name(died.stage));
+                tracing::error!("swap to {} failed: {err}", o.implementation);
+                o.error = Some(err);
+                self.swaps.push(o);
+                self.impls = back;
+                return Ok(());
             }
+            bail!("stage {} failed to start: {}", died.stage, died.what);
         }
-        if !stopping && node.wait(Duration::ZERO).is_err() {
-            tracing::info!("termination requested: draining");
-            stopping = true;
+        let now = Instant::now();
+        self.restarts.retain(|t| now.duration_since(*t) < RESTART_WINDOW);
+        if self.restarts.len() >= MAX_RESTARTS {
+            bail!("{died}; {MAX_RESTARTS} restarts within {RESTART_WINDOW:?}: giving up");
         }
-        if !stopping
-            && let Some(idle) = opt.exit_after_idle
-            && last_activity.elapsed() >= idle
-        {
-            tracing::info!("idle for {idle:?}: draining");
-            stopping = true;
-        }
-        if stopping && !signalled {
-            std::fs::write(stop_path(opt), b"")?;
-            signalled = true;
-        }
-        for s in stages.iter_mut() {
-            if let Some(st) = s.child.try_wait()? {
-                if !st.success() {
-                    return Err(StageDied(format!("stage {} (pid {}) died: {st}", s.name, s.child.id())).into());
-                }
-                if s.name != "decode" {
-                    return Err(StageDied(format!("stage {} ended before the end of the stream", s.name)).into());
-                }
-            }
-        }
-        if last_status.elapsed() >= Duration::from_secs(1) {
-            last_status = Instant::now();
-            write_status(opt, &mut status, &lat, &stage_ms, started, stages);
-        }
-    }
-}
-
-/// The last [`Recent::KEEP`] values of a timing and how many there were in all: status
-/// percentiles are over recent frames, and a daemon that runs for days keeps flat memory.
-#[derive(Default)]
-struct Recent {
-    values: std::collections::VecDeque<f64>,
-    count: u64,
-}
-
-impl Recent {
-    const KEEP: usize = 200;
-
-    fn push(&mut self, v: f64) {
-        if self.values.len() == Self::KEEP {
-            self.values.pop_front();
-        }
-        self.values.push_back(v);
-        self.count += 1;
-    }
-}
-
-fn write_status(
-    opt: &RunOptions,
-    st: &mut Status,
-    lat: &Recent,
-    stage_ms: &[Recent; 3],
-    started: Instant,
-    stages: &[Stage],
-) {
-    let tail = |r: &Recent| r.values.iter().copied().collect::<Vec<f64>>();
-    st.files_in_camera_dir = vo_io::dataset::count_images(&opt.camera_dir).map_or(0, |n| n as u64);
-    st.lag_files = st.files_in_camera_dir.saturating_sub(st.frames_written + st.errors);
-    st.end_to_end_latency_ms_p50 = percentile(&tail(lat), 0.5);
-    st.end_to_end_latency_ms_p99 = percentile(&tail(lat), 0.99);
-    let elapsed = started.elapsed().as_secs_f64().max(1e-9);
-    st.stages = ["decode", "cnn", "lstm"]
-        .iter()
-        .zip(stage_ms.iter())
-        .map(|(name, v)| StageStatus {
-            stage: name.to_string(),
-            pid: stages.iter().find(|s| s.name == *name).map_or(0, |s| s.child.id()),
-            frames_per_s: v.count as f64 / elapsed,
-            latency_ms_p50: percentile(&tail(v), 0.5),
-            latency_ms_p99: percentile(&tail(v), 0.99),
-        })
-        .collect();
-    st.updated_unix_s = now_ns() as f64 * 1e-9;
-    if let Some(d) = opt.status.parent() {
-        let _ = std::fs::create_dir_all(d);
-    }
-    let tmp = opt.status.with_extension("json.tmp");
-    if std::fs::write(&tmp, serde_json::to_string_pretty(st).unwrap_or_default()).is_ok() {
-        let _ = std::fs::rename(&tmp, &opt.status);
-    }
-}
-
-/// Cuts a file after its last newline: a kill -9 during a write leaves at most a torn last line.
-fn repair_torn(path: &Path) -> Result<()> {
-    let Ok(bytes) = std::fs::read(path) else { return Ok(()) };
-    let keep = bytes.iter().rposition(|b| *b == b'\n').map_or(0, |i| i + 1);
-    if keep < bytes.len() {
+        self.restarts.push(now);
         tracing::warn!(
-            "{}: removing a torn last line ({} bytes)",
-            path.display(),
-            bytes.len() - keep
+            "{died}; restarting the stages ({}/{MAX_RESTARTS}) and replaying the frames in flight",
+            self.restarts.len()
         );
-        let f = std::fs::OpenOptions::new().write(true).open(path)?;
-        f.set_len(keep as u64)?;
-        f.sync_all()?;
+        Ok(())
     }
-    Ok(())
-}
 
-/// Keeps the first `n` lines of a file.
-fn truncate_lines(path: &Path, n: usize) -> Result<()> {
-    let text = std::fs::read_to_string(path)?;
-    let keep: usize = text.split_inclusive('\n').take(n).map(str::len).sum();
-    let f = std::fs::OpenOptions::new().write(true).open(path)?;
-    f.set_len(keep as u64)?;
-    f.sync_all()?;
-    Ok(())
-}
-
-/// From the output of an earlier run of the same stream: where to continue so that no frame
-/// is written twice or skipped. The event log says which files were done (poses and errors, in
-/// frame order); the trajectory, written before the event, may be one pose ahead, which is
-/// dropped and redone. Returns the decode resume point and the frame whose LSTM state to load.
-fn prepare_resume(opt: &RunOptions) -> Result<Option<(crate::stages::Resume, u64)>> {
-    if !opt.events.exists() {
-        return Ok(None);
-    }
-    repair_torn(&opt.out)?;
-    repair_torn(&opt.events)?;
-    let text = std::fs::read_to_string(&opt.events)?;
-    let mut done = Vec::new();
-    let mut last_pose: Option<(u64, String)> = None;
-    let mut last_frame = None;
-    let mut poses_logged = 0usize;
-    for (i, line) in text.lines().enumerate() {
-        let v: serde_json::Value = serde_json::from_str(line)
-            .with_context(|| format!("{}:{}: not a JSON event", opt.events.display(), i + 1))?;
-        let frame = v["frame"]
-            .as_u64()
-            .with_context(|| format!("{}:{}: no frame", opt.events.display(), i + 1))?;
-        let file = v["file"].as_str().unwrap_or_default().to_owned();
-        if v.get("error").is_none() {
-            last_pose = Some((frame, file.clone()));
-            poses_logged += 1;
+    /// The implementations before the unconfirmed swap of `stage`.
+    fn previous_impls(&self, stage: Stage) -> Impls {
+        let mut back = self.impls.clone();
+        let confirmed_or_start = self
+            .swaps
+            .iter()
+            .rev()
+            .find(|o| o.stage == stage && o.error.is_none())
+            .map(|o| o.implementation.clone())
+            .unwrap_or_else(|| self.opt.impls.name(stage));
+        if let Ok(b) = self.impls.with(stage, &confirmed_or_start) {
+            back = b;
         }
-        last_frame = Some(frame);
-        done.push(file);
+        back
     }
-    let traj_rows = std::fs::read_to_string(&opt.out)
-        .map(|t| {
+
+    fn finish(&self, drained: bool, left: u32) -> Result<()> {
+        if drained {
+            if left > 0 {
+                tracing::info!("{left} file(s) were waiting; the next run takes them");
+            }
+            return Ok(());
+        }
+        let unprocessed = left as usize + self.opt.cameras.iter().map(leftover).sum::<usize>();
+        if unprocessed > 0 {
+            bail!(
+                "idle, but {unprocessed} file(s) in the camera folders were not processed (still being written, or refused?)"
+            );
+        }
+        Ok(())
+    }
+
+    /// The stage command lines of generation `id`.
+    fn stage_lines(&self, id: &str, stop: PathBuf) -> Vec<(Stage, PathBuf, StageCli)> {
+        let o = self.opt;
+        let states: Vec<PathBuf> = o.cameras.iter().map(|c| c.state.path.clone()).collect();
+        let line = |stage| StageCli {
+            id: id.to_owned(),
+            ipc_root: self.ipc.root.clone(),
+            stage,
+        };
+        let exe = |stage: Stage| -> PathBuf {
+            self.impls
+                .external(stage)
+                .map_or_else(|| builtin_stage_exe().unwrap_or_default(), |p| p.to_owned())
+        };
+        vec![
+            (
+                Stage::Lstm,
+                exe(Stage::Lstm),
+                line(StageArgs::Lstm(LstmArgs {
+                    model: o.model.clone(),
+                    threads: o.threads,
+                    implementation: self.impls.lstm.builtin().copied(),
+                    state_dirs: states.clone(),
+                    max_batch: o.max_batch,
+                })),
+            ),
+            (
+                Stage::Cnn,
+                exe(Stage::Cnn),
+                line(StageArgs::Cnn(CnnArgs {
+                    model: o.model.clone(),
+                    threads: o.threads,
+                    implementation: self.impls.cnn.builtin().copied(),
+                })),
+            ),
+            (
+                Stage::Decode,
+                exe(Stage::Decode),
+                line(StageArgs::Decode(DecodeArgs {
+                    camera_dirs: o.cameras.iter().map(|c| c.dir.clone()).collect(),
+                    state_dirs: states,
+                    model: o.model.clone(),
+                    sequence: std::process::id() as u64,
+                    settle_ms: o.settle_ms,
+                    retry_ms: o.retry_ms,
+                    exit_after_idle_ms: o.exit_after_idle.map(|d| d.as_millis() as u64),
+                    stop_file: Some(stop),
+                })),
+            ),
+        ]
+    }
+
+    /// One generation of stage processes, from the durable output to the end of the stream.
+    fn generation(&mut self, generation: u32) -> Result<Ended> {
+        let id = format!("{}-{generation}", std::process::id());
+        let names = Names::new(&id);
+        let node = self.ipc.node(&format!("daemon-{id}"), false)?;
+        let mut poses = Input::<PoseMsg>::open(&node, &names, Link::Poses)?;
+        let probes = Probes {
+            frames: crate::link::service::<f32>(&node, &names, Link::Frames)?,
+            features: crate::link::service::<f32>(&node, &names, Link::Features)?,
+        };
+        let mut sinks = Vec::new();
+        for cam in &self.opt.cameras {
+            let r: Resumed = crate::resume::prepare(cam, &self.config)?;
+            sinks.push(CameraSink::open(cam, &r)?);
+        }
+        let _ = std::fs::remove_file(self.dir.stop_file());
+        self.impls.recheck().map_err(anyhow::Error::msg)?;
+        let mut stages = Vec::new();
+        for (stage, exe, cli) in self.stage_lines(&id, self.dir.stop_file()) {
+            match crate::process::spawn_stage(&exe, &cli) {
+                Ok(child) => stages.push(Running {
+                    stage,
+                    child,
+                    ready: false,
+                }),
+                Err(e) => {
+                    kill_all(&mut stages);
+                    return Err(StageDied {
+                        stage,
+                        pid: 0,
+                        what: format!("could not start: {e:#}"),
+                        ready: false,
+                    }
+                    .into());
+                }
+            }
+        }
+        tracing::info!(
+            "vo-daemon {id}: decode={} cnn={} lstm={}, {} camera(s), model {}",
+            self.impls.decode,
+            self.impls.cnn,
+            self.impls.lstm,
+            self.opt.cameras.len(),
+            self.opt.model.display()
+        );
+        let res = self.sink_loop(&mut poses, &probes, &mut sinks, &mut stages);
+        // Our subscriber going away is what lets the stages, lingering on their last samples, exit.
+        drop(poses);
+        if res.is_err() {
+            kill_all(&mut stages);
+        }
+        for s in &mut stages {
+            let st = s.child.wait()?;
+            if res.is_ok() && !st.success() {
+                bail!("stage {} exited with {st}", s.stage);
+            }
+        }
+        if res.is_err() {
+            // Free what the killed stages held in shared memory.
+            let _ = node.try_cleanup_dead_nodes();
+        }
+        res
+    }
+
+    fn sink_loop(
+        &mut self,
+        poses: &mut Input<PoseMsg>,
+        probes: &Probes,
+        sinks: &mut [CameraSink],
+        stages: &mut [Running],
+    ) -> Result<Ended> {
+        let mut swaps = Vec::new();
+        let mut drain = false;
+        let mut last_status = Instant::now() - Duration::from_secs(10);
+        loop {
+            if let Some(sample) = poses.next(Duration::from_millis(50))? {
+                let hdr: FrameHeader = *sample.user_header();
+                let sink = sinks
+                    .get_mut(hdr.camera as usize)
+                    .ok_or_else(|| anyhow!("pose of camera {} (there are {})", hdr.camera, self.opt.cameras.len()))?;
+                match hdr.kind() {
+                    Some(Kind::Data) => {
+                        let msg = *sample.payload().first().ok_or_else(|| anyhow!("empty pose sample"))?;
+                        drop(sample);
+                        sink.pose(&hdr, &msg)?;
+                    }
+                    Some(Kind::Error) => {
+                        drop(sample);
+                        sink.error(&hdr)?;
+                    }
+                    Some(Kind::End) => {
+                        drop(sample);
+                        for s in sinks.iter_mut() {
+                            s.sync()?;
+                        }
+                        self.write_status(sinks, stages);
+                        return Ok(if swaps.is_empty() {
+                            Ended::Stream {
+                                drained: drain,
+                                left: hdr.backlog,
+                            }
+                        } else {
+                            Ended::Swap(swaps)
+                        });
+                    }
+                    Some(Kind::Context) | None => bail!("unexpected sample kind {}", hdr.kind),
+                }
+            }
+            if !drain && self.take_swaps(&mut swaps) {
+                tracing::info!("swap requested: draining to a frame boundary");
+                drain = true;
+            }
+            match signals() {
+                0 => {}
+                1 if !drain => {
+                    tracing::info!("termination requested: draining (a second signal forces the exit)");
+                    drain = true;
+                }
+                1 => {}
+                _ => {
+                    kill_all(stages);
+                    bail!("second termination signal: stages killed, frames in flight not written");
+                }
+            }
+            if drain && !self.dir.stop_file().exists() {
+                std::fs::write(self.dir.stop_file(), b"").context("cannot ask decode to stop")?;
+            }
+            self.watch_stages(poses, probes, stages)?;
+            if last_status.elapsed() >= Duration::from_secs(1) {
+                last_status = Instant::now();
+                self.write_status(sinks, stages);
+            }
+        }
+    }
+
+    /// Valid swap requests join `swaps`; refused ones are answered at once. True if any joined.
+    fn take_swaps(&mut self, swaps: &mut Vec<(String, Stage, String, Impls)>) -> bool {
+        let mut any = false;
+        for (request, parsed) in self.dir.take_requests() {
+            let base = swaps.last().map_or(&self.impls, |s| &s.3).clone();
+            let checked = parsed.and_then(|r| base.with(r.stage, &r.implementation).map(|i| (r, i)));
+            match checked {
+                Ok((r, impls)) => {
+                    tracing::info!("swap {} → {} requested ({request})", r.stage, r.implementation);
+                    swaps.push((request, r.stage, r.implementation, impls));
+                    any = true;
+                }
+                Err(why) => {
+                    tracing::error!("swap request {request} refused: {why}");
+                    self.swaps.push(SwapOutcome {
+                        request,
+                        stage: Stage::Cnn,
+                        implementation: String::new(),
+                        error: Some(why),
+                    });
+                }
+            }
+        }
+        any
+    }
+
+    /// Notices stages that are ready (confirming swaps) or that ended early.
+    fn watch_stages(&mut self, poses: &Input<PoseMsg>, probes: &Probes, stages: &mut [Running]) -> Result<()> {
+        for s in stages.iter_mut() {
+            if !s.ready {
+                s.ready = match s.stage {
+                    Stage::Decode => publishers(&probes.frames) > 0,
+                    Stage::Cnn => publishers(&probes.features) > 0,
+                    Stage::Lstm => publishers(&poses.service) > 0,
+                };
+                if s.ready
+                    && let Some(pos) = self.unconfirmed.iter().position(|(o, _)| o.stage == s.stage)
+                {
+                    let (o, _) = self.unconfirmed.remove(pos);
+                    tracing::info!("swap: {} now runs {}", o.stage, o.implementation);
+                    self.swaps.push(o);
+                }
+            }
+            if let Some(st) = s.child.try_wait()? {
+                if st.success() && s.stage == Stage::Decode {
+                    continue; // decode ends after sending the end of the stream
+                }
+                return Err(StageDied {
+                    stage: s.stage,
+                    pid: s.child.id(),
+                    what: if st.success() {
+                        "ended before the end of the stream".into()
+                    } else {
+                        format!("died: {st}")
+                    },
+                    ready: s.ready,
+                }
+                .into());
+            }
+        }
+        Ok(())
+    }
+
+    fn status(&self, sinks: &[CameraSink], stages: &[Running]) -> Status {
+        let elapsed = self.started.elapsed().as_secs_f64().max(1e-9);
+        let cameras = sinks
+            .iter()
+            .map(|s| {
+                let files = vo_io::dataset::count_images(&s.cam.dir).map_or(0, |n| n as u64);
+                let lag = files.saturating_sub(s.poses + s.errors);
+                let stalled = s.last_pose.map_or(self.started.elapsed(), |t| t.elapsed());
+                CameraStatus {
+                    name: s.cam.name.clone(),
+                    camera_dir: s.cam.dir.display().to_string(),
+                    out: s.cam.out.display().to_string(),
+                    frames_written: s.poses,
+                    errors: s.errors,
+                    frames_per_s: s.latency.count as f64 / elapsed,
+                    files_in_camera_dir: files,
+                    lag_files: lag,
+                    latency_ms_p50: s.latency.percentile(0.5),
+                    latency_ms_p99: s.latency.percentile(0.99),
+                    stalled_s: if lag > 0 && stalled > STALL {
+                        stalled.as_secs_f64()
+                    } else {
+                        0.0
+                    },
+                }
+            })
+            .collect();
+        let stages = Stage::ALL
+            .iter()
+            .map(|&stage| {
+                let run = stages.iter().find(|s| s.stage == stage);
+                let pid = run.map_or(0, |s| s.child.id());
+                let mut all = Recent::default();
+                for s in sinks {
+                    let r = &s.stage_ms[stage.index()];
+                    all.values.extend(r.values.iter().copied());
+                    all.count += r.count;
+                }
+                StageStatus {
+                    stage,
+                    pid,
+                    implementation: self.impls.name(stage),
+                    state: match run {
+                        Some(r) if !r.ready && proc_state(pid) == "running" => "starting".into(),
+                        _ => proc_state(pid).into(),
+                    },
+                    frames_per_s: all.count as f64 / elapsed,
+                    latency_ms_p50: all.percentile(0.5),
+                    latency_ms_p99: all.percentile(0.99),
+                }
+            })
+            .collect();
+        Status {
+            pid: std::process::id(),
+            running: true,
+            cameras,
+            stages,
+            restarts: self.restarts.len() as u32,
+            swaps: self.swaps.clone(),
+            updated_unix_s: now_ns() as f64 * 1e-9,
+        }
+    }
+
+    fn write_status(&self, sinks: &[CameraSink], stages: &[Running]) {
+        let st = self.status(sinks, stages);
+        if let Err(e) = self.dir.write_status(&st) {
+            tracing::warn!("cannot write the status file: {e:#}");
+        }
+    }
+
+    /// The status after the daemon's last generation: not running.
+    fn final_status(&self) {
+        if let Ok(Some(mut st)) = self.dir.read_status() {
+            st.running = false;
+            st.swaps = self.swaps.clone();
+            st.updated_unix_s = now_ns() as f64 * 1e-9;
+            let _ = self.dir.write_status(&st);
+        }
+    }
+}
+
+/// The daemon's views of the two stage outputs it does not subscribe to.
+struct Probes {
+    frames: Service<f32>,
+    features: Service<f32>,
+}
+
+struct Running {
+    stage: Stage,
+    child: Child,
+    /// Its output link has a publisher: loaded and connected.
+    ready: bool,
+}
+
+fn kill_all(stages: &mut [Running]) {
+    for s in stages {
+        let _ = s.child.kill();
+    }
+}
+
+/// Image files of `cam` named after its last done frame (none done: all of them).
+fn leftover(cam: &Camera) -> usize {
+    let last = std::fs::read_to_string(cam.state.journal())
+        .ok()
+        .and_then(|t| {
             t.lines()
-                .filter(|l| !l.trim().is_empty() && !l.starts_with('#'))
+                .last()
+                .and_then(|l| serde_json::from_str::<crate::durable::JournalEntry>(l).ok())
+        })
+        .map(|e| e.file);
+    std::fs::read_dir(&cam.dir)
+        .map(|r| {
+            r.flatten()
+                .filter_map(|e| e.file_name().to_str().map(str::to_owned))
+                .filter(|n| vo_io::dataset::is_image_name(n))
+                .filter(|n| {
+                    last.as_deref()
+                        .is_none_or(|l| vo_io::dataset::natural_cmp(n, l).is_gt())
+                })
                 .count()
         })
-        .unwrap_or(0);
-    if traj_rows > poses_logged {
-        let header = usize::from(opt.format == PoseFormat::Tum);
-        tracing::warn!(
-            "{}: dropping {} pose(s) without an event record",
-            opt.out.display(),
-            traj_rows - poses_logged
-        );
-        truncate_lines(&opt.out, poses_logged + header)?;
-    } else if traj_rows < poses_logged {
-        bail!(
-            "{} has {traj_rows} poses but {} records {poses_logged}: not the output of this stream",
-            opt.out.display(),
-            opt.events.display()
-        );
-    }
-    let (Some(last), Some((pose_frame, ctx))) = (last_frame, last_pose) else {
-        return Ok(None);
-    };
-    Ok(Some((
-        crate::stages::Resume {
-            next_frame: last + 1,
-            done,
-            context: Some(ctx),
-        },
-        pose_frame,
-    )))
-}
-
-/// Default place of the status file, shared by `run` and `status`.
-pub fn default_status_path() -> PathBuf {
-    let uid = unsafe { libc::getuid() };
-    std::env::temp_dir().join(format!("deepvo-{uid}")).join("status.json")
+        .unwrap_or(0)
 }

@@ -7,7 +7,15 @@ mod common;
 use common::{daemon, drive, finish, vo_infer};
 use std::process::Command;
 use std::time::Duration;
-use vo_daemon::link::ipc_footprint;
+use vo_daemon::link::Ipc;
+use vo_daemon::runtime::RuntimeDir;
+
+fn ipc_footprint() -> std::collections::HashSet<String> {
+    Ipc {
+        root: RuntimeDir::open().unwrap().ipc_root(),
+    }
+    .footprint()
+}
 
 #[test]
 fn pipeline_equals_vo_infer_and_leaves_nothing_behind() {
@@ -31,30 +39,24 @@ fn pipeline_equals_vo_infer_and_leaves_nothing_behind() {
         std::fs::read_to_string(&out).unwrap(),
         std::fs::read_to_string(&reference).unwrap()
     );
-    let events = std::fs::read_to_string(out.with_extension("events.jsonl")).unwrap();
-    assert_eq!(events.lines().count(), 40);
-    let first: serde_json::Value = serde_json::from_str(events.lines().nth(1).unwrap()).unwrap();
+    let events = common::events(&out);
+    assert_eq!(events.len(), 40);
+    let second = &events[1];
     assert!(
-        first["cnn_ms"].as_f64().unwrap() > 0.0 && first["file"] == "000001.png",
-        "{first}"
+        second.pose().unwrap().cnn_ms > 0.0 && second.file == "000001.png",
+        "{second:?}"
     );
     // The 40 files were there before the start, so the LSTM stage batched them: the equality
     // above covers the batched path too.
-    let batched = events
-        .lines()
-        .filter(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["lstm_batch"] == 4)
-        .count();
+    let batched = events.iter().filter(|e| e.pose().unwrap().lstm_batch == 4).count();
     assert!(batched >= 4, "{batched} frames computed in batches of 4");
     let after = ipc_footprint();
     let leaked: Vec<&String> = after.difference(&before).collect();
     assert!(leaked.is_empty(), "left behind: {leaked:?}");
     // Status of the finished run.
     let st = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
-        .args([
-            "status",
-            "--status-file",
-            out.with_extension("status.json").to_str().unwrap(),
-        ])
+        .args(["status", "--out"])
+        .arg(&out)
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&st.stdout);

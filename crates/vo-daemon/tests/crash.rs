@@ -52,9 +52,6 @@ fn kill_9_of_each_stage_is_recovered_without_loss_or_duplicates() {
         std::fs::read_to_string(&out).unwrap(),
         std::fs::read_to_string(&reference).unwrap()
     );
-    let frames: Vec<u64> = common::events(&out)
-        .iter()
-        .map(|e| e["frame"].as_u64().unwrap())
-        .collect();
+    let frames: Vec<u64> = common::events(&out).iter().map(|e| e.frame).collect();
     assert_eq!(frames, (0..n as u64).collect::<Vec<_>>());
 }

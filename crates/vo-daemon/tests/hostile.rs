@@ -4,6 +4,7 @@
 mod common;
 
 use common::{daemon, events, finish, model, vo_infer};
+
 use std::ffi::OsStr;
 use std::os::unix::ffi::OsStrExt;
 use std::path::Path;
@@ -76,23 +77,13 @@ fn links_out_bad_names_and_a_bomb_are_refused_and_reported() {
         std::fs::read_to_string(&out).unwrap(),
         std::fs::read_to_string(&reference).unwrap()
     );
-    let errs: Vec<serde_json::Value> = events(&out).into_iter().filter(|e| e.get("error").is_some()).collect();
+    let errs = common::errors(&out);
     println!("{errs:#?}");
     assert_eq!(errs.len(), 3, "{errs:?}");
-    let find = |name: &str| {
-        errs.iter()
-            .find(|e| e["file"].as_str().unwrap().contains(name))
-            .unwrap()["error"]
-            .as_str()
-            .unwrap()
-            .to_owned()
-    };
+    let find = |name: &str| errs.iter().find(|(f, _)| f.contains(name)).unwrap().1.clone();
     assert!(find("000004b.png").contains("outside the camera directory"));
     assert!(find("000006b.png").contains("exceeds the decode limits"));
-    assert!(
-        errs.iter()
-            .any(|e| e["error"].as_str().unwrap().contains("not valid UTF-8"))
-    );
+    assert!(errs.iter().any(|(_, e)| e.contains("not valid UTF-8")));
 }
 
 #[test]
@@ -135,7 +126,7 @@ fn a_burst_of_1000_files_is_processed_in_order() {
     assert_eq!(got.lines().count(), 1000);
     assert_eq!(got, std::fs::read_to_string(&reference).unwrap());
     let ev = events(&out);
-    let names: Vec<String> = ev.iter().map(|e| e["file"].as_str().unwrap().to_owned()).collect();
+    let names: Vec<String> = ev.iter().map(|e| e.file.clone()).collect();
     let want: Vec<String> = (0..1000).map(|k| format!("f{k}.png")).collect();
     assert_eq!(names, want);
 }

@@ -63,12 +63,10 @@ fn live_feed_at_10_hz_by_rename_and_slow_writes() {
         std::fs::read_to_string(&reference).unwrap(),
         "in order, same numbers"
     );
-    let events: Vec<serde_json::Value> = std::fs::read_to_string(out.with_extension("events.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
+    let lat: Vec<f64> = common::events(&out)
+        .iter()
+        .map(|e| e.pose().unwrap().latency_ms)
         .collect();
-    let lat: Vec<f64> = events.iter().map(|e| e["latency_ms"].as_f64().unwrap()).collect();
     println!(
         "file arrival → pose written: max {:.0} ms",
         lat.iter().cloned().fold(0.0, f64::max)
@@ -107,10 +105,7 @@ fn a_file_still_being_written_is_not_overtaken_by_later_ones() {
     std::fs::rename(staging.join(name(4)), cam.join(name(4))).unwrap();
     let o = finish(child, Duration::from_secs(120));
     assert!(o.status.success(), "daemon: {}", String::from_utf8_lossy(&o.stderr));
-    let files: Vec<String> = common::events(&out)
-        .iter()
-        .map(|e| e["file"].as_str().unwrap().to_owned())
-        .collect();
+    let files: Vec<String> = common::events(&out).iter().map(|e| e.file.clone()).collect();
     assert_eq!(files, (0..5).map(name).collect::<Vec<_>>(), "poses in name order");
     let reference = d.path().join("ref.txt");
     vo_infer(&m, &cam, &reference);
@@ -167,19 +162,14 @@ fn bad_files_give_one_error_record_each_and_the_stream_goes_on() {
         std::fs::read_to_string(&out).unwrap(),
         std::fs::read_to_string(&reference).unwrap()
     );
-    let errors: Vec<serde_json::Value> = std::fs::read_to_string(out.with_extension("events.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
-        .filter(|e| e.get("error").is_some())
-        .collect();
+    let errors = common::errors(&out);
     assert_eq!(errors.len(), bad.len(), "{errors:?}");
     for (name, _) in &bad {
-        let e = errors
+        let (_, e) = errors
             .iter()
-            .find(|e| e["file"] == *name)
+            .find(|(f, _)| f == name)
             .unwrap_or_else(|| panic!("no record for {name}"));
-        assert!(e["error"].as_str().unwrap().contains(name), "{e}");
+        assert!(e.contains(name), "{e}");
     }
 }
 
@@ -202,7 +192,7 @@ fn max_batch_1_answers_every_frame_alone_with_the_same_digits() {
         );
         let biggest = common::events(&out)
             .iter()
-            .map(|e| e["lstm_batch"].as_u64().unwrap())
+            .filter_map(|e| e.pose().map(|p| p.lstm_batch))
             .max()
             .unwrap();
         assert_eq!(biggest, want, "--max-batch {max}");

@@ -75,12 +75,8 @@ fn kill_9_everything_then_restart_loses_and_repeats_nothing() {
         std::fs::read_to_string(&out).unwrap(),
         std::fs::read_to_string(&reference).unwrap()
     );
-    let ev: Vec<serde_json::Value> = std::fs::read_to_string(out.with_extension("events.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
-    let frames: Vec<u64> = ev.iter().map(|e| e["frame"].as_u64().unwrap()).collect();
+    let ev = common::events(&out);
+    let frames: Vec<u64> = ev.iter().map(|e| e.frame).collect();
     assert_eq!(frames, (0..=n as u64).collect::<Vec<_>>(), "every frame once, in order");
-    assert_eq!(ev.iter().filter(|e| e.get("error").is_some()).count(), 1);
+    assert_eq!(ev.iter().filter(|e| e.pose().is_none()).count(), 1);
 }

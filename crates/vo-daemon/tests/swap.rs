@@ -1,14 +1,50 @@
-//! Swapping stages mid-stream on a 300-frame drive: CNN to the one-thread implementation, then
-//! the LSTM. The trajectory equals the no-swap run to the last digit, no frame is missing or
-//! repeated, and the gap in output at each swap is reported.
+//! Swapping stages mid-stream on a 300-frame drive: the CNN, then the LSTM, to external
+//! executables (wrappers that record that they ran, then run the built-in stage). The swaps
+//! really happen (each wrapper's record, the daemon's answers, its status), the trajectory
+//! equals the no-swap run to the last digit, no frame is missing or repeated, and the gap in
+//! output at each swap is reported. A swap to a file that may not run is refused before
+//! anything drains.
 
 mod common;
 
+use std::os::unix::fs::PermissionsExt;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+/// The built-in stage executable next to the daemon.
+fn vo_stage() -> PathBuf {
+    Path::new(env!("CARGO_BIN_EXE_vo-daemon")).with_file_name("vo-stage")
+}
+
+/// An executable stage that appends one line to `marker` per start, then runs `vo-stage`.
+fn wrapper(dir: &Path, name: &str, marker: &Path) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(
+        &p,
+        format!(
+            "#!/bin/sh\necho \"$@\" >> '{}'\nexec '{}' \"$@\"\n",
+            marker.display(),
+            vo_stage().display()
+        ),
+    )
+    .unwrap();
+    std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
+    p
+}
+
+fn swap(out: &Path, stage: &str, imp: &Path) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
+        .args(["swap", stage, "--impl"])
+        .arg(imp)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
 #[test]
-fn swap_cnn_then_lstm_changes_no_digit() {
+fn swap_cnn_then_lstm_to_external_stages_changes_no_digit() {
     let d = tempfile::tempdir().unwrap();
     let m = common::model(d.path(), 64, 64, 8, 8);
     let cam = d.path().join("cam");
@@ -16,11 +52,15 @@ fn swap_cnn_then_lstm_changes_no_digit() {
     common::write_frames(&common::drive(128, 64, n, 61), &cam);
     let reference = d.path().join("ref.txt");
     common::vo_infer(&m, &cam, &reference);
+    let marker = d.path().join("ran.txt");
+    let cnn = wrapper(d.path(), "my-cnn", &marker);
+    let lstm = wrapper(d.path(), "my-lstm", &marker);
+    let not_exe = d.path().join("not-executable");
+    std::fs::write(&not_exe, b"#!/bin/sh\n").unwrap();
     let out = d.path().join("traj.txt");
-    let status = out.with_extension("status.json");
     let child = common::daemon(&cam, &m, &out, 3.0, &[]).spawn().unwrap();
     let start = Instant::now();
-    for (stage, at) in [("cnn", 80), ("lstm", 180)] {
+    for (stage, imp, at) in [("cnn", &cnn, 80), ("lstm", &lstm, 180)] {
         while common::lines(&out) < at {
             assert!(
                 start.elapsed() < Duration::from_secs(180),
@@ -28,42 +68,40 @@ fn swap_cnn_then_lstm_changes_no_digit() {
             );
             std::thread::sleep(Duration::from_millis(5));
         }
-        let o = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
-            .args([
-                "swap",
-                stage,
-                "--impl",
-                "faer-1t",
-                "--status-file",
-                status.to_str().unwrap(),
-            ])
-            .output()
-            .unwrap();
+        let bad = swap(&out, stage, &not_exe);
+        assert!(!bad.status.success(), "a non-executable file is refused");
+        assert!(
+            String::from_utf8_lossy(&bad.stderr).contains("not executable"),
+            "{}",
+            String::from_utf8_lossy(&bad.stderr)
+        );
+        let o = swap(&out, stage, imp);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stdout).contains("now runs"));
+        let st = common::status(&out);
+        let s = st.stages.iter().find(|s| s.stage.to_string() == stage).unwrap();
+        assert_eq!(s.implementation, imp.display().to_string());
     }
     let o = common::finish(child, Duration::from_secs(240));
     let log = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{log}");
-    assert!(
-        log.contains("swap: cnn now runs faer-1t") && log.contains("swap: lstm now runs faer-1t"),
-        "{log}"
-    );
+    let ran = std::fs::read_to_string(&marker).unwrap();
+    assert_eq!(ran.lines().filter(|l| l.contains(" cnn ")).count(), 2, "{ran}");
+    assert_eq!(ran.lines().filter(|l| l.contains(" lstm ")).count(), 1, "{ran}");
     assert_eq!(
         std::fs::read_to_string(&out).unwrap(),
         std::fs::read_to_string(&reference).unwrap()
     );
     let ev = common::events(&out);
-    let frames: Vec<u64> = ev.iter().map(|e| e["frame"].as_u64().unwrap()).collect();
+    let frames: Vec<u64> = ev.iter().map(|e| e.frame).collect();
     assert_eq!(frames, (0..n as u64).collect::<Vec<_>>());
-    let t: Vec<f64> = ev.iter().map(|e| e["written_ns"].as_f64().unwrap() * 1e-6).collect();
+    let t: Vec<f64> = ev.iter().map(|e| e.pose().unwrap().written_ns as f64 * 1e-6).collect();
     let mut gaps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
-    gaps.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    gaps.sort_by(f64::total_cmp);
     println!(
         "output gaps: median {:.1} ms, the two largest (the swaps) {:.0} ms and {:.0} ms",
         gaps[gaps.len() / 2],
         gaps[gaps.len() - 1],
         gaps[gaps.len() - 2]
     );
-    let producers: Vec<&str> = ev.iter().filter_map(|e| e["producer"].as_str()).collect();
-    assert!(producers.iter().any(|p| p.starts_with("lstm")));
 }

@@ -54,12 +54,16 @@ named!(LstmImpl, "LSTM", {
     F32 => "f32", "f32 weights, AVX2/FMA matrix-vector kernel";
 });
 
+// Written out: the default is a decision (the fastest implementation that meets the
+// accuracy bar), not the first name in the list.
+#[allow(clippy::derivable_impls)]
 impl Default for CnnImpl {
     fn default() -> Self {
         CnnImpl::Reference
     }
 }
 
+#[allow(clippy::derivable_impls)]
 impl Default for LstmImpl {
     fn default() -> Self {
         LstmImpl::F32

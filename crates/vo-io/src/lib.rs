@@ -11,6 +11,7 @@
 //! Compute crates (vo-cnn, vo-lstm) never see a path: they get the tensors this crate fills.
 
 pub mod dataset;
+pub mod digest;
 pub mod error;
 pub mod frame;
 pub mod geometry;

@@ -16,8 +16,7 @@ pub fn daemon_exe() -> PathBuf {
 }
 
 /// `vo-daemon run` on `cam` with `model`, writing `out`, exiting after `idle_s` idle seconds,
-/// its status file in `status_dir`.
-pub fn run_command(cam: &Path, model: &Path, out: &Path, idle_s: u32, threads: usize, status_dir: &Path) -> Command {
+pub fn run_command(cam: &Path, model: &Path, out: &Path, idle_s: u32, threads: usize) -> Command {
     let mut c = Command::new(daemon_exe());
     c.arg("run")
         .arg("--camera-dir")
@@ -31,8 +30,6 @@ pub fn run_command(cam: &Path, model: &Path, out: &Path, idle_s: u32, threads: u
             &idle_s.to_string(),
             "--threads",
             &threads.to_string(),
-        ])
-        .arg("--status-file")
-        .arg(status_dir.join("status.json"));
+        ]);
     c
 }

@@ -1,9 +1,18 @@
-//! `vo-daemon`: the streaming DeepVO pipeline on a camera directory.
+//! `vo-daemon`: the streaming DeepVO pipeline on camera directories.
 
-use anyhow::{Context, Result};
-use clap::{Parser, Subcommand};
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use std::ffi::OsString;
+use std::os::unix::ffi::{OsStrExt, OsStringExt};
 use std::path::PathBuf;
 use std::time::Duration;
+use vo_daemon::camera::Camera;
+use vo_daemon::contract::Stage;
+use vo_daemon::control;
+use vo_daemon::impls::Impls;
+use vo_daemon::records::SwapRequest;
+use vo_daemon::runtime::RuntimeDir;
+use vo_daemon::stage_cli::defaults;
 use vo_daemon::supervisor::{self, RunOptions};
 use vo_io::poses::PoseFormat;
 
@@ -19,57 +28,28 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Cmd {
-    /// Process the images already in the camera directory, then new ones as they appear, until
-    /// SIGINT/SIGTERM (drains what is in flight, exits 0) or --exit-after-idle.
-    Run {
-        /// Folder the camera writes into; natural sort order of names is capture order.
-        #[arg(long)]
-        camera_dir: PathBuf,
-        #[arg(long)]
-        model: PathBuf,
-        /// Trajectory file (appended, flushed per pose).
-        #[arg(long)]
-        out: PathBuf,
-        /// kitti | tum (TUM uses each file's modification time as its timestamp).
-        #[arg(long, default_value = "kitti")]
-        format: PoseFormat,
-        /// JSON-lines event log: per frame timings, or the error of a bad file.
-        #[arg(long)]
-        events: Option<PathBuf>,
-        /// Stop once nothing arrived for this many seconds and everything is written.
-        #[arg(long)]
-        exit_after_idle: Option<f64>,
-        /// Compute threads of the CNN and LSTM stages.
-        #[arg(long, default_value_t = 2)]
-        threads: usize,
-        /// A file in place is complete once its size is stable this long (ms).
-        #[arg(long, default_value_t = 100)]
-        settle_ms: u64,
-        /// Where `vo-daemon status` finds this run.
-        #[arg(long)]
-        status_file: Option<PathBuf>,
-        /// CNN implementation: faer, faer-1t or an executable.
-        #[arg(long, default_value = "faer")]
-        cnn_impl: String,
-        /// LSTM implementation: faer, faer-1t or an executable.
-        #[arg(long, default_value = "faer")]
-        lstm_impl: String,
-        /// Most frames the LSTM computes together while files wait behind them (one pass
-        /// over its weights per batch; the same numbers). 1 answers every frame at once, for
-        /// the lowest latency when the camera outruns the CNN.
-        #[arg(long, default_value_t = vo_daemon::contract::MAX_BATCH as u32, value_parser = clap::value_parser!(u32).range(1..=64))]
-        max_batch: u32,
-    },
+    /// Process the images already in the camera directories, then new ones as they appear,
+    /// until SIGINT/SIGTERM (drains what is in flight, exits 0; a second signal forces) or
+    /// --exit-after-idle. One daemon per output: a second one on the same --out is refused.
+    Run(RunArgs),
     /// Swap a stage of the running daemon: it drains to a frame boundary, starts the new
     /// implementation, hands the LSTM state over and continues with no frame lost or repeated.
-    /// NAME: faer (default kernels, --threads), faer-1t (one thread), or an executable path.
+    /// Waits for the daemon's answer; if the new implementation fails to start, the old one
+    /// goes on and the command fails.
     Swap {
         /// decode | cnn | lstm
-        stage: String,
+        stage: Stage,
+        /// A built-in implementation (cnn: see `vo-infer --help`; lstm: f32; decode: image), or
+        /// the path of an executable that speaks the stage contract (yours or root's, not
+        /// writable by others).
         #[arg(long = "impl")]
         implementation: String,
+        /// The daemon writing this trajectory (needed when several run).
         #[arg(long)]
-        status_file: Option<PathBuf>,
+        out: Option<PathBuf>,
+        /// Return once the request is queued.
+        #[arg(long)]
+        no_wait: bool,
     },
     /// First run: render an unseen synthetic drive into a fresh camera directory at 10 Hz,
     /// run the daemon on it with the bundled model, then print the KITTI metrics against the
@@ -84,23 +64,95 @@ enum Cmd {
         /// Frames of the drive (10 per second of driving).
         #[arg(long, default_value_t = 600)]
         frames: usize,
-        /// Drive seed; the bundled model was trained on seeds 1-12 and validated on 13.
+        /// Drive seed; the bundled model was trained on seeds 1-20 and validated on 21-22.
         #[arg(long, default_value_t = 2026)]
         seed: u64,
         /// Frames per second the camera writes (0: as fast as possible).
         #[arg(long, default_value_t = 10.0)]
         rate: f64,
         /// Compute threads of the CNN and LSTM stages.
-        #[arg(long, default_value_t = 2)]
+        #[arg(long, default_value_t = defaults::THREADS)]
         threads: usize,
     },
-    /// Per-stage frames/s, latency p50/p99, backlog and lag of the running (or last) daemon.
+    /// Per camera frames/s, latency and backlog, per stage pid, implementation and state, of
+    /// the running (or last) daemon.
     Status {
+        /// The daemon writing this trajectory (default: the only running one, or the last).
         #[arg(long)]
-        status_file: Option<PathBuf>,
+        out: Option<PathBuf>,
         #[arg(long)]
         json: bool,
     },
+}
+
+fn idle_secs(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
+    if v.is_finite() && v > 0.0 && v <= 1e6 {
+        Ok(v)
+    } else {
+        Err(format!("{s}: seconds between 0 and 1e6"))
+    }
+}
+
+/// A camera name names files: letters, digits, `-` and `_`.
+fn check_camera_name(name: &str) -> Result<()> {
+    if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
+        bail!("camera name {name:?}: letters, digits, - and _ only");
+    }
+    Ok(())
+}
+
+#[derive(Args, Debug)]
+struct RunArgs {
+    /// Folder the camera writes into; natural sort order of names is capture order.
+    #[arg(long, required_unless_present = "cameras", conflicts_with = "cameras")]
+    camera_dir: Option<PathBuf>,
+    /// Trajectory file (appended, fsynced per pose) for --camera-dir.
+    #[arg(long, requires = "camera_dir")]
+    out: Option<PathBuf>,
+    /// JSON-lines event log for --camera-dir [default: OUT with extension events.jsonl].
+    #[arg(long, requires = "camera_dir")]
+    events: Option<PathBuf>,
+    /// Several cameras, `NAME=DIR` each (repeat), served by one set of stages; each writes
+    /// OUT_DIR/NAME.txt and OUT_DIR/NAME.events.jsonl.
+    #[arg(long = "camera", value_name = "NAME=DIR", requires = "out_dir")]
+    cameras: Vec<OsString>,
+    /// Output folder for --camera.
+    #[arg(long)]
+    out_dir: Option<PathBuf>,
+    #[arg(long)]
+    model: PathBuf,
+    /// kitti | tum (TUM uses each file's modification time as its timestamp).
+    #[arg(long, default_value = "kitti")]
+    format: PoseFormat,
+    /// End once every stage is ready and no file was complete, waiting or being written for
+    /// this many seconds (what was taken is still written).
+    #[arg(long, value_parser = idle_secs)]
+    exit_after_idle: Option<f64>,
+    /// Compute threads of the CNN and LSTM stages.
+    #[arg(long, default_value_t = defaults::THREADS)]
+    threads: usize,
+    /// A file written in place is complete once its size is stable this long (ms).
+    #[arg(long, default_value_t = defaults::SETTLE_MS)]
+    settle_ms: u64,
+    /// A file that could not be read is read again if it changes within this long (ms),
+    /// holding back the files after it; then it is reported as bad.
+    #[arg(long, default_value_t = defaults::RETRY_MS)]
+    retry_ms: u64,
+    /// CNN implementation (built-in name or an executable).
+    #[arg(long, default_value_t = vo_engine::CnnImpl::default().to_string())]
+    cnn_impl: String,
+    /// LSTM implementation (built-in name or an executable).
+    #[arg(long, default_value_t = vo_engine::LstmImpl::default().to_string())]
+    lstm_impl: String,
+    /// Decode implementation (built-in name or an executable).
+    #[arg(long, default_value = vo_daemon::impls::DecodeImpl::NAME)]
+    decode_impl: String,
+    /// Most frames the LSTM computes together while files wait behind them (one pass over
+    /// its weights per batch; the same numbers). 1 answers every frame at once, for the
+    /// lowest latency when the camera outruns the CNN.
+    #[arg(long, default_value_t = defaults::MAX_BATCH, value_parser = clap::value_parser!(u32).range(1..=64))]
+    max_batch: u32,
 }
 
 fn main() {
@@ -118,54 +170,59 @@ fn main() {
     }
 }
 
+fn cameras(a: &RunArgs) -> Result<Vec<Camera>> {
+    if let (Some(dir), Some(out)) = (&a.camera_dir, &a.out) {
+        return Ok(vec![Camera::new("default", dir, out, a.events.as_deref(), a.format)]);
+    }
+    if a.camera_dir.is_some() {
+        bail!("--camera-dir needs --out");
+    }
+    let out_dir = a.out_dir.as_ref().context("--camera needs --out-dir")?;
+    std::fs::create_dir_all(out_dir).with_context(|| format!("cannot create {}", out_dir.display()))?;
+    let mut cams: Vec<Camera> = Vec::new();
+    for c in &a.cameras {
+        let bytes = c.as_bytes();
+        let eq = bytes
+            .iter()
+            .position(|b| *b == b'=')
+            .context("--camera expects NAME=DIR")?;
+        let name = std::str::from_utf8(&bytes[..eq]).context("--camera NAME must be UTF-8")?;
+        check_camera_name(name)?;
+        let dir = PathBuf::from(OsString::from_vec(bytes[eq + 1..].to_vec()));
+        if cams.iter().any(|k| k.name == name) {
+            bail!("camera {name} is given twice");
+        }
+        let out = out_dir.join(format!("{name}.txt"));
+        cams.push(Camera::new(name, &dir, &out, None, a.format));
+    }
+    Ok(cams)
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.cmd {
-        Cmd::Run {
-            camera_dir,
-            model,
-            out,
-            format,
-            events,
-            exit_after_idle,
-            threads,
-            settle_ms,
-            status_file,
-            cnn_impl,
-            lstm_impl,
-            max_batch,
-        } => {
-            let events = events.unwrap_or_else(|| out.with_extension("events.jsonl"));
+        Cmd::Run(a) => {
+            let impls = Impls::default()
+                .with(Stage::Cnn, &a.cnn_impl)
+                .and_then(|i| i.with(Stage::Lstm, &a.lstm_impl))
+                .and_then(|i| i.with(Stage::Decode, &a.decode_impl))
+                .map_err(anyhow::Error::msg)?;
             supervisor::run(&RunOptions {
-                camera_dir,
-                model,
-                out,
-                format,
-                events,
-                status: status_file.unwrap_or_else(supervisor::default_status_path),
-                exit_after_idle: exit_after_idle.map(Duration::from_secs_f64),
-                threads,
-                settle_ms,
-                max_batch: max_batch as usize,
-                impls: supervisor::Impls {
-                    cnn: cnn_impl,
-                    lstm: lstm_impl,
-                    ..Default::default()
-                },
+                cameras: cameras(&a)?,
+                model: a.model.clone(),
+                exit_after_idle: a.exit_after_idle.map(Duration::from_secs_f64),
+                threads: a.threads.max(1),
+                settle_ms: a.settle_ms,
+                retry_ms: a.retry_ms,
+                max_batch: a.max_batch,
+                impls,
             })
         }
         Cmd::Swap {
             stage,
             implementation,
-            status_file,
-        } => {
-            let p = status_file.unwrap_or_else(supervisor::default_status_path);
-            supervisor::request_swap(&p, &stage, &implementation)?;
-            println!(
-                "asked the daemon of {} to swap {stage} to {implementation}",
-                p.display()
-            );
-            Ok(())
-        }
+            out,
+            no_wait,
+        } => swap(stage, &implementation, out, no_wait),
         Cmd::Demo {
             out,
             model,
@@ -173,74 +230,130 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             rate,
             threads,
-        } => {
-            use std::io::IsTerminal;
-            let r = vo_daemon::demo::run(&vo_daemon::demo::DemoOptions {
-                out: out.clone(),
-                model: model.unwrap_or_else(vo_daemon::demo::default_model),
-                frames,
-                seed,
-                rate_hz: rate,
-                threads,
-                progress: std::io::stderr().is_terminal(),
-            })?;
-            println!(
-                "DeepVO demo: {} frames, {:.0} m of unseen synthetic drive (seed {seed}), {:.0} s",
-                r.frames, r.path_length_m, r.seconds
-            );
-            match (r.t_rel_pct, r.r_rel_deg_per_100m) {
-                (Some(t), Some(rr)) => {
-                    println!("  t_rel      {t:.2} %  (KITTI metric, segments of 100..800 m)");
-                    println!("  r_rel      {rr:.2} deg/100m");
-                }
-                _ => println!("  t_rel      n/a (the drive is shorter than the metric's 100 m segments)"),
-            }
-            println!("  ATE rmse   {:.2} m (no alignment)", r.ate_rmse_m);
-            let [p50, p99, max] = r.arrival_to_pose_ms;
-            println!(
-                "  latency    file in camera folder -> pose written: p50 {p50:.0} ms, p99 {p99:.0} ms, max {max:.0} ms (incl. the 100 ms settle wait)"
-            );
-            println!("outputs in {}:", out.display());
-            for p in &r.outputs {
-                println!("  {}", p.display());
-            }
-            Ok(())
-        }
-        Cmd::Status { status_file, json } => {
-            let p = status_file.unwrap_or_else(supervisor::default_status_path);
-            let text = std::fs::read_to_string(&p).with_context(|| format!("no daemon status at {}", p.display()))?;
-            if json {
-                println!("{text}");
-                return Ok(());
-            }
-            let v: serde_json::Value = serde_json::from_str(&text)?;
-            println!(
-                "daemon pid {}  camera {}  -> {}\n  written {}  errors {}  files {}  lag {} files  latency p50 {:.1} ms p99 {:.1} ms",
-                v["pid"],
-                v["camera_dir"],
-                v["out"],
-                v["frames_written"],
-                v["errors"],
-                v["files_in_camera_dir"],
-                v["lag_files"],
-                v["end_to_end_latency_ms_p50"].as_f64().unwrap_or(0.0),
-                v["end_to_end_latency_ms_p99"].as_f64().unwrap_or(0.0)
-            );
-            println!(
-                "  {:<8} {:>7} {:>10} {:>10} {:>10}",
-                "stage", "pid", "frames/s", "p50 ms", "p99 ms"
-            );
-            for s in v["stages"].as_array().into_iter().flatten() {
-                println!(
-                    "  {:<8} {:>7} {:>10.2} {:>10.2} {:>10.2}",
-                    s["stage"].as_str().unwrap_or("?"),
-                    s["pid"],
-                    s["frames_per_s"].as_f64().unwrap_or(0.0),
-                    s["latency_ms_p50"].as_f64().unwrap_or(0.0),
-                    s["latency_ms_p99"].as_f64().unwrap_or(0.0)
-                );
-            }
-            Ok(())
-        }
+        } => demo(out, model, frames, seed, rate, threads),
+        Cmd::Status { out, json } => status(out, json),
     }
+}
+
+fn swap(stage: Stage, implementation: &str, out: Option<PathBuf>, no_wait: bool) -> Result<()> {
+    // Checked here too, so a bad request fails at once and the daemon never drains for it.
+    Impls::default()
+        .with(stage, implementation)
+        .map_err(anyhow::Error::msg)?;
+    let rt = RuntimeDir::open()?;
+    let (dir, st) = control::find(&rt, out.as_deref())?;
+    if !st.running {
+        bail!(
+            "no daemon is running for {} (the last one, pid {}, has exited)",
+            outs(&st),
+            st.pid
+        );
+    }
+    let id = dir.submit(&SwapRequest {
+        stage,
+        implementation: implementation.to_owned(),
+    })?;
+    if no_wait {
+        println!("asked the daemon (pid {}) to swap {stage} to {implementation}", st.pid);
+        return Ok(());
+    }
+    let o = control::await_outcome(&dir, &id, Duration::from_secs(600))?;
+    match o.error {
+        None => {
+            println!("{stage} now runs {implementation} (daemon pid {})", st.pid);
+            Ok(())
+        }
+        Some(e) => bail!("swap refused or failed: {e}"),
+    }
+}
+
+fn outs(st: &vo_daemon::records::Status) -> String {
+    st.cameras.iter().map(|c| c.out.as_str()).collect::<Vec<_>>().join(", ")
+}
+
+fn status(out: Option<PathBuf>, json: bool) -> Result<()> {
+    let rt = RuntimeDir::open()?;
+    let (_, st) = control::find(&rt, out.as_deref())?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&st)?);
+        return Ok(());
+    }
+    println!(
+        "daemon pid {} ({}), restarts {}, swaps {}",
+        st.pid,
+        if st.running { "running" } else { "exited" },
+        st.restarts,
+        st.swaps.len()
+    );
+    for c in &st.cameras {
+        println!(
+            "  camera {} {} -> {}\n    written {}  errors {}  {:.2} frames/s  files {}  lag {} files  latency p50 {:.1} ms p99 {:.1} ms{}",
+            c.name,
+            c.camera_dir,
+            c.out,
+            c.frames_written,
+            c.errors,
+            c.frames_per_s,
+            c.files_in_camera_dir,
+            c.lag_files,
+            c.latency_ms_p50,
+            c.latency_ms_p99,
+            if c.stalled_s > 0.0 {
+                format!("  STALLED {:.0} s", c.stalled_s)
+            } else {
+                String::new()
+            }
+        );
+    }
+    println!(
+        "  {:<8} {:>7} {:<12} {:<9} {:>10} {:>10} {:>10}",
+        "stage", "pid", "impl", "state", "frames/s", "p50 ms", "p99 ms"
+    );
+    for s in &st.stages {
+        println!(
+            "  {:<8} {:>7} {:<12} {:<9} {:>10.2} {:>10.2} {:>10.2}",
+            s.stage.to_string(),
+            s.pid,
+            s.implementation,
+            s.state,
+            s.frames_per_s,
+            s.latency_ms_p50,
+            s.latency_ms_p99
+        );
+    }
+    Ok(())
+}
+
+fn demo(out: PathBuf, model: Option<PathBuf>, frames: usize, seed: u64, rate: f64, threads: usize) -> Result<()> {
+    use std::io::IsTerminal;
+    let r = vo_daemon::demo::run(&vo_daemon::demo::DemoOptions {
+        out: out.clone(),
+        model: model.unwrap_or_else(vo_daemon::demo::default_model),
+        frames,
+        seed,
+        rate_hz: rate,
+        threads,
+        progress: std::io::stderr().is_terminal(),
+    })?;
+    println!(
+        "DeepVO demo: {} frames, {:.0} m of unseen synthetic drive (seed {seed}), {:.0} s",
+        r.frames, r.path_length_m, r.seconds
+    );
+    match (r.t_rel_pct, r.r_rel_deg_per_100m) {
+        (Some(t), Some(rr)) => {
+            println!("  t_rel      {t:.2} %  (KITTI metric, segments of 100..800 m)");
+            println!("  r_rel      {rr:.2} deg/100m");
+        }
+        _ => println!("  t_rel      n/a (the drive is shorter than the metric's 100 m segments)"),
+    }
+    println!("  ATE rmse   {:.2} m (no alignment)", r.ate_rmse_m);
+    let [p50, p99, max] = r.arrival_to_pose_ms;
+    println!(
+        "  latency    file in camera folder -> pose written: p50 {p50:.0} ms, p99 {p99:.0} ms, max {max:.0} ms (incl. the 100 ms settle wait)"
+    );
+    println!("outputs in {}:", out.display());
+    for p in &r.outputs {
+        println!("  {}", p.display());
+    }
+    Ok(())
 }

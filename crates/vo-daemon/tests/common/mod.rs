@@ -63,7 +63,6 @@ pub fn daemon(camera: &Path, model: &Path, out: &Path, idle_s: f64, extra: &[&st
         "--exit-after-idle",
         &idle_s.to_string(),
     ])
-    .args(["--status-file", out.with_extension("status.json").to_str().unwrap()])
     .args(extra)
     .stdout(Stdio::piped())
     .stderr(Stdio::piped());
@@ -85,13 +84,31 @@ pub fn finish(mut child: Child, limit: Duration) -> Output {
     }
 }
 
-/// The JSON lines of a run's event log.
-pub fn events(out: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(out.with_extension("events.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
+/// The records of a run's event log.
+pub fn events(out: &Path) -> Vec<vo_daemon::records::EventRecord> {
+    vo_daemon::records::read_events(&out.with_extension("events.jsonl")).unwrap()
+}
+
+/// The error text of each record that has one, by file.
+pub fn errors(out: &Path) -> Vec<(String, String)> {
+    events(out)
+        .into_iter()
+        .filter_map(|e| match e.what {
+            vo_daemon::records::Event::Error { error } => Some((e.file, error)),
+            vo_daemon::records::Event::Pose(_) => None,
+        })
         .collect()
+}
+
+/// `vo-daemon status --out OUT --json`.
+pub fn status(out: &Path) -> vo_daemon::records::Status {
+    let o = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
+        .args(["status", "--json", "--out"])
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "status: {}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap()
 }
 
 /// Lines written to a file so far (0 when it does not exist yet).

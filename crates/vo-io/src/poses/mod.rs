@@ -18,6 +18,15 @@ pub enum PoseFormat {
     Tum,
 }
 
+impl std::fmt::Display for PoseFormat {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            PoseFormat::Kitti => "kitti",
+            PoseFormat::Tum => "tum",
+        })
+    }
+}
+
 impl std::str::FromStr for PoseFormat {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {

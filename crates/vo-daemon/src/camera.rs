@@ -1,0 +1,56 @@
+//! One camera of a daemon and the files of its stream.
+
+use crate::durable::StateDir;
+use std::path::{Path, PathBuf};
+use vo_io::poses::PoseFormat;
+
+#[derive(Clone, Debug)]
+pub struct Camera {
+    /// `default` for `--camera-dir`, else the `NAME` of `--camera NAME=DIR`.
+    pub name: String,
+    pub dir: PathBuf,
+    /// The trajectory (KITTI or TUM rows, appended and fsynced per pose).
+    pub out: PathBuf,
+    /// The event log (one JSON line per frame).
+    pub events: PathBuf,
+    pub format: PoseFormat,
+    pub state: StateDir,
+}
+
+impl Camera {
+    /// A camera writing `out`, its event log beside it unless given.
+    pub fn new(name: &str, dir: &Path, out: &Path, events: Option<&Path>, format: PoseFormat) -> Self {
+        Self {
+            name: name.to_owned(),
+            dir: dir.to_owned(),
+            out: out.to_owned(),
+            events: events.map_or_else(|| out.with_extension("events.jsonl"), Path::to_owned),
+            format,
+            state: StateDir::of_output(out),
+        }
+    }
+
+    /// Refuses outputs that would collide with the stream's own files.
+    pub fn check(&self) -> Result<(), String> {
+        if self.out.extension().is_some_and(|e| e == "state") {
+            return Err(format!(
+                "--out {}: the .state extension is the name of the stream's state folder; choose another",
+                self.out.display()
+            ));
+        }
+        if self.events == self.out {
+            return Err(format!(
+                "the event log and the trajectory are both {}",
+                self.out.display()
+            ));
+        }
+        if self.out.is_dir() {
+            return Err(format!("--out {} is a directory", self.out.display()));
+        }
+        match std::fs::metadata(&self.dir) {
+            Ok(m) if m.is_dir() => Ok(()),
+            Ok(_) => Err(format!("camera directory {} is not a directory", self.dir.display())),
+            Err(e) => Err(format!("camera directory {}: {e}", self.dir.display())),
+        }
+    }
+}

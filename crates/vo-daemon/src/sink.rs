@@ -1,0 +1,185 @@
+//! The sink of one camera: each pose row appended and fsynced, then its journal entry
+//! (fsynced), then its event line; errors get a journal entry and an event line.
+
+use crate::camera::Camera;
+use crate::contract::{FrameHeader, PoseMsg, Stage, now_ns};
+use crate::durable::JournalEntry;
+use crate::records::{Event, EventRecord, PoseEvent};
+use crate::resume::Resumed;
+use anyhow::{Context, Result};
+use std::fs::File;
+use std::io::Write;
+use vo_io::Se3;
+use vo_io::poses::{PoseFormat, TumPose, format_kitti_row, format_tum_row};
+
+/// The last [`Recent::KEEP`] values of a timing and how many there were in all: status
+/// percentiles are over recent frames, and a daemon that runs for days keeps flat memory.
+#[derive(Default, Clone)]
+pub struct Recent {
+    pub values: std::collections::VecDeque<f64>,
+    pub count: u64,
+}
+
+impl Recent {
+    const KEEP: usize = 200;
+
+    pub fn push(&mut self, v: f64) {
+        if self.values.len() == Self::KEEP {
+            self.values.pop_front();
+        }
+        self.values.push_back(v);
+        self.count += 1;
+    }
+
+    pub fn percentile(&self, q: f64) -> f64 {
+        if self.values.is_empty() {
+            return 0.0;
+        }
+        let mut s: Vec<f64> = self.values.iter().copied().collect();
+        s.sort_by(f64::total_cmp);
+        s[((s.len() - 1) as f64 * q).round() as usize]
+    }
+}
+
+/// Entries after which the journal is rewritten with its last one (it needs no history).
+const COMPACT_EVERY: u64 = 10_000;
+
+pub struct CameraSink {
+    pub cam: Camera,
+    traj: File,
+    events: File,
+    journal: File,
+    journal_entries: u64,
+    pub poses: u64,
+    pub errors: u64,
+    context: Option<u64>,
+    /// Arrival → pose written (ms).
+    pub latency: Recent,
+    /// Per stage processing time (ms).
+    pub stage_ms: [Recent; 3],
+    pub last_pose: Option<std::time::Instant>,
+}
+
+fn with_file<T>(path: &std::path::Path, r: std::io::Result<T>) -> Result<T> {
+    r.with_context(|| format!("cannot write {}", path.display()))
+}
+
+impl CameraSink {
+    pub fn open(cam: &Camera, resumed: &Resumed) -> Result<Self> {
+        let open = |p: &std::path::Path| {
+            crate::runtime::open_append(p).with_context(|| format!("cannot open {}", p.display()))
+        };
+        let mut traj = open(&cam.out)?;
+        if cam.format == PoseFormat::Tum && traj.metadata()?.len() == 0 {
+            with_file(&cam.out, writeln!(traj, "# timestamp tx ty tz qx qy qz qw"))?;
+        }
+        Ok(Self {
+            traj,
+            events: open(&cam.events)?,
+            journal: open(&cam.state.journal())?,
+            journal_entries: 1,
+            poses: resumed.poses,
+            errors: resumed.errors,
+            context: resumed.context,
+            latency: Recent::default(),
+            stage_ms: Default::default(),
+            last_pose: None,
+            cam: cam.clone(),
+        })
+    }
+
+    fn journal(&mut self, hdr: &FrameHeader, posed: bool) -> Result<()> {
+        let e = JournalEntry {
+            frame: hdr.frame,
+            file: hdr.name(),
+            posed,
+            poses: self.poses,
+            errors: self.errors,
+            context: self.context,
+        };
+        let path = self.cam.state.journal();
+        with_file(&path, writeln!(self.journal, "{}", serde_json::to_string(&e)?))?;
+        with_file(&path, self.journal.sync_data())?;
+        self.journal_entries += 1;
+        if self.journal_entries >= COMPACT_EVERY {
+            crate::runtime::write_atomic(&path, (serde_json::to_string(&e)? + "\n").as_bytes())?;
+            self.journal = crate::runtime::open_append(&path)?;
+            self.journal_entries = 1;
+        }
+        Ok(())
+    }
+
+    fn event(&mut self, rec: &EventRecord) -> Result<()> {
+        with_file(
+            &self.cam.events,
+            writeln!(self.events, "{}", serde_json::to_string(rec)?),
+        )
+    }
+
+    /// Writes one pose; returns its event.
+    pub fn pose(&mut self, hdr: &FrameHeader, msg: &PoseMsg) -> Result<()> {
+        let pose = Se3::from_kitti_row(&msg.absolute);
+        let row = match self.cam.format {
+            PoseFormat::Kitti => format_kitti_row(&pose),
+            PoseFormat::Tum => format_tum_row(&TumPose::from_se3(hdr.capture_ns as f64 * 1e-9, &pose)),
+        };
+        with_file(&self.cam.out, writeln!(self.traj, "{row}"))?;
+        with_file(&self.cam.out, self.traj.sync_data())?;
+        self.poses += 1;
+        let previous = self.context.replace(hdr.frame);
+        self.journal(hdr, true)?;
+        // Only the newest context is ever needed again.
+        if let Some(p) = previous.filter(|p| *p != hdr.frame) {
+            let _ = std::fs::remove_file(self.cam.state.frame_copy(p));
+            let _ = std::fs::remove_file(self.cam.state.lstm_snapshot(p));
+        }
+        let written = now_ns();
+        let ms = |s: Stage| hdr.stage_ns[s.index()] as f64 * 1e-6;
+        let p = PoseEvent {
+            decode_ms: ms(Stage::Decode),
+            cnn_ms: ms(Stage::Cnn),
+            lstm_ms: ms(Stage::Lstm),
+            lstm_batch: hdr.batch,
+            latency_ms: written.saturating_sub(hdr.arrival_ns) as f64 * 1e-6,
+            written_ns: written,
+            decode_impl: hdr.producer(Stage::Decode),
+            cnn_impl: hdr.producer(Stage::Cnn),
+            lstm_impl: hdr.producer(Stage::Lstm),
+        };
+        self.latency.push(p.latency_ms);
+        for s in Stage::ALL {
+            self.stage_ms[s.index()].push(ms(s));
+        }
+        self.last_pose = Some(std::time::Instant::now());
+        self.event(&EventRecord {
+            camera: self.cam.name.clone(),
+            frame: hdr.frame,
+            file: hdr.name(),
+            what: Event::Pose(p),
+        })
+    }
+
+    /// Records a file that could not be used.
+    pub fn error(&mut self, hdr: &FrameHeader) -> Result<()> {
+        tracing::warn!(
+            "{} frame {} ({}): {}",
+            self.cam.name,
+            hdr.frame,
+            hdr.name(),
+            hdr.error()
+        );
+        self.errors += 1;
+        self.journal(hdr, false)?;
+        self.event(&EventRecord {
+            camera: self.cam.name.clone(),
+            frame: hdr.frame,
+            file: hdr.name(),
+            what: Event::Error { error: hdr.error() },
+        })
+    }
+
+    pub fn sync(&mut self) -> Result<()> {
+        with_file(&self.cam.events, self.events.flush())?;
+        with_file(&self.cam.out, self.traj.sync_all())
+    }
+}
