@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Runs every test of the workspace. Python oracles (evo, numpy, onnxruntime) go into .venv;
-# tests that need them find it there (or at $VO_PYTHON) and skip with a reason otherwise.
+# Runs every test of the workspace. Python oracles (evo, numpy, onnx, onnxruntime, safetensors)
+# go into .venv; tests that need them (or ../shared/data) say "skipped: ..." when they are
+# missing, fail instead when CI is set, and are listed in the summary at the end.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import evo, numpy, onnx, onnxruntime, safetensors" 2>/dev/null; then
@@ -9,4 +10,15 @@ if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import evo, numpy, onnx, 
   .venv/bin/pip install --quiet --disable-pip-version-check -r tools/requirements-oracles.txt
 fi
 export VO_PYTHON="$PWD/.venv/bin/python"
-cargo test --workspace --release
+mkdir -p target
+export VO_SKIP_LOG="$PWD/target/skipped-tests.txt"
+: > "$VO_SKIP_LOG"
+status=0
+cargo test --workspace --release || status=$?
+if [ -s "$VO_SKIP_LOG" ]; then
+  echo "== $(wc -l < "$VO_SKIP_LOG") test part(s) skipped:"
+  sort "$VO_SKIP_LOG" | uniq -c
+else
+  echo "== nothing skipped"
+fi
+exit $status

@@ -12,11 +12,11 @@ use vo_eval::trajectory::load_pair;
 use vo_io::poses::PoseFormat;
 
 fn trajectories() -> Option<PathBuf> {
-    let p = vo_tests::shared_data()?.join("trajectories");
+    let p = vo_tests::shared_data("evo_agreement")?.join("trajectories");
     if p.is_dir() {
         Some(p)
     } else {
-        eprintln!("SKIP: {} is absent", p.display());
+        vo_tests::skip("evo_agreement", &format!("{} is absent", p.display()));
         None
     }
 }
@@ -45,7 +45,9 @@ fn compare(label: &str, ours: &ErrorStats, evo: &serde_json::Value) {
 }
 
 fn check(format: PoseFormat, gt: &Path, est: &Path, delta_m: f64) {
-    let Some(py) = vo_tests::python_with("evo") else { return };
+    let Some(py) = vo_tests::python_with("evo_agreement", "evo") else {
+        return;
+    };
     let fmt = match format {
         PoseFormat::Kitti => "kitti",
         PoseFormat::Tum => "tum",

@@ -6,7 +6,9 @@ use vo_tests::{bin, shared_data};
 
 #[test]
 fn training_on_the_kitti06_clip_alone_reaches_near_zero_loss() {
-    let Some(data) = shared_data() else { return };
+    let Some(data) = shared_data("kitti06_overfit") else {
+        return;
+    };
     let clip = data.join("kitti06-clip");
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("model");

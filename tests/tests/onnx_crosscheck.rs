@@ -44,7 +44,7 @@ fn check_with(cfg: vo_io::model::ModelConfig, steps: usize) {
 }
 
 fn check_dir(mdir: &std::path::Path, steps: usize) {
-    let Some(py) = python_with("onnxruntime, onnx, safetensors, numpy") else {
+    let Some(py) = python_with("onnx_crosscheck", "onnxruntime, onnx, safetensors, numpy") else {
         return;
     };
     let d = tempfile::tempdir().unwrap();
@@ -129,7 +129,10 @@ fn bundled_demo_model() {
 #[test]
 fn full_size_when_asked() {
     if std::env::var_os("VO_CROSSCHECK_FULL").is_none() {
-        eprintln!("SKIP: set VO_CROSSCHECK_FULL=1 for the 608 x 184, hidden 1000 cross-check");
+        vo_tests::not_asked(
+            "onnx_crosscheck::full_size_when_asked",
+            "set VO_CROSSCHECK_FULL=1 for the 608 x 184 and 1280 x 384, hidden 1000 cross-check",
+        );
         return;
     }
     check(Preset::Paper, 184, 608, 1000, 3);

@@ -224,11 +224,10 @@ fn missing_camera_dir_or_model_is_a_clear_error() {
 
 #[test]
 fn kitti06_clip_when_present() {
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/kitti06-clip/image_l");
-    if !data.is_dir() {
-        eprintln!("SKIP: {} is absent", data.display());
+    let Some(data) = vo_testkit::shared_data("kitti06_clip_when_present") else {
         return;
-    }
+    };
+    let data = data.join("kitti06-clip/image_l");
     let d = tempfile::tempdir().unwrap();
     let m = model(d.path());
     let reference = d.path().join("ref.txt");

@@ -12,6 +12,7 @@
 
 pub mod align;
 pub mod ape;
+pub mod devkit;
 pub mod error;
 pub mod kitti;
 pub mod plot;

@@ -20,8 +20,43 @@ pub struct Trajectory {
     pub lines: Vec<usize>,
 }
 
+/// Largest |R Rᵀ − I| entry accepted: files print rotations to 6-9 digits, so theirs are
+/// orthonormal to ≈ 1e-6; a block off by more is not a rotation (a bug, or the wrong file).
+const ORTHONORMAL: f64 = 1e-3;
+
+/// Why `r` is not a rotation, if it is not.
+fn not_a_rotation(r: &vo_io::geometry::Mat3) -> Option<String> {
+    let mut worst = 0.0f64;
+    for i in 0..3 {
+        for j in 0..3 {
+            let dot: f64 = (0..3).map(|k| r[i][k] * r[j][k]).sum();
+            worst = worst.max((dot - if i == j { 1.0 } else { 0.0 }).abs());
+        }
+    }
+    let det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1]) - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
+        + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
+    if worst > ORTHONORMAL || det <= 0.0 {
+        Some(format!(
+            "its rotation block is not a rotation (max |R Rᵀ - I| = {worst:.2e}, det {det:.3})"
+        ))
+    } else {
+        None
+    }
+}
+
 impl Trajectory {
     pub fn load(path: &Path, format: PoseFormat) -> Result<Self> {
+        let t = Self::read(path, format)?;
+        for (i, p) in t.poses.iter().enumerate() {
+            if let Some(why) = not_a_rotation(&p.r) {
+                let line = t.lines.get(i).copied().unwrap_or(i + 1);
+                return Err(vo_io::Error::parse(path, line, format!("pose {i}: {why}")).into());
+            }
+        }
+        Ok(t)
+    }
+
+    fn read(path: &Path, format: PoseFormat) -> Result<Self> {
         match format {
             PoseFormat::Kitti => {
                 let k = read_kitti(path)?;

@@ -192,3 +192,21 @@ fn bad_input_names_the_file_and_line() {
         assert!(!err.contains("panicked"));
     }
 }
+
+#[test]
+fn a_pose_whose_rotation_is_not_a_rotation_is_refused_with_its_line() {
+    let d = tempfile::tempdir().unwrap();
+    let gt = d.path().join("gt.txt");
+    write_kitti(&gt, &drive()[..2000]).unwrap();
+    let est = d.path().join("est.txt");
+    let mut text = std::fs::read_to_string(&gt).unwrap();
+    let rows: Vec<&str> = text.lines().collect();
+    let mut bad: Vec<String> = rows.iter().map(|r| r.to_string()).collect();
+    bad[41] = "0 0 0 0 0 0 0 0 0 0 0 0".into();
+    text = bad.join("\n") + "\n";
+    std::fs::write(&est, text).unwrap();
+    let o = vo_eval(&["kitti", "--gt", s(&gt), "--est", s(&est)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("est.txt:42") && err.contains("not a rotation"), "{err}");
+}

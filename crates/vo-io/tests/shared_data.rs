@@ -1,21 +1,13 @@
 //! Checks on the real data in `../shared/data` (KITTI ground truth, a KITTI 06 clip).
-//! Each test prints why and passes when the folder is absent (a user's clone has none).
+//! Without the folder (a user's clone has none) each test says it skipped; under CI it fails.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use vo_io::frame::{FrameDecoder, FrameSize, Normalization, stack_pair};
 use vo_io::geometry::{PoseVector, integrate, relative_poses};
 use vo_io::poses::read_kitti;
 
 fn shared_data() -> Option<PathBuf> {
-    let p = std::env::var_os("VO_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
-    if p.is_dir() {
-        Some(p)
-    } else {
-        eprintln!("SKIP: shared data folder {} is absent", p.display());
-        None
-    }
+    vo_testkit::shared_data("vo-io shared_data")
 }
 
 #[test]

@@ -40,6 +40,10 @@ enum Cmd {
         /// Write trajectory and error plots (PNG + SVG) into this folder.
         #[arg(long)]
         plot: Option<PathBuf>,
+        /// f64 arithmetic and an angle exact near zero, instead of the devkit's f32 errors and
+        /// acosf (the default, which equals the devkit and published tables digit for digit).
+        #[arg(long)]
+        precise: bool,
     },
     /// Absolute pose error (translation, metres), as evo_ape.
     Ape {
@@ -74,7 +78,18 @@ enum Cmd {
         align: Alignment,
         #[arg(long)]
         json: bool,
+        /// See `kitti --precise`.
+        #[arg(long)]
+        precise: bool,
     },
+}
+
+fn arithmetic(precise: bool) -> kitti::Arithmetic {
+    if precise {
+        kitti::Arithmetic::Precise
+    } else {
+        kitti::Arithmetic::Devkit
+    }
 }
 
 /// The two trajectories of `ape` and `rpe` and how to pair and align them.
@@ -120,7 +135,8 @@ fn run(cli: Cli) -> Result<()> {
             align: mode,
             json,
             plot: plot_dir,
-        } => cmd_kitti(&gt, &est, mode, json, plot_dir.as_deref()),
+            precise,
+        } => cmd_kitti(&gt, &est, mode, arithmetic(precise), json, plot_dir.as_deref()),
         Cmd::Ape { pair: args } => {
             let (pair, mode, json) = (args.load()?, args.align, args.json);
             let a = ape(&pair.gt, &pair.est, mode)?;
@@ -172,7 +188,8 @@ fn run(cli: Cli) -> Result<()> {
             seqs,
             align: mode,
             json,
-        } => cmd_table(&gt_dir, &est_dir, &seqs, mode, json),
+            precise,
+        } => cmd_table(&gt_dir, &est_dir, &seqs, mode, arithmetic(precise), json),
     }
 }
 
@@ -204,18 +221,27 @@ fn evaluate_files(
     gt: &Path,
     est: &Path,
     mode: Alignment,
+    arith: kitti::Arithmetic,
 ) -> Result<(KittiResult, f64, Vec<vo_io::Se3>, Vec<vo_io::Se3>)> {
     let g = Trajectory::load(gt, PoseFormat::Kitti)?;
     let e = Trajectory::load(est, PoseFormat::Kitti)?;
     let pair = pair_kitti(&g, &e)?;
     let (aligned, _) = align(&pair.gt, &pair.est, mode)?;
-    let r = kitti::evaluate(&pair.gt, &aligned, gt).with_context(|| format!("evaluating {}", est.display()))?;
+    let r =
+        kitti::evaluate_with(&pair.gt, &aligned, gt, arith).with_context(|| format!("evaluating {}", est.display()))?;
     let ate = ape(&pair.gt, &aligned, Alignment::None)?.stats.rmse;
     Ok((r, ate, pair.gt, aligned))
 }
 
-fn cmd_kitti(gt: &Path, est: &Path, mode: Alignment, json: bool, plot_dir: Option<&Path>) -> Result<()> {
-    let (r, ate, g, e) = evaluate_files(gt, est, mode)?;
+fn cmd_kitti(
+    gt: &Path,
+    est: &Path,
+    mode: Alignment,
+    arith: kitti::Arithmetic,
+    json: bool,
+    plot_dir: Option<&Path>,
+) -> Result<()> {
+    let (r, ate, g, e) = evaluate_files(gt, est, mode, arith)?;
     let mut written = Vec::new();
     if let Some(dir) = plot_dir {
         let name = est
@@ -238,8 +264,13 @@ fn cmd_kitti(gt: &Path, est: &Path, mode: Alignment, json: bool, plot_dir: Optio
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!(
-            "KITTI odometry metric ({} frames, {:.1} m, alignment {mode})",
-            r.frames, r.path_length_m
+            "KITTI odometry metric ({} frames, {:.1} m, alignment {mode}, {} arithmetic)",
+            r.frames,
+            r.path_length_m,
+            match r.arithmetic {
+                kitti::Arithmetic::Devkit => "the devkit's",
+                kitti::Arithmetic::Precise => "precise",
+            }
         );
         println!("  t_rel      {:.4} %", r.t_rel_pct);
         println!("  r_rel      {:.4} deg/100m", r.r_rel_deg_per_100m);
@@ -262,7 +293,14 @@ fn cmd_kitti(gt: &Path, est: &Path, mode: Alignment, json: bool, plot_dir: Optio
     Ok(())
 }
 
-fn cmd_table(gt_dir: &Path, est_dirs: &[PathBuf], seqs: &[String], mode: Alignment, json: bool) -> Result<()> {
+fn cmd_table(
+    gt_dir: &Path,
+    est_dirs: &[PathBuf],
+    seqs: &[String],
+    mode: Alignment,
+    arith: kitti::Arithmetic,
+    json: bool,
+) -> Result<()> {
     if seqs.is_empty() {
         bail!("--seqs is empty");
     }
@@ -279,7 +317,12 @@ fn cmd_table(gt_dir: &Path, est_dirs: &[PathBuf], seqs: &[String], mode: Alignme
     for dir in est_dirs {
         let mut per = Vec::new();
         for s in seqs {
-            let (r, _, _, _) = evaluate_files(&gt_dir.join(format!("{s}.txt")), &dir.join(format!("{s}.txt")), mode)?;
+            let (r, _, _, _) = evaluate_files(
+                &gt_dir.join(format!("{s}.txt")),
+                &dir.join(format!("{s}.txt")),
+                mode,
+                arith,
+            )?;
             per.push(r);
         }
         results.push(per);

@@ -1,0 +1,76 @@
+//! What the workspace's tests share: where the real data (`../shared/data`) and the Python
+//! oracles (`.venv`) are, and skips that cannot pass unseen.
+//!
+//! A test that lacks what it needs calls [`skip`]: the reason is written straight to the
+//! terminal (past the test harness's capture, so `cargo test` shows it), appended to
+//! `$VO_SKIP_LOG` (the summary `tools/test.sh` prints), and, when `CI` is set, the test fails
+//! instead: CI has the data and the oracles, so a skip there means something is broken.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The workspace root.
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn announce(test: &str, why: &str) {
+    let line = format!("skipped: {test}: {why}");
+    let _ = writeln!(std::io::stderr(), "{line}");
+    if let Some(log) = std::env::var_os("VO_SKIP_LOG")
+        && let Ok(mut f) = std::fs::OpenOptions::new().create(true).append(true).open(log)
+    {
+        let _ = writeln!(f, "{line}");
+    }
+}
+
+/// `test` cannot run: says why, visibly; fails under CI (see the crate doc).
+pub fn skip(test: &str, why: &str) {
+    announce(test, why);
+    if std::env::var_os("CI").is_some() {
+        panic!("{test}: {why} (CI is set: everything the tests need must be there)");
+    }
+}
+
+/// A part of `test` that runs only when asked for (a long check): says so, never fails.
+pub fn not_asked(test: &str, why: &str) {
+    announce(test, why);
+}
+
+/// `../shared/data` beside the clone (or `$VO_SHARED_DATA`), else a [`skip`].
+pub fn shared_data(test: &str) -> Option<PathBuf> {
+    let p = std::env::var_os("VO_SHARED_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join("../shared/data"));
+    if p.is_dir() {
+        Some(p)
+    } else {
+        skip(test, &format!("the shared data folder {} is absent", p.display()));
+        None
+    }
+}
+
+/// A Python that can import `modules` (`$VO_PYTHON`, else `.venv`), else a [`skip`].
+pub fn python_with(test: &str, modules: &str) -> Option<PathBuf> {
+    let py = std::env::var_os("VO_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join(".venv/bin/python"));
+    let ok = Command::new(&py)
+        .args(["-c", &format!("import {modules}")])
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
+    if ok {
+        Some(py)
+    } else {
+        skip(
+            test,
+            &format!(
+                "no Python with {modules} at {} (tools/test.sh sets up .venv)",
+                py.display()
+            ),
+        );
+        None
+    }
+}
