@@ -12,9 +12,9 @@ pub type Mat4 = [[f64; 4]; 4];
 /// A pose as the devkit's 4 x 4 matrix (last row 0 0 0 1).
 pub fn mat4(p: &Se3) -> Mat4 {
     let mut m = [[0.0; 4]; 4];
-    for i in 0..3 {
-        m[i][..3].copy_from_slice(&p.r[i]);
-        m[i][3] = p.t[i];
+    for (i, row) in m.iter_mut().take(3).enumerate() {
+        row[..3].copy_from_slice(&p.r[i]);
+        row[3] = p.t[i];
     }
     m[3][3] = 1.0;
     m
@@ -84,7 +84,8 @@ pub fn inv(m: &Mat4) -> Option<Mat4> {
 pub fn rotation_error(e: &Mat4) -> f32 {
     let (a, b, c) = (e[0][0] as f32, e[1][1] as f32, e[2][2] as f32);
     let d = (0.5 * ((a + b + c) as f64 - 1.0)) as f32;
-    d.min(1.0).max(-1.0).acos()
+    // std::max(std::min(d, 1.0f), -1.0f): the same as clamp, NaN included.
+    d.clamp(-1.0, 1.0).acos()
 }
 
 pub fn translation_error(e: &Mat4) -> f32 {
