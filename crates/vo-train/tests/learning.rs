@@ -1,10 +1,11 @@
-//! DeepVO learns: trained by `vo-train` on synthetic drives (six seeds), validated on two
-//! others, evaluated on one more it never saw. A narrow model (Table I's channels / 4, hidden 32)
-//! keeps it inside CI's minutes: windows first, then the LSTM state carried along tracks, as
-//! inference carries it. Asserted: validation loss below half its first-epoch value (the head
-//! starts at the mean motion, so that is learning, not unlearning an offset), and on the
-//! held-out drive a lower KITTI t_rel than a baseline that predicts the training set's mean
-//! relative pose at every step. Also: bad input gives clear errors.
+//! DeepVO learns with `vo-train`'s defaults: trained on synthetic drives (six seeds) with only
+//! the required flags (and a narrow model: Table I's channels / 4, hidden 32, to stay inside
+//! CI's minutes), validated on two others, evaluated on one more it never saw. The defaults
+//! train windows first, then carry the LSTM state along tracks, as inference carries it.
+//! Asserted: validation loss below half its first-epoch value (the head starts at the mean
+//! motion, so that is learning, not unlearning an offset), and on the held-out drive a lower
+//! KITTI t_rel than a baseline that predicts the training set's mean relative pose at every
+//! step (both printed). Also: bad input gives clear errors.
 
 use std::path::Path;
 use std::process::Command;
@@ -30,7 +31,7 @@ fn t_rel(gt: &[Se3], est: &[Se3]) -> f64 {
 }
 
 #[test]
-fn learns_on_synthetic_drives_and_beats_the_mean_motion_baseline() {
+fn with_its_defaults_it_learns_and_beats_the_mean_motion_baseline() {
     let d = tempfile::tempdir().unwrap();
     let train_seeds = [1u64, 2, 3, 4, 8, 9];
     for s in 1..=9 {
@@ -43,27 +44,7 @@ fn learns_on_synthetic_drives_and_beats_the_mean_motion_baseline() {
         .args(["--train", &train, "--val", &format!("{},{}", p("d5"), p("d7"))])
         .args(["--height", "64", "--width", "192"])
         .args(["--hidden", "32", "--channel-div", "4", "--out", out.to_str().unwrap()])
-        .args([
-            "--optimizer",
-            "adam",
-            "--lr",
-            "0.0002",
-            "--dropout",
-            "0",
-            "--batch",
-            "8",
-        ])
-        .args(["--seq-len", "5-7", "--stride", "3", "--seed", "7"])
-        .args([
-            "--warmup-epochs",
-            "6",
-            "--carry",
-            "100",
-            "--epochs",
-            "16",
-            "--patience",
-            "16",
-        ])
+        .args(["--epochs", "16"])
         .output()
         .unwrap();
     assert!(st.status.success(), "vo-train: {}", String::from_utf8_lossy(&st.stderr));

@@ -17,6 +17,12 @@ use vo_train::{data, trainer};
 /// Train DeepVO on sequence directories (image_2/ + poses.txt, e.g. from vo-synth or KITTI).
 /// Writes the best model (by validation loss) to --out, a checkpoint every epoch to
 /// --out/checkpoint, the loss curve to --out/loss.csv and --out/loss.png.
+///
+/// The defaults are the recipe measured to work: a third of the epochs on independent windows
+/// (the CNN learns motion there), then the LSTM state carried along tracks of 100 frames, as
+/// inference carries it over a whole stream; Adam. `--window-only --optimizer adagrad --lr
+/// 0.001 --dropout 0.5` is the paper's and DeepVO-pytorch's setting, which cannot beat the
+/// mean-motion predictor once the state is carried (its windows start from a zero state).
 #[derive(Parser, Debug)]
 #[command(version, about, long_about)]
 struct Args {
@@ -42,16 +48,17 @@ struct Args {
     epochs: usize,
     #[arg(long)]
     out: PathBuf,
-    /// adagrad (paper) | adam
-    #[arg(long, default_value = "adagrad")]
+    /// adam | adagrad (the paper's)
+    #[arg(long, default_value = "adam")]
     optimizer: Kind,
-    #[arg(long, default_value_t = 0.001)]
-    lr: f32,
+    /// Learning rate [default: 0.0002 for adam, 0.001 for adagrad].
+    #[arg(long)]
+    lr: Option<f32>,
     /// Weight of the angle error in eq. (5).
     #[arg(long, default_value_t = 100.0)]
     kappa: f32,
-    /// Dropout on the LSTM output.
-    #[arg(long, default_value_t = 0.5)]
+    /// Dropout on the LSTM output (the paper: 0.5; it slows learning on small sets).
+    #[arg(long, default_value_t = 0.0)]
     dropout: f32,
     /// Sub-sequence length in frames, `N` or `MIN-MAX` (DeepVO-pytorch: 5-7).
     #[arg(long, default_value = "5-7")]
@@ -61,19 +68,23 @@ struct Args {
     stride: usize,
     /// Stateful training: carry the LSTM state across consecutive windows (of the largest
     /// --seq-len) along tracks of this many frames, as inference carries it along the whole
-    /// stream; validation then runs each validation sequence as one stream. 0: independent
-    /// zero-state windows (DeepVO-pytorch).
-    #[arg(long, default_value_t = 0)]
+    /// stream; validation then runs each validation sequence as one stream.
+    #[arg(long, default_value_t = 100, conflicts_with = "window_only")]
     carry: usize,
-    /// With --carry: train this many epochs on independent windows first (the CNN learns
-    /// motion faster there), then carry the state (the LSTM learns to run on a stream).
-    #[arg(long, default_value_t = 0)]
-    warmup_epochs: usize,
+    /// Train this many epochs on independent windows first (the CNN learns motion faster
+    /// there), then carry the state (the LSTM learns to run on a stream) [default: a third of
+    /// --epochs].
+    #[arg(long, conflicts_with = "window_only")]
+    warmup_epochs: Option<usize>,
+    /// Independent zero-state windows throughout (DeepVO-pytorch's training); validation on
+    /// windows too.
+    #[arg(long)]
+    window_only: bool,
     /// Divide Table I's conv channels by this (1 = the paper's network; 2 or 4 give a model
     /// small enough to bundle and 4x or 16x cheaper to train).
     #[arg(long, default_value_t = 1)]
     channel_div: usize,
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 8)]
     batch: usize,
     /// Stop after this many epochs without a better validation loss.
     #[arg(long, default_value_t = 10)]
@@ -125,7 +136,26 @@ fn parse_len(s: &str) -> Result<(usize, usize)> {
     ))
 }
 
-fn run(a: Args) -> Result<()> {
+fn run(mut a: Args) -> Result<()> {
+    let lr = a.lr.unwrap_or(match a.optimizer {
+        Kind::Adam => 0.0002,
+        Kind::Adagrad => 0.001,
+    });
+    let (carry_frames, warmup) = if a.window_only {
+        (0, a.epochs)
+    } else {
+        (a.carry, a.warmup_epochs.unwrap_or(a.epochs.div_ceil(3)))
+    };
+    (a.carry, a.warmup_epochs) = (carry_frames, Some(warmup));
+    tracing::info!(
+        "{:?}, lr {lr}, {}",
+        a.optimizer,
+        if carry_frames == 0 {
+            "independent windows".to_string()
+        } else {
+            format!("{warmup} epoch(s) on windows, then the state carried along {carry_frames} frames")
+        }
+    );
     if a.preset != Preset::Paper {
         bail!("only the paper preset is trainable (BatchNorm training is not implemented)");
     }
@@ -209,7 +239,7 @@ fn run(a: Args) -> Result<()> {
             bad_epochs: 0,
             train_loss: Vec::new(),
             val_loss: Vec::new(),
-            optimizer: Optimizer::new(a.optimizer, a.lr, &shapes),
+            optimizer: Optimizer::new(a.optimizer, lr, &shapes),
             rng: a.seed ^ 0x5EED,
             carry: 0,
             config: cfg,
@@ -236,7 +266,7 @@ fn run(a: Args) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
     let mut rng = SplitMix64::new(st.rng);
     while st.epoch < a.epochs {
-        let carry = if st.epoch < a.warmup_epochs { 0 } else { a.carry };
+        let carry = if st.epoch < warmup { 0 } else { a.carry };
         if st.carry != carry {
             tracing::info!(
                 "epoch {}: --carry {carry} (was {}); validation now measures {}, so the best model is chosen afresh",
