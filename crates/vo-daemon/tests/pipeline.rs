@@ -242,3 +242,34 @@ fn kitti06_clip_when_present() {
     assert_eq!(got.lines().count(), 51);
     assert_eq!(got, std::fs::read_to_string(&reference).unwrap());
 }
+
+/// Idle means idle: the LSTM stage of this model takes far longer to load (≈ 380 MB of
+/// weights) than the 0.1 s idle time, and the files are in the folder before the start; every
+/// file still gets its pose, because the idle clock runs in decode, from when the pipeline
+/// takes files, and only while nothing is waiting.
+#[test]
+fn a_model_slower_to_load_than_the_idle_time_still_poses_every_waiting_file() {
+    let d = tempfile::tempdir().unwrap();
+    let m = common::model(d.path(), 64, 128, 2500, 31);
+    let cam = d.path().join("cam");
+    common::write_frames(&drive(192, 64, 30, 32), &cam);
+    let t0 = Instant::now();
+    vo_engine::load_lstm(&m).unwrap();
+    println!(
+        "the LSTM alone loads in {:.2} s; idle time 0.1 s",
+        t0.elapsed().as_secs_f64()
+    );
+    let out = d.path().join("traj.txt");
+    let o = finish(
+        daemon(&cam, &m, &out, 0.1, &[]).spawn().unwrap(),
+        Duration::from_secs(300),
+    );
+    assert!(o.status.success(), "daemon: {}", String::from_utf8_lossy(&o.stderr));
+    let reference = d.path().join("ref.txt");
+    vo_infer(&m, &cam, &reference);
+    assert_eq!(common::lines(&out), 30, "every file posed");
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        std::fs::read_to_string(&reference).unwrap()
+    );
+}
