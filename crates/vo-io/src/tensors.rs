@@ -113,13 +113,19 @@ pub fn read_safetensors_where(path: &Path, keep: impl Fn(&str) -> bool) -> Resul
     use std::io::{Read, Seek, SeekFrom};
     let (mut f, data_start, index) = open_index(path)?;
     let mut map = TensorMap::new(path);
-    let mut raw = Vec::new();
+    // Decoded a chunk at a time, so a 0.5 GB tensor does not need a second 0.5 GB of bytes.
+    let mut raw = vec![0u8; 1 << 22];
     for e in index.entries.iter().filter(|e| keep(&e.name)) {
-        raw.resize((e.end - e.start) as usize, 0);
-        f.seek(SeekFrom::Start(data_start + e.start))
-            .and_then(|_| f.read_exact(&mut raw))
-            .map_err(|err| Error::io(path, err))?;
-        map.insert(e.name.clone(), Tensor::new(e.shape.clone(), e.dtype.decode(&raw)));
+        f.seek(SeekFrom::Start(data_start + e.start)).map_err(|err| Error::io(path, err))?;
+        let mut left = (e.end - e.start) as usize;
+        let mut values = Vec::with_capacity(left / e.dtype.width());
+        while left > 0 {
+            let n = left.min(raw.len());
+            f.read_exact(&mut raw[..n]).map_err(|err| Error::io(path, err))?;
+            values.extend(e.dtype.decode(&raw[..n]));
+            left -= n;
+        }
+        map.insert(e.name.clone(), Tensor::new(e.shape.clone(), values));
     }
     Ok(map)
 }
