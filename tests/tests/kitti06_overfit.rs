@@ -26,6 +26,7 @@ fn training_on_the_kitti06_clip_alone_reaches_near_zero_loss() {
             "0.0005",
             "--dropout",
             "0",
+            "--window-only",
         ])
         .args([
             "--seq-len",

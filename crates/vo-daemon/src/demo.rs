@@ -122,24 +122,8 @@ pub fn run(opt: &DemoOptions) -> Result<DemoReport> {
     })?;
     let gt_path = opt.out.join("ground_truth.txt");
     write_kitti(&gt_path, &drive.poses)?;
-    let cam = opt.out.join("camera");
     let traj = opt.out.join("trajectory.txt");
-    let log = std::fs::File::create(opt.out.join("daemon.log"))?;
-    let exe = std::env::current_exe().context("cannot find the vo-daemon executable")?;
-    let mut daemon = Daemon(
-        Command::new(exe)
-            .args(["run", "--camera-dir"])
-            .arg(&cam)
-            .arg("--model")
-            .arg(&opt.model)
-            .arg("--out")
-            .arg(&traj)
-            .args(["--threads", &opt.threads.to_string()])
-            .stdout(Stdio::null())
-            .stderr(log)
-            .spawn()
-            .context("cannot start vo-daemon run")?,
-    );
+    let mut daemon = start_daemon(opt, &traj)?;
     let bar = if opt.progress {
         indicatif::ProgressBar::new(opt.frames as u64)
     } else {
@@ -152,51 +136,12 @@ pub fn run(opt: &DemoOptions) -> Result<DemoReport> {
         "rendering drive seed {} ({} frames {w}x{h}) into {} at {} Hz",
         opt.seed,
         opt.frames,
-        cam.display(),
+        opt.out.join("camera").display(),
         opt.rate_hz
     );
-    let mut buf = Vec::new();
-    let mut arrived_ns = Vec::with_capacity(opt.frames);
-    let start = Instant::now();
-    let died = |d: &mut Daemon| -> Result<()> {
-        if let Some(st) = d.0.try_wait()? {
-            bail!(
-                "the daemon exited early ({st}); see {}",
-                opt.out.join("daemon.log").display()
-            );
-        }
-        Ok(())
-    };
-    for k in 0..opt.frames {
-        if opt.rate_hz > 0.0 {
-            let due = start + Duration::from_secs_f64(k as f64 / opt.rate_hz);
-            if let Some(wait) = due.checked_duration_since(Instant::now()) {
-                std::thread::sleep(wait);
-            }
-        }
-        // Write-then-rename, as cameras and rsync do: the daemon never sees half a file.
-        let tmp = opt.out.join("frame.png.part");
-        drive.write_png(k, &tmp, &mut buf)?;
-        std::fs::rename(&tmp, cam.join(frame_name(k)))?;
-        arrived_ns.push(unix_ns());
-        died(&mut daemon)?;
-        bar.set_message(format!("camera wrote frame {}", k + 1));
-        bar.set_position(lines(&traj) as u64);
-    }
+    let arrived_ns = feed_camera(opt, &drive, &mut daemon, &traj, &bar)?;
     bar.set_message("camera done, daemon finishing".to_string());
-    let deadline = Instant::now() + Duration::from_secs(120);
-    while lines(&traj) < opt.frames {
-        died(&mut daemon)?;
-        if Instant::now() > deadline {
-            bail!(
-                "the daemon wrote {} of {} poses within 2 minutes",
-                lines(&traj),
-                opt.frames
-            );
-        }
-        bar.set_position(lines(&traj) as u64);
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    wait_for_poses(opt, &mut daemon, &traj, &bar)?;
     bar.finish_and_clear();
     // SIGTERM: the daemon drains (nothing is in flight now) and exits 0.
     // SAFETY: kill(2) on our own child's pid.
@@ -212,6 +157,85 @@ pub fn run(opt: &DemoOptions) -> Result<DemoReport> {
     }
     let latency = arrival_to_pose(&traj.with_extension("events.jsonl"), &arrived_ns)?;
     evaluate(opt, &drive.poses, &gt_path, &traj, latency, t0)
+}
+
+/// `vo-daemon run` on the demo's camera folder, its log in `daemon.log`.
+fn start_daemon(opt: &DemoOptions, traj: &Path) -> Result<Daemon> {
+    let log = std::fs::File::create(opt.out.join("daemon.log"))?;
+    let exe = std::env::current_exe().context("cannot find the vo-daemon executable")?;
+    Ok(Daemon(
+        Command::new(exe)
+            .args(["run", "--camera-dir"])
+            .arg(opt.out.join("camera"))
+            .arg("--model")
+            .arg(&opt.model)
+            .arg("--out")
+            .arg(traj)
+            .args(["--threads", &opt.threads.to_string()])
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .context("cannot start vo-daemon run")?,
+    ))
+}
+
+fn check_alive(opt: &DemoOptions, d: &mut Daemon) -> Result<()> {
+    if let Some(st) = d.0.try_wait()? {
+        bail!(
+            "the daemon exited early ({st}); see {}",
+            opt.out.join("daemon.log").display()
+        );
+    }
+    Ok(())
+}
+
+/// The camera: each frame written and renamed into the folder at `rate_hz`; returns when
+/// each one arrived (ns since the epoch).
+fn feed_camera(
+    opt: &DemoOptions,
+    drive: &Drive,
+    daemon: &mut Daemon,
+    traj: &Path,
+    bar: &indicatif::ProgressBar,
+) -> Result<Vec<u64>> {
+    let cam = opt.out.join("camera");
+    let mut buf = Vec::new();
+    let mut arrived_ns = Vec::with_capacity(opt.frames);
+    let start = Instant::now();
+    for k in 0..opt.frames {
+        if opt.rate_hz > 0.0 {
+            let due = start + Duration::from_secs_f64(k as f64 / opt.rate_hz);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+        }
+        // Write-then-rename, as cameras and rsync do: the daemon never sees half a file.
+        let tmp = opt.out.join("frame.png.part");
+        drive.write_png(k, &tmp, &mut buf)?;
+        std::fs::rename(&tmp, cam.join(frame_name(k)))?;
+        arrived_ns.push(unix_ns());
+        check_alive(opt, daemon)?;
+        bar.set_message(format!("camera wrote frame {}", k + 1));
+        bar.set_position(lines(traj) as u64);
+    }
+    Ok(arrived_ns)
+}
+
+fn wait_for_poses(opt: &DemoOptions, daemon: &mut Daemon, traj: &Path, bar: &indicatif::ProgressBar) -> Result<()> {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while lines(traj) < opt.frames {
+        check_alive(opt, daemon)?;
+        if Instant::now() > deadline {
+            bail!(
+                "the daemon wrote {} of {} poses within 2 minutes",
+                lines(traj),
+                opt.frames
+            );
+        }
+        bar.set_position(lines(traj) as u64);
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    Ok(())
 }
 
 fn unix_ns() -> u64 {

@@ -373,3 +373,35 @@ fn bad_arguments_are_clear_errors_not_panics() {
     );
     assert_eq!(common::lines(&out), 3);
 }
+
+#[test]
+fn a_stopped_stage_shows_in_status_and_a_second_signal_forces_the_exit() {
+    let d = tempfile::tempdir().unwrap();
+    let m = common::model(d.path(), 64, 64, 8, 19);
+    let cam = d.path().join("cam");
+    common::write_frames(&common::drive(128, 64, 400, 20), &cam);
+    let out = d.path().join("traj.txt");
+    let mut child = common::daemon(&cam, &m, &out, 30.0, &[]).spawn().unwrap();
+    wait_lines(&out, 10, &mut child);
+    let cnn = stage_pid(child.id(), "cnn");
+    let stages = common::children_of(child.id());
+    // SAFETY: signals to processes we started.
+    unsafe { libc::kill(cnn as i32, libc::SIGSTOP) };
+    let start = Instant::now();
+    while !common::status(&out).stages.iter().any(|s| s.state == "stopped") {
+        assert!(start.elapsed() < Duration::from_secs(10), "status never says stopped");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    std::thread::sleep(Duration::from_millis(1500));
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the drain waits for the stopped stage"
+    );
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let o = common::finish(child, Duration::from_secs(10));
+    assert!(!o.status.success(), "a forced exit is not a clean one");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("second termination signal"));
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(stages.iter().all(|p| !alive(*p)), "no stage left behind");
+}

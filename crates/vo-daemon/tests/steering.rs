@@ -311,3 +311,31 @@ fn another_user_can_run_after_root() {
         NOBODY
     );
 }
+
+#[test]
+fn an_error_exit_leaves_no_iceoryx2_folders_behind() {
+    let d = tempfile::tempdir().unwrap();
+    let tmp = d.path().join("tmp");
+    std::fs::create_dir_all(&tmp).unwrap();
+    let m = common::model(d.path(), 64, 64, 8, 9);
+    let cam = d.path().join("cam");
+    common::write_frames(&common::drive(128, 64, 5, 10), &cam);
+    let broken = d.path().join("broken-decode");
+    executable(&broken, "#!/bin/sh\nexit 4\n");
+    let o = vo_daemon(&tmp)
+        .args(run_args(&cam, &m, &d.path().join("t.txt"), "1"))
+        .arg("--decode-impl")
+        .arg(&broken)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("stage decode failed to start"), "{err}");
+    let root = tmp.join(format!("deepvo-{}/iceoryx2", unsafe { libc::geteuid() }));
+    for sub in ["nodes", "services"] {
+        let left: Vec<_> = std::fs::read_dir(root.join(sub))
+            .map(|r| r.flatten().map(|e| e.file_name()).collect())
+            .unwrap_or_default();
+        assert!(left.is_empty(), "{sub} left behind: {left:?}");
+    }
+}

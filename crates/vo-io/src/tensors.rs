@@ -116,7 +116,8 @@ pub fn read_safetensors_where(path: &Path, keep: impl Fn(&str) -> bool) -> Resul
     // Decoded a chunk at a time, so a 0.5 GB tensor does not need a second 0.5 GB of bytes.
     let mut raw = vec![0u8; 1 << 22];
     for e in index.entries.iter().filter(|e| keep(&e.name)) {
-        f.seek(SeekFrom::Start(data_start + e.start)).map_err(|err| Error::io(path, err))?;
+        f.seek(SeekFrom::Start(data_start + e.start))
+            .map_err(|err| Error::io(path, err))?;
         let mut left = (e.end - e.start) as usize;
         let mut values = Vec::with_capacity(left / e.dtype.width());
         while left > 0 {

@@ -282,6 +282,8 @@ fn slab(o: [f64; 3], inv: [f64; 3], b: &Block) -> Option<(f64, usize)> {
 }
 
 /// The boxes of block (i, j): buildings on lots, parked cars along the kerbs, poles.
+/// (One list of draws from one seeded generator: split, the order of draws — and every drive
+/// rendered so far — would change.)
 fn make_block(seed: u64, g: &Grid, i: i64, j: i64) -> Vec<Block> {
     let mut rng = SplitMix64::new(hash2(seed, i, j));
     let p = g.pitch;

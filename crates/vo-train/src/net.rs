@@ -218,6 +218,10 @@ impl TrainNet {
 
     /// [`TrainNet::loss`] starting from the LSTM state `carry`, which it replaces with the
     /// state after the last step.
+    ///
+    /// Long on purpose: the forward pass fills the caches the backward pass reads in reverse
+    /// order, step by step and layer by layer; kept as one piece of math, it reads like the
+    /// equations (the central-difference test checks it as a whole).
     pub fn loss_carried(
         &self,
         frames: &[&[f32]],

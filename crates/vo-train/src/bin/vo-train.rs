@@ -136,24 +136,233 @@ fn parse_len(s: &str) -> Result<(usize, usize)> {
     ))
 }
 
-fn run(mut a: Args) -> Result<()> {
-    let lr = a.lr.unwrap_or(match a.optimizer {
-        Kind::Adam => 0.0002,
-        Kind::Adagrad => 0.001,
-    });
-    let (carry_frames, warmup) = if a.window_only {
-        (0, a.epochs)
-    } else {
-        (a.carry, a.warmup_epochs.unwrap_or(a.epochs.div_ceil(3)))
+/// The training schedule the flags ask for.
+struct Schedule {
+    lr: f32,
+    /// Frames per carried track (0: windows only).
+    carry: usize,
+    /// Epochs on windows before carrying.
+    warmup: usize,
+}
+
+impl Schedule {
+    fn of(a: &Args) -> Self {
+        let lr = a.lr.unwrap_or(match a.optimizer {
+            Kind::Adam => 0.0002,
+            Kind::Adagrad => 0.001,
+        });
+        if a.window_only {
+            Self {
+                lr,
+                carry: 0,
+                warmup: a.epochs,
+            }
+        } else {
+            Self {
+                lr,
+                carry: a.carry,
+                warmup: a.warmup_epochs.unwrap_or(a.epochs.div_ceil(3)),
+            }
+        }
+    }
+
+    /// Frames per track in `epoch` (0-based): 0 while warming up on windows.
+    fn carry_in(&self, epoch: usize) -> usize {
+        if epoch < self.warmup { 0 } else { self.carry }
+    }
+}
+
+fn channels(a: &Args) -> Result<Option<[usize; 9]>> {
+    if a.channel_div <= 1 {
+        return Ok(None);
+    }
+    let ch = vo_cnn::TABLE_I_CHANNELS.map(|c| c / a.channel_div);
+    if ch.contains(&0) || vo_cnn::TABLE_I_CHANNELS.iter().any(|c| c % a.channel_div != 0) {
+        bail!(
+            "--channel-div {} does not divide Table I's channels (64 … 1024)",
+            a.channel_div
+        );
+    }
+    Ok(Some(ch))
+}
+
+/// The network and state to continue from `--out/checkpoint`.
+fn resumed(a: &Args) -> Result<(TrainNet, TrainState)> {
+    let ckpt = a.out.join("checkpoint");
+    let m = DeepVo::load(&ckpt).with_context(|| format!("cannot resume from {}", ckpt.display()))?;
+    let st: TrainState = serde_json::from_str(
+        &std::fs::read_to_string(ckpt.join("train_state.json")).context("checkpoint has no train_state.json")?,
+    )?;
+    let c = &st.config;
+    let div_ch = channels(a)?;
+    if (c.height, c.width, c.hidden, c.preset, c.channels) != (a.height, a.width, a.hidden, a.preset, div_ch) {
+        bail!(
+            "checkpoint {} is for {}x{} hidden {} ({:?}, channels {:?}), not {}x{} hidden {} ({:?}, channels {:?})",
+            ckpt.display(),
+            c.width,
+            c.height,
+            c.hidden,
+            c.preset,
+            c.channels.unwrap_or(vo_cnn::TABLE_I_CHANNELS),
+            a.width,
+            a.height,
+            a.hidden,
+            a.preset,
+            div_ch.unwrap_or(vo_cnn::TABLE_I_CHANNELS)
+        );
+    }
+    Ok((TrainNet::new(m.encoder, m.lstm, a.kappa, a.dropout), st))
+}
+
+/// A freshly initialised network, normalised for `train`, its head at the mean motion.
+fn fresh(a: &Args, lr: f32, train: &[data::Sequence], px: usize) -> Result<(TrainNet, TrainState)> {
+    let (mean, std) = data::channel_stats(train, px);
+    let mut cfg = ModelConfig::new(Preset::Paper, a.height, a.width, a.hidden);
+    (cfg.mean, cfg.std) = (mean, std);
+    cfg.channels = channels(a)?;
+    cfg.notes
+        .insert("trained_by".into(), format!("vo-train {}", env!("CARGO_PKG_VERSION")));
+    cfg.notes
+        .insert("command".into(), std::env::args().collect::<Vec<_>>().join(" "));
+    let mut t = DeepVo::init_tensors(&cfg, a.seed, false);
+    if let Some(f) = &a.init_cnn {
+        init_cnn(&mut t, f, &a.init_map)?;
+    }
+    // The head starts at the mean motion (bias = mean target, weights scaled down 100x), so
+    // the first epochs refine the mean instead of unlearning a random offset.
+    let mean = data::mean_target(train);
+    t.insert("linear.bias", vo_io::tensors::Tensor::new(vec![6], mean.to_vec()));
+    let lw = t.get("linear.weight").expect("linear.weight").clone();
+    let small = lw.data.iter().map(|w| w * 0.01).collect();
+    t.insert("linear.weight", vo_io::tensors::Tensor::new(lw.shape.clone(), small));
+    let m = DeepVo::from_tensors(cfg.clone(), &mut t)?;
+    let net = TrainNet::new(m.encoder, m.lstm, a.kappa, a.dropout);
+    let shapes: Vec<usize> = net.params().iter().map(|(_, _, p)| p.len()).collect();
+    let st = TrainState {
+        epoch: 0,
+        best_val: f64::INFINITY,
+        bad_epochs: 0,
+        train_loss: Vec::new(),
+        val_loss: Vec::new(),
+        optimizer: Optimizer::new(a.optimizer, lr, &shapes),
+        rng: a.seed ^ 0x5EED,
+        carry: 0,
+        config: cfg,
     };
-    (a.carry, a.warmup_epochs) = (carry_frames, Some(warmup));
+    Ok((net, st))
+}
+
+/// Running mean of the training loss, shown on the bar.
+struct Progress<'a> {
+    bar: &'a indicatif::ProgressBar,
+    epoch: usize,
+    sum: f64,
+    seen: usize,
+}
+
+impl Progress<'_> {
+    fn add(&mut self, loss: f64, n: usize) {
+        self.sum += loss * n as f64;
+        self.seen += n;
+        self.bar
+            .set_message(format!("epoch {} loss {:.4}", self.epoch, self.sum / self.seen as f64));
+        self.bar.inc(n as u64);
+    }
+}
+
+/// One epoch on independent zero-state windows.
+fn epoch_on_windows(
+    a: &Args,
+    net: &mut TrainNet,
+    opt: &mut Optimizer,
+    windows: &[data::Sample<'_>],
+    rng: &mut SplitMix64,
+    p: &mut Progress<'_>,
+) {
+    let mut order: Vec<usize> = (0..windows.len()).collect();
+    rng.shuffle(&mut order);
+    p.bar.set_length(order.len() as u64);
+    for chunk in order.chunks(a.batch.max(1)) {
+        let batch: Vec<&data::Sample<'_>> = chunk.iter().map(|&i| &windows[i]).collect();
+        let mut carries = vec![net.zero_carry(); batch.len()];
+        let l = trainer::step(net, opt, &batch, &mut carries, a.threads, rng);
+        p.add(l, batch.len());
+    }
+}
+
+/// One epoch on tracks of chained windows: a fresh cut every epoch (new first frames), tracks
+/// shuffled, `--batch` tracks advanced side by side, each with its own carried state.
+#[allow(clippy::too_many_arguments)]
+fn epoch_on_tracks(
+    a: &Args,
+    net: &mut TrainNet,
+    opt: &mut Optimizer,
+    train: &[data::Sequence],
+    window: usize,
+    carry: usize,
+    rng: &mut SplitMix64,
+    p: &mut Progress<'_>,
+) -> Result<()> {
+    let mut tracks = data::tracks(train, window, carry.max(window), rng.next_u64())?;
+    rng.shuffle(&mut tracks);
+    p.bar.set_length(tracks.iter().map(|t| t.len() as u64).sum());
+    for group in tracks.chunks(a.batch.max(1)) {
+        let mut carries = vec![net.zero_carry(); group.len()];
+        for k in 0..group.iter().map(|t| t.len()).max().unwrap_or(0) {
+            let live: Vec<usize> = (0..group.len()).filter(|&i| k < group[i].len()).collect();
+            let batch: Vec<&data::Sample<'_>> = live.iter().map(|&i| &group[i][k]).collect();
+            let mut cs: Vec<_> = live.iter().map(|&i| carries[i].clone()).collect();
+            let l = trainer::step(net, opt, &batch, &mut cs, a.threads, rng);
+            for (&i, c) in live.iter().zip(cs) {
+                carries[i] = c;
+            }
+            p.add(l, batch.len());
+        }
+    }
+    Ok(())
+}
+
+/// Books an epoch's losses: the best model to `--out`, the checkpoint, the curve. True if the
+/// validation loss improved.
+fn record_epoch(
+    a: &Args,
+    st: &mut TrainState,
+    net: &TrainNet,
+    [train, val]: [f64; 2],
+    secs: f64,
+    seen: usize,
+) -> Result<bool> {
+    st.epoch += 1;
+    st.train_loss.push(train);
+    st.val_loss.push(val);
+    let improved = val < st.best_val;
+    if improved {
+        st.best_val = val;
+        st.bad_epochs = 0;
+        ModelDir::write(&a.out, &st.config, &net.to_tensors(), StoreAs::F32)?;
+    } else {
+        st.bad_epochs += 1;
+    }
+    let ckpt = a.out.join("checkpoint");
+    ModelDir::write(&ckpt, &st.config, &net.to_tensors(), StoreAs::F32)?;
+    std::fs::write(ckpt.join("train_state.json"), serde_json::to_string(&st)?)?;
+    write_curve(&a.out, st, secs, seen)?;
+    Ok(improved)
+}
+
+fn run(a: Args) -> Result<()> {
+    let sched = Schedule::of(&a);
     tracing::info!(
-        "{:?}, lr {lr}, {}",
+        "{:?}, lr {}, {}",
         a.optimizer,
-        if carry_frames == 0 {
+        sched.lr,
+        if sched.carry == 0 {
             "independent windows".to_string()
         } else {
-            format!("{warmup} epoch(s) on windows, then the state carried along {carry_frames} frames")
+            format!(
+                "{} epoch(s) on windows, then the state carried along {} frames",
+                sched.warmup, sched.carry
+            )
         }
     );
     if a.preset != Preset::Paper {
@@ -174,77 +383,10 @@ fn run(mut a: Args) -> Result<()> {
     let mut train = data::load(&a.train, size, &|| bar.inc(1))?;
     let mut val = data::load(&a.val, size, &|| bar.inc(1))?;
     let px = size.pixels();
-    let ckpt = a.out.join("checkpoint");
     let (mut net, mut st) = if a.resume {
-        let m = DeepVo::load(&ckpt).with_context(|| format!("cannot resume from {}", ckpt.display()))?;
-        let st: TrainState = serde_json::from_str(
-            &std::fs::read_to_string(ckpt.join("train_state.json")).context("checkpoint has no train_state.json")?,
-        )?;
-        let c = &st.config;
-        let div_ch = (a.channel_div > 1).then(|| vo_cnn::TABLE_I_CHANNELS.map(|c| c / a.channel_div));
-        if (c.height, c.width, c.hidden, c.preset, c.channels) != (a.height, a.width, a.hidden, a.preset, div_ch) {
-            bail!(
-                "checkpoint {} is for {}x{} hidden {} ({:?}, channels {:?}), not {}x{} hidden {} ({:?}, channels {:?})",
-                ckpt.display(),
-                c.width,
-                c.height,
-                c.hidden,
-                c.preset,
-                c.channels.unwrap_or(vo_cnn::TABLE_I_CHANNELS),
-                a.width,
-                a.height,
-                a.hidden,
-                a.preset,
-                div_ch.unwrap_or(vo_cnn::TABLE_I_CHANNELS)
-            );
-        }
-        (TrainNet::new(m.encoder, m.lstm, a.kappa, a.dropout), st)
+        resumed(&a)?
     } else {
-        let mut rng = SplitMix64::new(a.seed);
-        let _ = rng.next_u64();
-        let (mean, std) = data::channel_stats(&train, px);
-        let mut cfg = ModelConfig::new(Preset::Paper, a.height, a.width, a.hidden);
-        (cfg.mean, cfg.std) = (mean, std);
-        if a.channel_div > 1 {
-            let ch = vo_cnn::TABLE_I_CHANNELS.map(|c| c / a.channel_div);
-            if ch.contains(&0) || vo_cnn::TABLE_I_CHANNELS.iter().any(|c| c % a.channel_div != 0) {
-                bail!(
-                    "--channel-div {} does not divide Table I's channels (64 … 1024)",
-                    a.channel_div
-                );
-            }
-            cfg.channels = Some(ch);
-        }
-        cfg.notes
-            .insert("trained_by".into(), format!("vo-train {}", env!("CARGO_PKG_VERSION")));
-        cfg.notes
-            .insert("command".into(), std::env::args().collect::<Vec<_>>().join(" "));
-        let mut t = DeepVo::init_tensors(&cfg, a.seed, false);
-        if let Some(f) = &a.init_cnn {
-            init_cnn(&mut t, f, &a.init_map)?;
-        }
-        // The head starts at the mean motion (bias = mean target, weights scaled down 100x), so
-        // the first epochs refine the mean instead of unlearning a random offset.
-        let mean = data::mean_target(&train);
-        t.insert("linear.bias", vo_io::tensors::Tensor::new(vec![6], mean.to_vec()));
-        let lw = t.get("linear.weight").expect("linear.weight").clone();
-        let small = lw.data.iter().map(|w| w * 0.01).collect();
-        t.insert("linear.weight", vo_io::tensors::Tensor::new(lw.shape.clone(), small));
-        let m = DeepVo::from_tensors(cfg.clone(), &mut t)?;
-        let net = TrainNet::new(m.encoder, m.lstm, a.kappa, a.dropout);
-        let shapes: Vec<usize> = net.params().iter().map(|(_, _, p)| p.len()).collect();
-        let st = TrainState {
-            epoch: 0,
-            best_val: f64::INFINITY,
-            bad_epochs: 0,
-            train_loss: Vec::new(),
-            val_loss: Vec::new(),
-            optimizer: Optimizer::new(a.optimizer, lr, &shapes),
-            rng: a.seed ^ 0x5EED,
-            carry: 0,
-            config: cfg,
-        };
-        (net, st)
+        fresh(&a, sched.lr, &train, px)?
     };
     data::normalise(&mut train, px, st.config.mean, st.config.std);
     data::normalise(&mut val, px, st.config.mean, st.config.std);
@@ -266,7 +408,7 @@ fn run(mut a: Args) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
     let mut rng = SplitMix64::new(st.rng);
     while st.epoch < a.epochs {
-        let carry = if st.epoch < warmup { 0 } else { a.carry };
+        let carry = sched.carry_in(st.epoch);
         if st.carry != carry {
             tracing::info!(
                 "epoch {}: --carry {carry} (was {}); validation now measures {}, so the best model is chosen afresh",
@@ -281,68 +423,28 @@ fn run(mut a: Args) -> Result<()> {
             (st.carry, st.best_val, st.bad_epochs) = (carry, f64::INFINITY, 0);
         }
         let t0 = Instant::now();
-        let mut sum = 0.0;
-        let mut seen = 0usize;
         bar.reset();
-        let report = |l: f64, n: usize, sum: &mut f64, seen: &mut usize| {
-            *sum += l * n as f64;
-            *seen += n;
-            bar.set_message(format!("epoch {} loss {:.4}", st.epoch + 1, *sum / *seen as f64));
-            bar.inc(n as u64);
+        let mut p = Progress {
+            bar: &bar,
+            epoch: st.epoch + 1,
+            sum: 0.0,
+            seen: 0,
         };
         if carry == 0 {
-            let mut order: Vec<usize> = (0..train_s.len()).collect();
-            rng.shuffle(&mut order);
-            bar.set_length(order.len() as u64);
-            for chunk in order.chunks(a.batch.max(1)) {
-                let batch: Vec<&data::Sample<'_>> = chunk.iter().map(|&i| &train_s[i]).collect();
-                let mut carries = vec![net.zero_carry(); batch.len()];
-                let l = trainer::step(&mut net, &mut st.optimizer, &batch, &mut carries, a.threads, &mut rng);
-                report(l, batch.len(), &mut sum, &mut seen);
-            }
+            epoch_on_windows(&a, &mut net, &mut st.optimizer, &train_s, &mut rng, &mut p);
         } else {
-            // A fresh cut every epoch (new first frames), tracks shuffled, `batch` tracks
-            // advanced side by side, each with its own carried state.
-            let mut tracks = data::tracks(&train, hi, carry.max(hi), rng.next_u64())?;
-            rng.shuffle(&mut tracks);
-            bar.set_length(tracks.iter().map(|t| t.len() as u64).sum());
-            for group in tracks.chunks(a.batch.max(1)) {
-                let mut carries = vec![net.zero_carry(); group.len()];
-                for k in 0..group.iter().map(|t| t.len()).max().unwrap_or(0) {
-                    let live: Vec<usize> = (0..group.len()).filter(|&i| k < group[i].len()).collect();
-                    let batch: Vec<&data::Sample<'_>> = live.iter().map(|&i| &group[i][k]).collect();
-                    let mut cs: Vec<_> = live.iter().map(|&i| carries[i].clone()).collect();
-                    let l = trainer::step(&mut net, &mut st.optimizer, &batch, &mut cs, a.threads, &mut rng);
-                    for (&i, c) in live.iter().zip(cs) {
-                        carries[i] = c;
-                    }
-                    report(l, batch.len(), &mut sum, &mut seen);
-                }
-            }
+            epoch_on_tracks(&a, &mut net, &mut st.optimizer, &train, hi, carry, &mut rng, &mut p)?;
         }
-        let train_loss = sum / seen as f64;
+        let (train_loss, seen) = (p.sum / p.seen as f64, p.seen);
         let val_loss = if carry == 0 {
             trainer::evaluate(&net, &val_s, a.threads)
         } else {
             trainer::evaluate_tracks(&net, &val_tracks, a.threads)
         };
-        st.epoch += 1;
-        st.train_loss.push(train_loss);
-        st.val_loss.push(val_loss);
-        let secs = t0.elapsed().as_secs_f64();
-        let improved = val_loss < st.best_val;
-        if improved {
-            st.best_val = val_loss;
-            st.bad_epochs = 0;
-            ModelDir::write(&a.out, &st.config, &net.to_tensors(), StoreAs::F32)?;
-        } else {
-            st.bad_epochs += 1;
-        }
         st.rng = rng.next_u64();
         rng = SplitMix64::new(st.rng);
-        ModelDir::write(&ckpt, &st.config, &net.to_tensors(), StoreAs::F32)?;
-        std::fs::write(ckpt.join("train_state.json"), serde_json::to_string(&st)?)?;
-        write_curve(&a.out, &st, secs, seen)?;
+        let secs = t0.elapsed().as_secs_f64();
+        let improved = record_epoch(&a, &mut st, &net, [train_loss, val_loss], secs, seen)?;
         bar.suspend(|| {
             tracing::info!(
                 "epoch {}: train {train_loss:.5}, val {val_loss:.5}{} ({secs:.1} s, {:.1} samples/s)",
