@@ -1,35 +1,17 @@
-//! Encoder time per frame pair with random weights: `cargo bench -p vo-cnn --bench encoder --
-//! [WIDTH HEIGHT] [THREADS...]`. Prints ms and the fraction of the 2-core FMA peak used.
-//! The onnxruntime peer runs in `tools/bench/engine_vs_ort.sh`, which calls this.
+//! Encoder time per frame pair with random weights, `reference` and `fast` in the same run:
+//! `cargo bench -p vo-cnn --bench encoder -- [WIDTH HEIGHT] [THREADS...]`. Prints ms per pair,
+//! the per-layer table (ms and effective GFLOP/s = direct-convolution FLOPs / time) and the
+//! largest relative difference of the two features. The onnxruntime peer runs in
+//! `tools/bench/engine_vs_ort.sh`.
 
 use std::time::Instant;
-use vo_cnn::{Encoder, flops};
+use vo_cnn::{Encoder, FastEncoder, PairEncoder, ReferenceEncoder, flops};
 use vo_io::model::{ModelConfig, Preset};
 use vo_io::rng::SplitMix64;
 use vo_io::tensors::{Tensor, TensorMap};
 
-fn main() {
-    let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
-    let w: usize = args.first().and_then(|s| s.parse().ok()).unwrap_or(608);
-    let h: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(184);
-    let threads: Vec<usize> = if args.len() > 2 {
-        args[2..].iter().map(|s| s.parse().unwrap()).collect()
-    } else {
-        vec![1, 2]
-    };
-    let cfg = ModelConfig {
-        preset: Preset::Paper,
-        height: h,
-        width: w,
-        hidden: 8,
-        layers: 2,
-        mean: [0.0; 3],
-        std: [1.0; 3],
-        bn_eps: 1e-5,
-        leaky_slope: 0.1,
-        channels: None,
-        notes: Default::default(),
-    };
+fn encoder(h: usize, w: usize) -> Encoder {
+    let cfg = ModelConfig::new(Preset::Paper, h, w, 8);
     let mut rng = SplitMix64::new(1);
     let mut t = TensorMap::new("random");
     let mut cin = 6;
@@ -49,43 +31,98 @@ fn main() {
         );
         cin = spec.out_channels;
     }
-    let enc = Encoder::from_tensors(&mut t, &cfg).unwrap();
+    Encoder::from_tensors(&mut t, &cfg).unwrap()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
+    let w: usize = args.first().and_then(|s| s.parse().ok()).unwrap_or(608);
+    let h: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(184);
+    let threads: Vec<usize> = if args.len() > 2 {
+        args[2..].iter().map(|s| s.parse().unwrap()).collect()
+    } else {
+        vec![1, 2]
+    };
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| {
+            c.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l[13..].trim().to_owned())
+        })
+        .unwrap_or_default();
+    let enc = encoder(h, w);
+    let mut fast = FastEncoder::new(&enc);
+    println!("{cpu}; fast kernels: {}", fast.isa().name());
+    let mut rng = SplitMix64::new(2);
     let input: Vec<f32> = (0..enc.input_len()).map(|_| rng.range(-1.0, 1.0) as f32).collect();
-    let mut out = vec![0.0; enc.feature_len()];
+    let mut reference = ReferenceEncoder::new(enc);
+    let shapes = reference.encoder().shapes();
+    let (mut out_r, mut out_f) = (vec![0.0; reference.feature_len()], vec![0.0; reference.feature_len()]);
     let gf = flops(h, w) / 1e9;
+    let mut layer_flops = Vec::new();
+    let mut cin = 6;
+    for (spec, (c, oh, ow)) in vo_cnn::TABLE_I.iter().zip(&shapes) {
+        layer_flops.push(2.0 * (cin * spec.kernel * spec.kernel * c * oh * ow) as f64);
+        cin = *c;
+    }
     for &th in &threads {
-        let mut scratch = enc.scratch();
-        for _ in 0..2 {
-            enc.forward(&input, &mut out, &mut scratch, th).unwrap();
-        }
-        let mut times = Vec::new();
-        for _ in 0..10 {
+        let mut per = vec![[Vec::new(), Vec::new()]; 9];
+        let mut totals = [Vec::new(), Vec::new()];
+        for rep in 0..12 {
             let t0 = Instant::now();
-            enc.forward(&input, &mut out, &mut scratch, th).unwrap();
-            times.push(t0.elapsed().as_secs_f64() * 1e3);
+            reference.encode(&input, &mut out_r, th).unwrap();
+            let tr = t0.elapsed().as_secs_f64();
+            let t0 = Instant::now();
+            fast.encode_timed(&input, &mut out_f, th, |i, s| per[i][1].push(s))
+                .unwrap();
+            let tf = t0.elapsed().as_secs_f64();
+            if rep >= 2 {
+                totals[0].push(tr * 1e3);
+                totals[1].push(tf * 1e3);
+            }
         }
-        times.sort_by(|a, b| a.partial_cmp(b).unwrap());
-        let med = times[times.len() / 2];
-        let per = enc.forward_timed(&input, &mut out, &mut scratch, th).unwrap();
-        let shapes = vo_cnn::layer_shapes(h, w);
-        let mut cin = 6;
-        let (mut ih, mut iw) = (h, w);
-        for ((spec, d), (c, oh, ow)) in vo_cnn::TABLE_I.iter().zip(&per).zip(&shapes) {
-            let f = 2.0 * (cin * spec.kernel * spec.kernel * c * oh * ow) as f64;
-            let ms = d.as_secs_f64() * 1e3;
+        for (i, t) in reference
+            .encoder()
+            .forward_timed(&input, &mut out_r, &mut reference_scratch(&reference), th)
+            .unwrap()
+            .iter()
+            .enumerate()
+        {
+            per[i][0].push(t.as_secs_f64());
+        }
+        println!("{w}x{h}, {th} thread(s): layer      reference ms  GFLOP/s      fast ms  GFLOP/s");
+        for (i, spec) in vo_cnn::TABLE_I.iter().enumerate() {
+            let (r, f) = (median(per[i][0].clone()) * 1e3, median(per[i][1].clone()) * 1e3);
             println!(
-                "  {:>8} {cin:>4}x{ih}x{iw} -> {c}x{oh}x{ow}: {ms:7.2} ms {:6.1} GFLOP/s",
+                "  {:>8}  {r:>12.2} {:>8.1} {f:>12.2} {:>8.1}",
                 spec.name,
-                f / ms / 1e6
+                layer_flops[i] / r / 1e6,
+                layer_flops[i] / f / 1e6
             );
-            (cin, ih, iw) = (*c, *oh, *ow);
         }
+        let (r, f) = (median(totals[0].clone()), median(totals[1].clone()));
+        let scale = out_r.iter().map(|v| v.abs()).fold(0.0f32, f32::max) as f64;
+        let diff = out_r
+            .iter()
+            .zip(&out_f)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max) as f64;
         println!(
-            "ours encoder {w}x{h} threads {th}: median {med:.2} ms (min {:.2}), {:.1} GFLOP/s, {:.0} % of {} GFLOP/s FMA peak",
-            times[0],
-            gf / med * 1e3,
-            100.0 * gf / med * 1e3 / (200.0 * th as f64),
-            200 * th
+            "encoder {w}x{h} threads {th}: reference {r:.2} ms ({:.0} GFLOP/s), fast {f:.2} ms ({:.0} effective GFLOP/s), fast/reference {:.2}, max|fast-ref|/max|ref| {:.1e}",
+            gf / r * 1e3,
+            gf / f * 1e3,
+            f / r,
+            diff / scale
         );
     }
+}
+
+fn reference_scratch(r: &ReferenceEncoder) -> vo_cnn::EncoderScratch {
+    r.encoder().scratch()
 }

@@ -86,8 +86,8 @@ fn every_other(src: &[f32], dst: &mut [f32]) {
 }
 
 struct SendPtr(*mut f32);
-// SAFETY: the pointer is only used to write disjoint column ranges of one output buffer, each
-// range owned by exactly one thread for the duration of a `thread::scope`.
+// SAFETY: the pointer is only used to write disjoint ranges of one buffer, each range owned
+// by exactly one thread for the duration of a `vo_threads::run`.
 unsafe impl Send for SendPtr {}
 unsafe impl Sync for SendPtr {}
 
@@ -134,35 +134,35 @@ impl Conv2d {
             let ptr = &ptr;
             let next = AtomicUsize::new(0);
             let next = &next;
-            std::thread::scope(|s| {
-                for (t, col) in scratch.cols.iter_mut().take(threads).enumerate() {
-                    let mut run = move || {
-                        col.resize(kk * tile, 0.0);
-                        loop {
-                            let ti = next.fetch_add(1, Ordering::Relaxed);
-                            if ti >= tiles {
-                                break;
-                            }
-                            let (p0, p1) = (ti * tile, ((ti + 1) * tile).min(n));
-                            let tn = p1 - p0;
-                            self.im2col(input, h, w, ow, p0, p1, &mut col[..kk * tn]);
-                            let rhs = MatRef::from_row_major_slice(&col[..kk * tn], kk, tn);
-                            // SAFETY: columns p0..p1 of the `cout x n` row-major output belong
-                            // to this tile alone; the view stays inside `out`.
-                            let dst =
-                                unsafe { MatMut::from_raw_parts_mut(ptr.0.add(p0), self.cout, tn, n as isize, 1) };
-                            matmul(dst, Accum::Replace, weight, rhs, 1.0f32, Par::Seq);
-                            for co in 0..self.cout {
-                                // SAFETY: as above, row co of this tile's columns.
-                                let row = unsafe { std::slice::from_raw_parts_mut(ptr.0.add(co * n + p0), tn) };
-                                epilogue(row, self.bias[co], self.activation);
-                            }
-                        }
-                    };
-                    if t + 1 == threads {
-                        run();
-                    } else {
-                        s.spawn(run);
+            for col in scratch.cols.iter_mut().take(threads) {
+                col.resize(kk * tile, 0.0);
+            }
+            let cols: Vec<SendPtr> = scratch
+                .cols
+                .iter_mut()
+                .take(threads)
+                .map(|c| SendPtr(c.as_mut_ptr()))
+                .collect();
+            vo_threads::run(threads, &|t| {
+                // SAFETY: column buffer t is thread t's alone.
+                let col = unsafe { std::slice::from_raw_parts_mut(cols[t].0, kk * tile) };
+                loop {
+                    let ti = next.fetch_add(1, Ordering::Relaxed);
+                    if ti >= tiles {
+                        break;
+                    }
+                    let (p0, p1) = (ti * tile, ((ti + 1) * tile).min(n));
+                    let tn = p1 - p0;
+                    self.im2col(input, h, w, ow, p0, p1, &mut col[..kk * tn]);
+                    let rhs = MatRef::from_row_major_slice(&col[..kk * tn], kk, tn);
+                    // SAFETY: columns p0..p1 of the `cout x n` row-major output belong
+                    // to this tile alone; the view stays inside `out`.
+                    let dst = unsafe { MatMut::from_raw_parts_mut(ptr.0.add(p0), self.cout, tn, n as isize, 1) };
+                    matmul(dst, Accum::Replace, weight, rhs, 1.0f32, Par::Seq);
+                    for co in 0..self.cout {
+                        // SAFETY: as above, row co of this tile's columns.
+                        let row = unsafe { std::slice::from_raw_parts_mut(ptr.0.add(co * n + p0), tn) };
+                        epilogue(row, self.bias[co], self.activation);
                     }
                 }
             });
@@ -174,23 +174,21 @@ impl Conv2d {
             let col = &scratch.cols[0][..kk * n];
             let rhs = MatRef::from_row_major_slice(col, kk, n);
             let rows_per = self.cout.div_ceil(threads);
-            std::thread::scope(|s| {
-                for (t, chunk) in out.chunks_mut(rows_per * n).enumerate() {
-                    let r0 = t * rows_per;
-                    let rows = chunk.len() / n;
-                    let mut run = move || {
-                        let lhs = MatRef::from_row_major_slice(&self.weight[r0 * kk..(r0 + rows) * kk], rows, kk);
-                        let dst = MatMut::from_row_major_slice_mut(chunk, rows, n);
-                        matmul(dst, Accum::Replace, lhs, rhs, 1.0f32, Par::Seq);
-                        for (r, row) in chunk.chunks_mut(n).enumerate() {
-                            epilogue(row, self.bias[r0 + r], self.activation);
-                        }
-                    };
-                    if (t + 1) * rows_per >= self.cout {
-                        run();
-                    } else {
-                        s.spawn(run);
-                    }
+            let ptr = SendPtr(out.as_mut_ptr());
+            let ptr = &ptr;
+            vo_threads::run(threads, &|t| {
+                let r0 = (t * rows_per).min(self.cout);
+                let rows = rows_per.min(self.cout - r0);
+                if rows == 0 {
+                    return;
+                }
+                // SAFETY: rows r0..r0 + rows of the output are thread t's alone.
+                let chunk = unsafe { std::slice::from_raw_parts_mut(ptr.0.add(r0 * n), rows * n) };
+                let lhs = MatRef::from_row_major_slice(&self.weight[r0 * kk..(r0 + rows) * kk], rows, kk);
+                let dst = MatMut::from_row_major_slice_mut(chunk, rows, n);
+                matmul(dst, Accum::Replace, lhs, rhs, 1.0f32, Par::Seq);
+                for (r, row) in chunk.chunks_mut(n).enumerate() {
+                    epilogue(row, self.bias[r0 + r], self.activation);
                 }
             });
         }
@@ -199,52 +197,59 @@ impl Conv2d {
     /// Columns for output pixels `p0..p1`: `col[r * (p1 - p0) + j]`, r = (ci, ky, kx).
     #[allow(clippy::too_many_arguments)]
     pub fn im2col(&self, input: &[f32], h: usize, w: usize, ow: usize, p0: usize, p1: usize, col: &mut [f32]) {
-        let (k, s, pad) = (self.kernel, self.stride, self.padding as isize);
-        let tn = p1 - p0;
+        let (k, tn) = (self.kernel, p1 - p0);
         for ci in 0..self.cin {
-            let plane = &input[ci * h * w..(ci + 1) * h * w];
             for ky in 0..k {
                 for kx in 0..k {
                     let r = (ci * k + ky) * k + kx;
-                    let dst = &mut col[r * tn..(r + 1) * tn];
-                    let mut j = 0;
-                    let mut p = p0;
-                    while p < p1 {
-                        let (oy, ox0) = (p / ow, p % ow);
-                        let run = (ow - ox0).min(p1 - p);
-                        let iy = (oy * s) as isize + ky as isize - pad;
-                        let seg = &mut dst[j..j + run];
-                        if iy < 0 || iy >= h as isize {
-                            seg.fill(0.0);
-                        } else {
-                            let src = &plane[iy as usize * w..(iy as usize + 1) * w];
-                            // Output columns q whose input column ox·s + kx - pad lies in 0..w.
-                            let off = kx as isize - pad;
-                            let ceil_div = |a: isize, b: isize| (a + b - 1).div_euclid(b);
-                            let (si, x0) = (s as isize, ox0 as isize);
-                            let qa = (ceil_div(-off, si) - x0).clamp(0, run as isize) as usize;
-                            let qb = (ceil_div(w as isize - off, si) - x0).clamp(qa as isize, run as isize) as usize;
-                            seg[..qa].fill(0.0);
-                            seg[qb..].fill(0.0);
-                            if qb > qa {
-                                let start = (((ox0 + qa) * s) as isize + off) as usize;
-                                let len = qb - qa;
-                                if s == 1 {
-                                    seg[qa..qb].copy_from_slice(&src[start..start + len]);
-                                } else if s == 2 {
-                                    every_other(&src[start..start + 2 * len - 1], &mut seg[qa..qb]);
-                                } else {
-                                    for (d, v) in seg[qa..qb].iter_mut().zip(src[start..].iter().step_by(s)) {
-                                        *d = *v;
-                                    }
-                                }
-                            }
+                    self.im2col_row(input, h, w, ow, r, p0, &mut col[r * tn..(r + 1) * tn]);
+                }
+            }
+        }
+    }
+
+    /// Row `r` = (ci, ky, kx) of the column matrix for output pixels `p0..p0 + dst.len()`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn im2col_row(&self, input: &[f32], h: usize, w: usize, ow: usize, r: usize, p0: usize, dst: &mut [f32]) {
+        let (k, s, pad) = (self.kernel, self.stride, self.padding as isize);
+        let (ci, ky, kx) = (r / (k * k), (r / k) % k, r % k);
+        let plane = &input[ci * h * w..(ci + 1) * h * w];
+        let p1 = p0 + dst.len();
+        let mut j = 0;
+        let mut p = p0;
+        while p < p1 {
+            let (oy, ox0) = (p / ow, p % ow);
+            let run = (ow - ox0).min(p1 - p);
+            let iy = (oy * s) as isize + ky as isize - pad;
+            let seg = &mut dst[j..j + run];
+            if iy < 0 || iy >= h as isize {
+                seg.fill(0.0);
+            } else {
+                let src = &plane[iy as usize * w..(iy as usize + 1) * w];
+                // Output columns q whose input column ox·s + kx - pad lies in 0..w.
+                let off = kx as isize - pad;
+                let ceil_div = |a: isize, b: isize| (a + b - 1).div_euclid(b);
+                let (si, x0) = (s as isize, ox0 as isize);
+                let qa = (ceil_div(-off, si) - x0).clamp(0, run as isize) as usize;
+                let qb = (ceil_div(w as isize - off, si) - x0).clamp(qa as isize, run as isize) as usize;
+                seg[..qa].fill(0.0);
+                seg[qb..].fill(0.0);
+                if qb > qa {
+                    let start = (((ox0 + qa) * s) as isize + off) as usize;
+                    let len = qb - qa;
+                    if s == 1 {
+                        seg[qa..qb].copy_from_slice(&src[start..start + len]);
+                    } else if s == 2 {
+                        every_other(&src[start..start + 2 * len - 1], &mut seg[qa..qb]);
+                    } else {
+                        for (d, v) in seg[qa..qb].iter_mut().zip(src[start..].iter().step_by(s)) {
+                            *d = *v;
                         }
-                        j += run;
-                        p += run;
                     }
                 }
             }
+            j += run;
+            p += run;
         }
     }
 }

@@ -7,6 +7,7 @@ use vo_io::model::{ModelConfig, Preset};
 use vo_io::rng::SplitMix64;
 use vo_io::tensors::{Tensor, TensorMap};
 
+#[derive(Clone, Debug)]
 pub struct Encoder {
     pub layers: Vec<Conv2d>,
     pub height: usize,
@@ -194,20 +195,7 @@ impl Encoder {
         threads: usize,
         mut times: Option<&mut Vec<std::time::Duration>>,
     ) -> Result<()> {
-        if pair.len() != self.input_len() {
-            return Err(Error::BufferLen {
-                what: "encoder input",
-                expected: self.input_len(),
-                found: pair.len(),
-            });
-        }
-        if feature.len() != self.feature_len() {
-            return Err(Error::BufferLen {
-                what: "encoder output",
-                expected: self.feature_len(),
-                found: feature.len(),
-            });
-        }
+        check_lengths(pair.len(), self.input_len(), feature.len(), self.feature_len())?;
         if scratch.a.len() < self.feature_len() {
             *scratch = self.scratch();
         }
@@ -234,6 +222,25 @@ impl Encoder {
         }
         Ok(())
     }
+}
+
+/// The pair and feature buffers an encoder is given have the lengths it needs.
+pub(crate) fn check_lengths(pair: usize, want_pair: usize, feature: usize, want_feature: usize) -> Result<()> {
+    if pair != want_pair {
+        return Err(Error::BufferLen {
+            what: "encoder input",
+            expected: want_pair,
+            found: pair,
+        });
+    }
+    if feature != want_feature {
+        return Err(Error::BufferLen {
+            what: "encoder output",
+            expected: want_feature,
+            found: feature,
+        });
+    }
+    Ok(())
 }
 
 #[cfg(test)]

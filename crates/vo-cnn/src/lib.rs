@@ -10,12 +10,15 @@
 pub mod conv;
 pub mod encoder;
 pub mod error;
+pub mod fast;
+pub mod kernels;
 pub mod pair_encoder;
 pub mod table;
 
 pub use conv::{Activation, Conv2d, ConvScratch};
 pub use encoder::{Encoder, EncoderScratch};
 pub use error::{Error, Result};
+pub use fast::FastEncoder;
 pub use pair_encoder::{PairEncoder, ReferenceEncoder};
 pub use table::{
     ConvSpec, TABLE_I, TABLE_I_CHANNELS, channels_of, feature_len, feature_len_with, flops, flops_with, layer_shapes,

@@ -155,7 +155,7 @@ fn main() {
                 samples.entry(name).or_default().push((t, kib));
             }
         }
-        if progress.len() % 10 == 0 {
+        if progress.len().is_multiple_of(10) {
             eprintln!("{t:6.0} s  {done:6} poses");
         }
     }

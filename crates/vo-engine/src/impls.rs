@@ -3,7 +3,7 @@
 //! layers never see a flag.
 
 use crate::{Error, Result};
-use vo_cnn::{Encoder, PairEncoder, ReferenceEncoder};
+use vo_cnn::{Encoder, FastEncoder, PairEncoder, ReferenceEncoder};
 use vo_lstm::PoseLstm;
 
 /// Names and their one parser, shared by every command line that takes them.
@@ -48,6 +48,7 @@ macro_rules! named {
 
 named!(CnnImpl, "CNN", {
     Reference => "reference", "tiled im2col + faer GEMM per layer (the oracle of the others)";
+    Fast => "fast", "Winograd F(4x4,3x3) for 3x3 stride 1 and (space-to-depth) 5x5 stride 2, packed GEMMs elsewhere, AVX-512/AVX2 kernels";
 });
 
 named!(LstmImpl, "LSTM", {
@@ -75,6 +76,7 @@ impl CnnImpl {
     pub fn build(self, encoder: Encoder) -> Box<dyn PairEncoder> {
         match self {
             CnnImpl::Reference => Box::new(ReferenceEncoder::new(encoder)),
+            CnnImpl::Fast => Box::new(FastEncoder::new(&encoder)),
         }
     }
 }

@@ -327,7 +327,7 @@ pub fn safetensors_bytes(map: &TensorMap, store: StoreAs, metadata: &BTreeMap<St
         );
     }
     let mut h = serde_json::to_vec(&header).expect("json");
-    while h.len() % 8 != 0 {
+    while !h.len().is_multiple_of(8) {
         h.push(b' ');
     }
     let mut out = Vec::with_capacity(8 + h.len() + data.len());

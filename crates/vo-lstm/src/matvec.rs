@@ -22,41 +22,28 @@ pub fn matvecs(a: &[f32], rows: usize, cols: usize, xs: &[f32], k: usize, ys: &m
     if rows == 0 || k == 0 {
         return;
     }
-    // A thread start costs ≈ 50 µs, more than a small matrix takes on one core.
+    // Waking a worker costs microseconds, more than a small matrix takes on one core.
     let threads = if rows * cols < SMALL { 1 } else { threads.clamp(1, rows) };
     let per = rows.div_ceil(threads);
-    // Each thread fills `k x n` for its rows; they are scattered into `ys` afterwards.
-    let mut parts: Vec<Vec<f32>> = Vec::new();
-    std::thread::scope(|s| {
-        let mut handles = Vec::new();
-        let mut r0 = 0;
-        while r0 < rows {
-            let n = per.min(rows - r0);
-            let block = &a[r0 * cols..(r0 + n) * cols];
-            let work = move || {
-                let mut out = vec![0.0f32; k * n];
-                rows_dot(block, n, cols, xs, k, &mut out);
-                out
-            };
-            if r0 + n == rows {
-                parts.push(work());
-            } else {
-                handles.push(s.spawn(work));
-            }
-            r0 += n;
+    // Each thread fills `k x n` for its rows, then writes them into its own rows of `ys`.
+    struct Out(*mut f32);
+    // SAFETY: each thread writes only the rows r0..r0 + n of every vector.
+    unsafe impl Sync for Out {}
+    let out = Out(ys.as_mut_ptr());
+    let out = &out;
+    vo_threads::run(threads, &|t| {
+        let r0 = (t * per).min(rows);
+        let n = per.min(rows - r0);
+        if n == 0 {
+            return;
         }
-        let last = parts.pop();
-        parts.extend(handles.into_iter().map(|h| h.join().expect("matvec thread panicked")));
-        parts.extend(last);
-    });
-    let mut r0 = 0;
-    for part in &parts {
-        let n = part.len() / k;
+        let mut part = vec![0.0f32; k * n];
+        rows_dot(&a[r0 * cols..(r0 + n) * cols], n, cols, xs, k, &mut part);
         for j in 0..k {
-            ys[j * rows + r0..j * rows + r0 + n].copy_from_slice(&part[j * n..(j + 1) * n]);
+            // SAFETY: rows r0..r0 + n of vector j lie inside `ys` and are this thread's.
+            unsafe { std::ptr::copy_nonoverlapping(part[j * n..].as_ptr(), out.0.add(j * rows + r0), n) };
         }
-        r0 += n;
-    }
+    });
 }
 
 /// Below this many weights a matrix-vector product stays on the calling thread.

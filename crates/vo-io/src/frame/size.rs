@@ -17,7 +17,7 @@ impl FrameSize {
         if width == 0 || height == 0 {
             return bad("width and height must be positive");
         }
-        if width % 64 != 0 || height % 64 != 0 {
+        if !width.is_multiple_of(64) || !height.is_multiple_of(64) {
             return bad("width and height must be multiples of 64");
         }
         if width > 8192 || height > 8192 {

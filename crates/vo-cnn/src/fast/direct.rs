@@ -1,0 +1,238 @@
+//! A convolution as packed GEMMs: the weights packed once at load, each block of output
+//! pixels' im2col written straight into the packed panel layout, one KC block at a time, so
+//! nothing is re-packed per tile and a block's columns stay in L2.
+
+use crate::conv::Conv2d;
+use crate::kernels::gemm::{KC, b_len, gemm_block, k_blocks};
+use crate::kernels::im2col::{self, PanelPixels};
+use crate::kernels::{Activation, Epilogue, Isa, MR, NR, PackedA};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Output pixels per block (whole panels): its B block (KC x NB) is 96 KB.
+const NB: usize = 12 * NR;
+
+pub struct DirectConv {
+    /// Geometry only (its weights are in `a`).
+    geom: Conv2d,
+    a: PackedA,
+    bias: Vec<f32>,
+    act: Activation,
+}
+
+/// Per-thread buffers: one packed B block each.
+#[derive(Default)]
+pub struct DirectScratch {
+    bufs: Vec<Vec<f32>>,
+}
+
+struct SendPtr(*mut f32);
+// SAFETY: each thread writes rows or columns of the output no other thread writes.
+unsafe impl Send for SendPtr {}
+unsafe impl Sync for SendPtr {}
+
+impl DirectConv {
+    pub fn new(c: &Conv2d) -> Self {
+        let k = c.cin * c.kernel * c.kernel;
+        Self {
+            a: PackedA::new(&c.weight, c.cout, k),
+            bias: c.bias.clone(),
+            act: c.activation,
+            geom: Conv2d {
+                weight: Vec::new(),
+                bias: Vec::new(),
+                ..c.clone()
+            },
+        }
+    }
+
+    pub fn cout(&self) -> usize {
+        self.geom.cout
+    }
+
+    pub fn out_hw(&self, h: usize, w: usize) -> (usize, usize) {
+        self.geom.out_hw(h, w)
+    }
+
+    pub fn weight_bytes(&self) -> usize {
+        self.a.bytes()
+    }
+
+    /// Packs block `kb` of B for the block's panels (`px`) into `dst` (`kc x nb`, panels).
+    #[allow(clippy::too_many_arguments)]
+    fn pack(
+        &self,
+        isa: Isa,
+        input: &[f32],
+        h: usize,
+        w: usize,
+        kb: (usize, usize),
+        px: &[PanelPixels],
+        dst: &mut [f32],
+    ) {
+        let (k0, kc) = kb;
+        let k = self.geom.kernel;
+        for kk in 0..kc {
+            let r = k0 + kk;
+            let (ci, ky, kx) = (r / (k * k), (r / k) % k, r % k);
+            let plane = &input[ci * h * w..(ci + 1) * h * w];
+            for (pl, p) in px.iter().enumerate() {
+                let at = (pl * kc + kk) * NR;
+                let row: &mut [f32; NR] = (&mut dst[at..at + NR]).try_into().expect("16 floats");
+                im2col::gather_row(isa, plane, h, w, p, ky, kx, row);
+            }
+        }
+    }
+
+    /// Output pixel block `b`, the rows of `panels`, into the output at `ptr`.
+    #[allow(clippy::too_many_arguments)]
+    fn block(
+        &self,
+        isa: Isa,
+        (input, h, w, ow, n): (&[f32], usize, usize, usize, usize),
+        b: usize,
+        panels: std::ops::Range<usize>,
+        buf: &mut [f32],
+        ptr: &SendPtr,
+        epi: Epilogue<'_>,
+    ) {
+        let (p0, nb) = (b * NB, NB.min(n - b * NB));
+        let (s, pad) = (self.geom.stride, self.geom.padding);
+        let px: Vec<PanelPixels> = (0..nb.div_ceil(NR))
+            .map(|q| PanelPixels::new(p0 + q * NR, n, ow, s, pad))
+            .collect();
+        for (bi, kb) in k_blocks(self.a.k).enumerate() {
+            self.pack(isa, input, h, w, kb, &px, buf);
+            // SAFETY: rows of `panels` x columns p0..p0 + nb of the `cout x n` output belong
+            // to this call alone.
+            unsafe {
+                gemm_block(
+                    isa,
+                    &self.a,
+                    bi,
+                    buf,
+                    nb,
+                    ptr.0.add(panels.start * MR * n + p0),
+                    n,
+                    panels.clone(),
+                    epi,
+                );
+            }
+        }
+    }
+
+    /// `input`: `cin x h x w`; `out`: `cout x oh x ow`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn forward(
+        &self,
+        isa: Isa,
+        input: &[f32],
+        h: usize,
+        w: usize,
+        out: &mut [f32],
+        scratch: &mut DirectScratch,
+        threads: usize,
+    ) {
+        let (oh, ow) = self.out_hw(h, w);
+        let n = oh * ow;
+        assert_eq!(input.len(), self.geom.cin * h * w, "conv input length");
+        assert_eq!(out.len(), self.cout() * n, "conv output length");
+        let threads = threads.max(1);
+        scratch
+            .bufs
+            .resize_with(threads.max(scratch.bufs.len()), || vec![0.0; b_len(KC, NB)]);
+        let blocks = n.div_ceil(NB);
+        let epi = Epilogue::BiasAct(&self.bias, self.act);
+        let ptr = SendPtr(out.as_mut_ptr());
+        let ptr = &ptr;
+        let next = AtomicUsize::new(0);
+        let next = &next;
+        let panels = self.a.panels();
+        // Few pixels (late layers): every thread takes all of them for its share of the rows.
+        let by_rows = blocks < 2 * threads && threads > 1;
+        let per = panels.div_ceil(threads);
+        let bufs: Vec<SendPtr> = scratch
+            .bufs
+            .iter_mut()
+            .take(threads)
+            .map(|b| SendPtr(b.as_mut_ptr()))
+            .collect();
+        let buf_len = b_len(KC, NB);
+        vo_threads::run(threads, &|t| {
+            // SAFETY: buffer t is thread t's alone.
+            let buf = unsafe { std::slice::from_raw_parts_mut(bufs[t].0, buf_len) };
+            if by_rows {
+                let rows = (t * per).min(panels)..((t + 1) * per).min(panels);
+                if !rows.is_empty() {
+                    for b in 0..blocks {
+                        self.block(isa, (input, h, w, ow, n), b, rows.clone(), buf, ptr, epi);
+                    }
+                }
+                return;
+            }
+            // Blocks from a shared counter: a thread that shares its core with another
+            // process takes fewer; each block is computed the same way by anyone.
+            loop {
+                let b = next.fetch_add(1, Ordering::Relaxed);
+                if b >= blocks {
+                    break;
+                }
+                self.block(isa, (input, h, w, ow, n), b, 0..panels, buf, ptr, epi);
+            }
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::conv::tests::{naive, random};
+    use vo_io::rng::SplitMix64;
+
+    /// Against a direct convolution in f64, for odd sizes, paddings, strides and channel
+    /// counts off the panel widths, on 1-3 threads and every ISA this CPU has.
+    #[test]
+    fn matches_direct_convolution_for_odd_shapes() {
+        let mut rng = SplitMix64::new(12);
+        let cases = [
+            (3, 5, 3, 1, 1, 7, 9, Activation::None),
+            (6, 16, 7, 2, 3, 37, 45, Activation::Relu),
+            (4, 3, 3, 2, 1, 5, 4, Activation::Relu),
+            (5, 7, 1, 1, 0, 6, 6, Activation::None),
+            (17, 70, 3, 2, 1, 25, 77, Activation::LeakyRelu(0.1)),
+            (3, 9, 5, 2, 2, 1, 3, Activation::None),
+        ];
+        for (cin, cout, k, s, p, h, w, act) in cases {
+            let c = Conv2d {
+                cin,
+                cout,
+                kernel: k,
+                stride: s,
+                padding: p,
+                weight: random(&mut rng, cout * cin * k * k, 0.5),
+                bias: random(&mut rng, cout, 0.5),
+                activation: act,
+            };
+            let x = random(&mut rng, cin * h * w, 1.0);
+            let want = naive(&c, &x, h, w);
+            let d = DirectConv::new(&c);
+            for isa in [Isa::Generic, Isa::Avx2Fma, Isa::Avx512]
+                .into_iter()
+                .filter(|i| i.available())
+            {
+                for threads in [1, 2, 3] {
+                    let mut out = vec![f32::NAN; want.len()];
+                    d.forward(isa, &x, h, w, &mut out, &mut DirectScratch::default(), threads);
+                    let worst = out
+                        .iter()
+                        .zip(&want)
+                        .map(|(a, b)| (*a as f64 - b).abs())
+                        .fold(0.0, f64::max);
+                    assert!(
+                        worst < 1e-5,
+                        "{cin}->{cout} k{k} s{s} p{p} {h}x{w} {isa:?} {threads} threads: {worst}"
+                    );
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,156 @@
+//! The `fast` encoder: the same network as [`crate::Encoder`] computed with fewer
+//! multiplications and better loops — Winograd F(4x4, 3x3) for the stride-1 3 x 3 layers and,
+//! through a space-to-depth split, for the stride-2 5 x 5 ones; packed GEMMs with weights
+//! packed once at load for the rest — on the best micro-kernels this CPU runs
+//! ([`crate::kernels::Isa`]). Checked against the reference and against onnxruntime.
+
+pub mod cook_toom;
+pub mod direct;
+pub mod winograd;
+
+use crate::kernels::Isa;
+use crate::{Encoder, PairEncoder, Result};
+use direct::{DirectConv, DirectScratch};
+use winograd::{WinogradConv, WinogradScratch};
+
+/// How one layer is computed.
+enum Layer {
+    Direct(DirectConv),
+    Winograd(WinogradConv),
+}
+
+impl Layer {
+    /// Winograd where the layer's shape takes it, else packed GEMMs.
+    fn of(c: &crate::Conv2d) -> Self {
+        match WinogradConv::new(c) {
+            Some(w) => Layer::Winograd(w),
+            None => Layer::Direct(DirectConv::new(c)),
+        }
+    }
+
+    fn cout(&self) -> usize {
+        match self {
+            Layer::Direct(d) => d.cout(),
+            Layer::Winograd(w) => w.cout(),
+        }
+    }
+
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Layer::Direct(_) => "packed GEMM",
+            Layer::Winograd(_) => "Winograd F(4x4,3x3)",
+        }
+    }
+}
+
+pub struct FastEncoder {
+    layers: Vec<Layer>,
+    /// Input size and conv6's shape.
+    height: usize,
+    width: usize,
+    shapes: Vec<(usize, usize, usize)>,
+    isa: Isa,
+    a: Vec<f32>,
+    b: Vec<f32>,
+    direct: DirectScratch,
+    winograd: WinogradScratch,
+}
+
+impl FastEncoder {
+    pub const NAME: &'static str = "fast";
+
+    /// Builds the fast layers from the reference encoder's (folded) weights.
+    pub fn new(enc: &Encoder) -> Self {
+        let shapes = enc.shapes();
+        let layers: Vec<Layer> = enc.layers.iter().map(Layer::of).collect();
+        let max = shapes.iter().map(|(c, h, w)| c * h * w).max().unwrap_or(0);
+        debug_assert!(layers.iter().zip(&shapes).all(|(l, s)| l.cout() == s.0));
+        Self {
+            layers,
+            height: enc.height,
+            width: enc.width,
+            shapes,
+            isa: Isa::detected(),
+            a: vec![0.0; max],
+            b: vec![0.0; max],
+            direct: DirectScratch::default(),
+            winograd: WinogradScratch::default(),
+        }
+    }
+
+    /// Runs the layers, calling `each(layer, seconds)` after each (benchmarks).
+    pub fn encode_timed(
+        &mut self,
+        pair: &[f32],
+        feature: &mut [f32],
+        threads: usize,
+        mut each: impl FnMut(usize, f64),
+    ) -> Result<()> {
+        crate::encoder::check_lengths(
+            pair.len(),
+            6 * self.height * self.width,
+            feature.len(),
+            self.feature_len(),
+        )?;
+        let (mut h, mut w) = (self.height, self.width);
+        let n = self.layers.len();
+        let Self {
+            layers,
+            shapes,
+            a,
+            b,
+            direct,
+            winograd,
+            isa,
+            ..
+        } = self;
+        for (i, (layer, &(c, oh, ow))) in layers.iter().zip(shapes.iter()).enumerate() {
+            let len = c * oh * ow;
+            let cin = if i == 0 { 6 } else { shapes[i - 1].0 };
+            let (src, dst): (&[f32], &mut [f32]) = match (i, i + 1 == n) {
+                (0, true) => (pair, &mut feature[..]),
+                (0, false) => (pair, &mut a[..len]),
+                (_, true) if i % 2 == 1 => (&a[..cin * h * w], &mut feature[..]),
+                (_, true) => (&b[..cin * h * w], &mut feature[..]),
+                _ if i % 2 == 1 => (&a[..cin * h * w], &mut b[..len]),
+                _ => (&b[..cin * h * w], &mut a[..len]),
+            };
+            let t0 = std::time::Instant::now();
+            match layer {
+                Layer::Direct(d) => d.forward(*isa, src, h, w, dst, direct, threads),
+                Layer::Winograd(wg) => wg.forward(*isa, src, h, w, dst, winograd, threads),
+            }
+            each(i, t0.elapsed().as_secs_f64());
+            (h, w) = (oh, ow);
+        }
+        Ok(())
+    }
+
+    /// How each layer is computed.
+    pub fn plan(&self) -> Vec<&'static str> {
+        self.layers.iter().map(Layer::kind).collect()
+    }
+
+    /// The micro-kernels in use.
+    pub fn isa(&self) -> Isa {
+        self.isa
+    }
+}
+
+impl PairEncoder for FastEncoder {
+    fn name(&self) -> &'static str {
+        Self::NAME
+    }
+
+    fn input_len(&self) -> usize {
+        6 * self.height * self.width
+    }
+
+    fn feature_shape(&self) -> (usize, usize, usize) {
+        *self.shapes.last().expect("nine layers")
+    }
+
+    fn encode(&mut self, pair: &[f32], feature: &mut [f32], threads: usize) -> Result<()> {
+        self.encode_timed(pair, feature, threads, |_, _| {})
+    }
+}

@@ -1,0 +1,319 @@
+//! The transforms of Winograd F(4x4, 3x3) on the points 0, ±2, ±1/2 (see
+//! `fast::cook_toom`), for 16 tiles at once (one lane each):
+//! - [`input16`]: the 6 x 6 patches `d` at `plane[base[l] + r · wp + c]` → `Bᵀ d B`, the 36
+//!   transform positions as 16-lane rows;
+//! - [`output16`]: 36 rows `m` → `Aᵀ m A` + bias, activation, written to the output plane at
+//!   `out[off[l] + i · pw + j]` where valid.
+//!
+//! AVX-512 gathers the patches and scatters the results; the portable version is the oracle.
+
+// The transforms index rows and columns of small matrices by position; iterators would hide
+// the transposition.
+#![allow(clippy::needless_range_loop)]
+
+use super::{Activation, Isa, NR};
+
+/// `Bᵀ d` of a column of six lanes-vectors.
+#[inline(always)]
+fn bt6(d: &[[f32; NR]; 6]) -> [[f32; NR]; 6] {
+    let mut o = [[0.0; NR]; 6];
+    for l in 0..NR {
+        let (d0, d1, d2, d3, d4, d5) = (d[0][l], d[1][l], d[2][l], d[3][l], d[4][l], d[5][l]);
+        let (a, b) = (d4 - 0.25 * d2, 2.0 * d3 - 0.5 * d1);
+        let (c, e) = (d4 - 4.0 * d2, 0.5 * d3 - 2.0 * d1);
+        o[0][l] = d0 - 4.25 * d2 + d4;
+        o[1][l] = a + b;
+        o[2][l] = a - b;
+        o[3][l] = c + e;
+        o[4][l] = c - e;
+        o[5][l] = d1 - 4.25 * d3 + d5;
+    }
+    o
+}
+
+/// `Aᵀ m` of a column of six lanes-vectors.
+#[inline(always)]
+fn at6(m: &[[f32; NR]; 6]) -> [[f32; NR]; 4] {
+    let mut o = [[0.0; NR]; 4];
+    for l in 0..NR {
+        let (s12, d12) = (m[1][l] + m[2][l], m[1][l] - m[2][l]);
+        let (s34, d34) = (m[3][l] + m[4][l], m[3][l] - m[4][l]);
+        o[0][l] = m[0][l] + s12 + s34;
+        o[1][l] = 2.0 * d12 + 0.5 * d34;
+        o[2][l] = 4.0 * s12 + 0.25 * s34;
+        o[3][l] = 8.0 * d12 + 0.125 * d34 + m[5][l];
+    }
+    o
+}
+
+/// Where a lane's outputs go: `off[l]` (or `None` for a lane with no tile), and how many of
+/// its 4 x 4 rows and columns lie inside the output.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct OutLane {
+    pub off: u32,
+    pub rows: u8,
+    pub cols: u8,
+}
+
+/// `Bᵀ d B` of 16 tiles: transform position t = 6 i + j goes to the 16 floats at
+/// `dst + t · stride` (lane l = tile l).
+///
+/// # Safety
+/// `plane[base[l] + r · wp + c]` must be in bounds for r, c < 6; `dst + t · stride` valid for
+/// 16 floats for t < 36.
+pub unsafe fn input16(isa: Isa, plane: &[f32], wp: usize, base: &[u32; NR], dst: *mut f32, stride: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::Avx512 {
+        // SAFETY: AVX-512 is present (the ISA was detected); the caller bounds everything.
+        return unsafe { avx512::input16(plane.as_ptr(), wp, base, dst, stride) };
+    }
+    let _ = isa;
+    let mut rows = [[[0.0f32; NR]; 6]; 6]; // rows[i][c] = (Bᵀ d)[i] of column c
+    for c in 0..6 {
+        let col: [[f32; NR]; 6] = std::array::from_fn(|r| {
+            // SAFETY: the caller bounds the patches.
+            std::array::from_fn(|l| unsafe { *plane.get_unchecked(base[l] as usize + r * wp + c) })
+        });
+        let t = bt6(&col);
+        for i in 0..6 {
+            rows[i][c] = t[i];
+        }
+    }
+    for (i, row) in rows.iter().enumerate() {
+        for (j, v) in bt6(row).iter().enumerate() {
+            // SAFETY: the caller's contract.
+            unsafe { std::ptr::copy_nonoverlapping(v.as_ptr(), dst.add((i * 6 + j) * stride), NR) };
+        }
+    }
+}
+
+/// `Aᵀ m A` of 16 tiles (row t of `m` at `m + t · stride`, 16 lanes), `act(y + bias)` written
+/// where valid.
+///
+/// # Safety
+/// `m + t · stride` valid for 16 floats for t < 36; `out[lane.off + i · pw + j]` in bounds and
+/// this caller's for i < rows, j < cols.
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn output16(
+    isa: Isa,
+    m: *const f32,
+    stride: usize,
+    bias: f32,
+    act: Activation,
+    pw: usize,
+    lanes: &[OutLane; NR],
+    out: *mut f32,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::Avx512 {
+        // SAFETY: as above.
+        return unsafe { avx512::output16(m, stride, bias, act, pw, lanes, out) };
+    }
+    let _ = isa;
+    // SAFETY: the caller's contract.
+    let m: [[f32; NR]; 36] = std::array::from_fn(|t| unsafe { *(m.add(t * stride) as *const [f32; NR]) });
+    let mut rows = [[[0.0f32; NR]; 4]; 6]; // rows[j][i] = (Aᵀ m)[i] of column j
+    for (j, r) in rows.iter_mut().enumerate() {
+        let col: [[f32; NR]; 6] = std::array::from_fn(|i| m[i * 6 + j]);
+        *r = at6(&col);
+    }
+    for i in 0..4 {
+        let row: [[f32; NR]; 6] = std::array::from_fn(|j| rows[j][i]);
+        let y = at6(&row);
+        for (l, lane) in lanes.iter().enumerate() {
+            if i >= lane.rows as usize {
+                continue;
+            }
+            for (j, yv) in y.iter().enumerate().take(lane.cols as usize) {
+                // SAFETY: the caller's contract.
+                unsafe { *out.add(lane.off as usize + i * pw + j) = act.apply(yv[l] + bias) };
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::{Activation, NR, OutLane};
+    use std::arch::x86_64::*;
+
+    #[inline(always)]
+    fn bt6(d: [__m512; 6]) -> [__m512; 6] {
+        // SAFETY (all intrinsics here): only called from AVX-512 functions.
+        unsafe {
+            let s = _mm512_set1_ps;
+            let a = _mm512_fnmadd_ps(s(0.25), d[2], d[4]);
+            let b = _mm512_fnmadd_ps(s(0.5), d[1], _mm512_mul_ps(s(2.0), d[3]));
+            let c = _mm512_fnmadd_ps(s(4.0), d[2], d[4]);
+            let e = _mm512_fnmadd_ps(s(2.0), d[1], _mm512_mul_ps(s(0.5), d[3]));
+            [
+                _mm512_add_ps(_mm512_fnmadd_ps(s(4.25), d[2], d[0]), d[4]),
+                _mm512_add_ps(a, b),
+                _mm512_sub_ps(a, b),
+                _mm512_add_ps(c, e),
+                _mm512_sub_ps(c, e),
+                _mm512_add_ps(_mm512_fnmadd_ps(s(4.25), d[3], d[1]), d[5]),
+            ]
+        }
+    }
+
+    #[inline(always)]
+    fn at6(m: [__m512; 6]) -> [__m512; 4] {
+        // SAFETY: as above.
+        unsafe {
+            let s = _mm512_set1_ps;
+            let (s12, d12) = (_mm512_add_ps(m[1], m[2]), _mm512_sub_ps(m[1], m[2]));
+            let (s34, d34) = (_mm512_add_ps(m[3], m[4]), _mm512_sub_ps(m[3], m[4]));
+            [
+                _mm512_add_ps(_mm512_add_ps(m[0], s12), s34),
+                _mm512_fmadd_ps(s(2.0), d12, _mm512_mul_ps(s(0.5), d34)),
+                _mm512_fmadd_ps(s(4.0), s12, _mm512_mul_ps(s(0.25), s34)),
+                _mm512_add_ps(_mm512_fmadd_ps(s(8.0), d12, _mm512_mul_ps(s(0.125), d34)), m[5]),
+            ]
+        }
+    }
+
+    /// # Safety
+    /// AVX-512F; the patches in bounds.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn input16(plane: *const f32, wp: usize, base: &[u32; NR], dst: *mut f32, stride: usize) {
+        // SAFETY: 16 u32 lanes.
+        let lanes = unsafe { _mm512_loadu_si512(base.as_ptr().cast()) };
+        let mut rows = [[_mm512_setzero_ps(); 6]; 6];
+        for c in 0..6 {
+            let col: [__m512; 6] = std::array::from_fn(|r| {
+                let idx = _mm512_add_epi32(lanes, _mm512_set1_epi32((r * wp + c) as i32));
+                // SAFETY: the caller bounds every lane's patch.
+                unsafe { _mm512_i32gather_ps::<4>(idx, plane) }
+            });
+            let t = bt6(col);
+            for i in 0..6 {
+                rows[i][c] = t[i];
+            }
+        }
+        for (i, row) in rows.iter().enumerate() {
+            let t = bt6(*row);
+            for (j, x) in t.iter().enumerate() {
+                // SAFETY: the caller's contract.
+                unsafe { _mm512_storeu_ps(dst.add((i * 6 + j) * stride), *x) };
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn activate(v: __m512, act: Activation) -> __m512 {
+        // SAFETY: as above.
+        unsafe {
+            match act {
+                Activation::None => v,
+                Activation::Relu => _mm512_max_ps(v, _mm512_setzero_ps()),
+                Activation::LeakyRelu(a) => {
+                    let keep = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(v, _mm512_setzero_ps());
+                    _mm512_mask_blend_ps(keep, _mm512_mul_ps(v, _mm512_set1_ps(a)), v)
+                }
+            }
+        }
+    }
+
+    /// # Safety
+    /// AVX-512F; the output positions in bounds.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn output16(
+        m: *const f32,
+        stride: usize,
+        bias: f32,
+        act: Activation,
+        pw: usize,
+        lanes: &[OutLane; NR],
+        out: *mut f32,
+    ) {
+        let off: [i32; NR] = std::array::from_fn(|l| lanes[l].off as i32);
+        // SAFETY: 16 i32 lanes.
+        let off = unsafe { _mm512_loadu_si512(off.as_ptr().cast()) };
+        let mut cols = [[_mm512_setzero_ps(); 4]; 6];
+        for (j, col) in cols.iter_mut().enumerate() {
+            // SAFETY: the caller's contract.
+            let v: [__m512; 6] = std::array::from_fn(|i| unsafe { _mm512_loadu_ps(m.add((i * 6 + j) * stride)) });
+            *col = at6(v);
+        }
+        let b = _mm512_set1_ps(bias);
+        for i in 0..4 {
+            let y = at6(std::array::from_fn(|j| cols[j][i]));
+            for (j, yv) in y.iter().enumerate() {
+                let mut mask: __mmask16 = 0;
+                for (l, lane) in lanes.iter().enumerate() {
+                    if i < lane.rows as usize && j < lane.cols as usize {
+                        mask |= 1 << l;
+                    }
+                }
+                let idx = _mm512_add_epi32(off, _mm512_set1_epi32((i * pw + j) as i32));
+                // SAFETY: the caller bounds every lane's valid outputs.
+                unsafe { _mm512_mask_i32scatter_ps::<4>(out.cast(), mask, idx, activate(_mm512_add_ps(*yv, b), act)) };
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn avx512_transforms_equal_the_portable_ones_to_rounding() {
+        if !Isa::Avx512.available() {
+            return;
+        }
+        let wp = 30;
+        let plane: Vec<f32> = (0..wp * 12).map(|i| ((i * 37) % 101) as f32 / 50.0 - 1.0).collect();
+        let base: [u32; NR] = std::array::from_fn(|l| ((l % 6) * 4 + (l / 6) * 4 * wp) as u32);
+        let (mut a, mut b) = ([[0.0f32; NR]; 36], [[0.0f32; NR]; 36]);
+        // SAFETY: every patch lies inside the 12 x 30 plane; a and b hold 36 rows of 16.
+        unsafe {
+            input16(Isa::Generic, &plane, wp, &base, a.as_mut_ptr().cast(), NR);
+            input16(Isa::Avx512, &plane, wp, &base, b.as_mut_ptr().cast(), NR);
+        }
+        let worst = a
+            .iter()
+            .flatten()
+            .zip(b.iter().flatten())
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max);
+        assert!(worst < 1e-5, "{worst}");
+        let lanes: [OutLane; NR] = std::array::from_fn(|l| OutLane {
+            off: (l * 16) as u32,
+            rows: 4 - (l % 3) as u8,
+            cols: 4 - (l % 2) as u8,
+        });
+        let (mut o1, mut o2) = (vec![7.0f32; 16 * 16 + 64], vec![7.0f32; 16 * 16 + 64]);
+        // SAFETY: lane l writes 4 x 4 at l·16 with row stride 4.
+        unsafe {
+            output16(
+                Isa::Generic,
+                a.as_ptr().cast(),
+                NR,
+                0.5,
+                Activation::LeakyRelu(0.1),
+                4,
+                &lanes,
+                o1.as_mut_ptr(),
+            );
+            output16(
+                Isa::Avx512,
+                a.as_ptr().cast(),
+                NR,
+                0.5,
+                Activation::LeakyRelu(0.1),
+                4,
+                &lanes,
+                o2.as_mut_ptr(),
+            );
+        }
+        let worst = o1.iter().zip(&o2).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+        assert!(worst < 1e-4, "{worst}");
+        assert_eq!(
+            o1.iter().filter(|v| **v == 7.0).count(),
+            o2.iter().filter(|v| **v == 7.0).count(),
+            "same positions written"
+        );
+    }
+}
