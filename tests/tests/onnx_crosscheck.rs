@@ -4,7 +4,7 @@
 //! for both presets. Small config in CI; `VO_CROSSCHECK_FULL=1` adds 608 x 184, hidden 1000.
 
 use std::process::Command;
-use vo_engine::DeepVo;
+use vo_engine::{CnnImpl, DeepVo};
 use vo_io::model::ModelConfig;
 use vo_io::model::{ModelDir, Preset};
 use vo_io::rng::SplitMix64;
@@ -80,26 +80,48 @@ fn check_dir(mdir: &std::path::Path, steps: usize) {
     );
     let (ort_feat, ort_pose) = (read_f32(&fo), read_f32(&po));
     let f = model.encoder.feature_len();
-    let mut scratch = model.encoder.scratch();
-    let mut feat = vec![0.0; f];
-    let mut state = model.lstm.zero_state();
-    let (mut worst_f, mut worst_p) = (0.0f64, 0.0f64);
-    for t in 0..steps {
-        model
-            .encoder
-            .forward(&pairs[t * n..(t + 1) * n], &mut feat, &mut scratch, 2)
-            .unwrap();
-        let df = rel_diff(&feat, &ort_feat[t * f..(t + 1) * f]);
-        let pose = model.lstm.step(&feat, &mut state, 2).unwrap();
-        let dp = rel_diff(&pose, &ort_pose[t * 6..(t + 1) * 6]);
-        println!(
-            "{preset:?} {width}x{height} hidden {hidden} step {t}: features {df:.2e}, pose {dp:.2e} (max|a-b|/max|b|); pose {pose:?}"
-        );
-        worst_f = worst_f.max(df);
-        worst_p = worst_p.max(dp);
+    for imp in CnnImpl::ALL {
+        let mut cnn = imp.build(model.encoder.clone());
+        let mut feat = vec![0.0; f];
+        let mut state = model.lstm.zero_state();
+        let (mut worst_f, mut worst_p) = (0.0f64, 0.0f64);
+        for t in 0..steps {
+            cnn.encode(&pairs[t * n..(t + 1) * n], &mut feat, 2).unwrap();
+            let df = rel_diff(&feat, &ort_feat[t * f..(t + 1) * f]);
+            let pose = model.lstm.step(&feat, &mut state, 2).unwrap();
+            let dp = rel_diff(&pose, &ort_pose[t * 6..(t + 1) * 6]);
+            println!(
+                "{preset:?} {width}x{height} hidden {hidden} cnn {imp} step {t}: features {df:.2e}, pose {dp:.2e} (max|a-b|/max|b|); pose {pose:?}"
+            );
+            worst_f = worst_f.max(df);
+            worst_p = worst_p.max(dp);
+        }
+        assert!(worst_f <= 1e-4, "{imp}: features differ by {worst_f:e}");
+        assert!(worst_p <= 1e-4, "{imp}: poses differ by {worst_p:e}");
     }
-    assert!(worst_f <= 1e-4, "features differ by {worst_f:e}");
-    assert!(worst_p <= 1e-4, "poses differ by {worst_p:e}");
+    // Where the fast encoder's error comes from: each layer's output against the reference's
+    // (which equals onnxruntime's to ≈ 1e-6), on the first pair.
+    let pair = &pairs[..n];
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    let mut out = vec![0.0; f];
+    model
+        .encoder
+        .forward_each(pair, &mut out, &mut model.encoder.scratch(), 2, |_, _, o| {
+            a.push(o.to_vec())
+        })
+        .unwrap();
+    vo_cnn::FastEncoder::new(&model.encoder)
+        .encode_each(pair, &mut out, 2, |_, _, o| b.push(o.to_vec()))
+        .unwrap();
+    let per: Vec<String> = vo_cnn::TABLE_I
+        .iter()
+        .zip(a.iter().zip(&b))
+        .map(|(l, (r, fa))| format!("{} {:.1e}", l.name, rel_diff(fa, r)))
+        .collect();
+    println!(
+        "{preset:?} {width}x{height}: fast vs reference per layer: {}",
+        per.join(", ")
+    );
 }
 
 #[test]
@@ -137,4 +159,6 @@ fn full_size_when_asked() {
     }
     check(Preset::Paper, 184, 608, 1000, 3);
     check(Preset::DeepVoPytorch, 184, 608, 1000, 3);
+    check(Preset::Paper, 384, 1280, 1000, 2);
+    check(Preset::DeepVoPytorch, 384, 1280, 1000, 2);
 }

@@ -79,7 +79,7 @@ fn main() {
             reference.encode(&input, &mut out_r, th).unwrap();
             let tr = t0.elapsed().as_secs_f64();
             let t0 = Instant::now();
-            fast.encode_timed(&input, &mut out_f, th, |i, s| per[i][1].push(s))
+            fast.encode_each(&input, &mut out_f, th, |i, s, _| per[i][1].push(s))
                 .unwrap();
             let tf = t0.elapsed().as_secs_f64();
             if rep >= 2 {

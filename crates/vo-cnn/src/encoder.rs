@@ -171,7 +171,7 @@ impl Encoder {
         scratch: &mut EncoderScratch,
         threads: usize,
     ) -> Result<()> {
-        self.run(pair, feature, scratch, threads, None)
+        self.forward_each(pair, feature, scratch, threads, |_, _, _| {})
     }
 
     /// [`Encoder::forward`] that also returns the time spent in each layer (for benchmarks).
@@ -183,17 +183,19 @@ impl Encoder {
         threads: usize,
     ) -> Result<Vec<std::time::Duration>> {
         let mut t = Vec::with_capacity(self.layers.len());
-        self.run(pair, feature, scratch, threads, Some(&mut t))?;
+        self.forward_each(pair, feature, scratch, threads, |_, d, _| t.push(d))?;
         Ok(t)
     }
 
-    fn run(
+    /// [`Encoder::forward`], calling `each(layer, time, output)` after every layer (benchmarks,
+    /// and the per-layer comparison of the implementations).
+    pub fn forward_each(
         &self,
         pair: &[f32],
         feature: &mut [f32],
         scratch: &mut EncoderScratch,
         threads: usize,
-        mut times: Option<&mut Vec<std::time::Duration>>,
+        mut each: impl FnMut(usize, std::time::Duration, &[f32]),
     ) -> Result<()> {
         check_lengths(pair.len(), self.input_len(), feature.len(), self.feature_len())?;
         if scratch.a.len() < self.feature_len() {
@@ -215,9 +217,7 @@ impl Encoder {
             };
             let t0 = std::time::Instant::now();
             layer.forward(src, h, w, dst, conv, threads);
-            if let Some(t) = times.as_deref_mut() {
-                t.push(t0.elapsed());
-            }
+            each(i, t0.elapsed(), dst);
             (h, w) = (oh, ow);
         }
         Ok(())

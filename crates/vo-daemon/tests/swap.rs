@@ -105,3 +105,76 @@ fn swap_cnn_then_lstm_to_external_stages_changes_no_digit() {
         gaps[gaps.len() - 2]
     );
 }
+
+/// A swap that changes the arithmetic: the CNN from `reference` to `fast` at about frame 60.
+/// Every frame is written once; the event log says which implementation computed each frame
+/// (reference up to the swap, fast after it); and the trajectory equals, byte for byte, an
+/// in-process stream that switches its CNN at the same frame (so the frames after the swap
+/// are exactly what `fast` computes from that point of the stream).
+#[test]
+fn swap_from_reference_to_fast_changes_the_arithmetic_at_a_frame_boundary() {
+    let d = tempfile::tempdir().unwrap();
+    let m = common::model(d.path(), 64, 128, 16, 9);
+    let cam = d.path().join("cam");
+    let n = 160;
+    common::write_frames(&common::drive(192, 64, n, 62), &cam);
+    let out = d.path().join("traj.txt");
+    let child = common::daemon(&cam, &m, &out, 3.0, &["--cnn-impl", "reference"])
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while common::lines(&out) < 60 {
+        assert!(start.elapsed() < Duration::from_secs(120), "no progress");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let o = swap(&out, "cnn", Path::new("fast"));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = common::finish(child, Duration::from_secs(240));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ev = common::events(&out);
+    assert_eq!(
+        ev.iter().map(|e| e.frame).collect::<Vec<_>>(),
+        (0..n as u64).collect::<Vec<_>>()
+    );
+    let imps: Vec<String> = ev.iter().map(|e| e.pose().unwrap().cnn_impl.clone()).collect();
+    let at = imps
+        .iter()
+        .position(|i| i == "fast")
+        .expect("frames after the swap ran fast");
+    assert!(
+        at >= 60 && imps[..at].iter().all(|i| i == "reference") && imps[at..].iter().all(|i| i == "fast"),
+        "{imps:?}"
+    );
+    // The same stream in one process, the CNN switched at frame `at`.
+    let model = vo_engine::DeepVo::load(&m).unwrap();
+    let mut dec = model.decoder().unwrap();
+    let mut stream = vo_engine::Stream::new(
+        vo_engine::CnnImpl::Reference.build(model.encoder.clone()),
+        &model.lstm,
+        2,
+    );
+    let mut frame = vec![0.0; model.config.frame_size().unwrap().frame_len()];
+    let mut want = String::new();
+    for (k, p) in vo_io::dataset::list_images(&cam).unwrap().iter().enumerate() {
+        if k == at {
+            stream.set_cnn(vo_engine::CnnImpl::Fast.build(model.encoder.clone()));
+        }
+        dec.decode_file(p, &mut frame).unwrap();
+        want += &(vo_io::poses::format_kitti_row(&stream.push(&frame).unwrap().pose) + "\n");
+    }
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), want);
+    // And the swap made a difference: the reference alone writes other digits after it.
+    let reference =
+        vo_engine::offline::infer_folder(&m, &cam, 2, vo_engine::CnnImpl::Reference, Default::default()).unwrap();
+    let (a, b) = (reference.kitti_text(), want.clone());
+    assert_eq!(
+        a.lines().take(at).collect::<Vec<_>>(),
+        b.lines().take(at).collect::<Vec<_>>()
+    );
+    assert_ne!(a, b, "fast and reference differ in the last digits");
+    println!(
+        "swapped at frame {at}: {} frames by reference, {} by fast, trajectory exact",
+        at,
+        n - at
+    );
+}

@@ -59,8 +59,10 @@ named!(LstmImpl, "LSTM", {
 // accuracy bar), not the first name in the list.
 #[allow(clippy::derivable_impls)]
 impl Default for CnnImpl {
+    /// `fast`: its conv6 features are within 1e-5 of onnxruntime's (max|Δ|/max|ort|; the
+    /// accuracy bar is 1e-4), `tests/tests/onnx_crosscheck.rs`.
     fn default() -> Self {
-        CnnImpl::Reference
+        CnnImpl::Fast
     }
 }
 

@@ -125,6 +125,12 @@ impl<'m> Stream<'m> {
         })
     }
 
+    /// Computes the next pairs with another CNN implementation (the state and pairing go on).
+    pub fn set_cnn(&mut self, cnn: Box<dyn PairEncoder>) {
+        assert_eq!(cnn.input_len(), self.cnn.input_len(), "the same model");
+        self.cnn = cnn;
+    }
+
     /// The conv6 feature of the last pair.
     pub fn feature(&self) -> &[f32] {
         &self.feature

@@ -78,13 +78,14 @@ impl FastEncoder {
         }
     }
 
-    /// Runs the layers, calling `each(layer, seconds)` after each (benchmarks).
-    pub fn encode_timed(
+    /// Runs the layers, calling `each(layer, seconds, output)` after each (benchmarks, and
+    /// the per-layer comparison with the reference).
+    pub fn encode_each(
         &mut self,
         pair: &[f32],
         feature: &mut [f32],
         threads: usize,
-        mut each: impl FnMut(usize, f64),
+        mut each: impl FnMut(usize, f64, &[f32]),
     ) -> Result<()> {
         crate::encoder::check_lengths(
             pair.len(),
@@ -120,7 +121,7 @@ impl FastEncoder {
                 Layer::Direct(d) => d.forward(*isa, src, h, w, dst, direct, threads),
                 Layer::Winograd(wg) => wg.forward(*isa, src, h, w, dst, winograd, threads),
             }
-            each(i, t0.elapsed().as_secs_f64());
+            each(i, t0.elapsed().as_secs_f64(), dst);
             (h, w) = (oh, ow);
         }
         Ok(())
@@ -151,6 +152,6 @@ impl PairEncoder for FastEncoder {
     }
 
     fn encode(&mut self, pair: &[f32], feature: &mut [f32], threads: usize) -> Result<()> {
-        self.encode_timed(pair, feature, threads, |_, _| {})
+        self.encode_each(pair, feature, threads, |_, _, _| {})
     }
 }
