@@ -64,6 +64,11 @@ fn compare(what: &str, images: &Path, gt: &[Se3]) -> Vec<(String, f64)> {
     out
 }
 
+/// f32 LSTMs differ only by the CNN's rounding; f16 weights keep 11 bits, so 10x more.
+fn bar(name: &str) -> f64 {
+    if name.ends_with("+f32") { 1e-4 } else { 1e-3 }
+}
+
 #[test]
 fn the_demo_drive_with_each_implementation() {
     let d = tempfile::tempdir().unwrap();
@@ -77,9 +82,7 @@ fn the_demo_drive_with_each_implementation() {
     .unwrap();
     drive.write_sequence(&d.path().join("seq"), 2, &|| {}).unwrap();
     for (name, dv) in compare("demo drive (seed 2026)", &d.path().join("seq/image_2"), &drive.poses) {
-        if name.ends_with("+f32") {
-            assert!(dv < 1e-4, "{name}: {dv}");
-        }
+        assert!(dv < bar(&name), "{name}: {dv}");
     }
 }
 
@@ -91,8 +94,6 @@ fn the_kitti06_clip_with_each_implementation() {
     let clip = data.join("kitti06-clip");
     let gt = vo_io::poses::read_kitti(&clip.join("poses.txt")).unwrap().poses;
     for (name, dv) in compare("KITTI 06 clip", &clip.join("image_l"), &gt) {
-        if name.ends_with("+f32") {
-            assert!(dv < 1e-4, "{name}: {dv}");
-        }
+        assert!(dv < bar(&name), "{name}: {dv}");
     }
 }

@@ -8,6 +8,12 @@ with onnxruntime. Nothing here shares code with the Rust engine.
       6-vectors (STEPS x 6), LSTM state carried over the steps from zero.
   deepvo_onnx.py bench MODEL_DIR THREADS [REPS]
       Prints onnxruntime's CNN ms per frame pair and LSTM ms per step (median of REPS).
+  deepvo_onnx.py lstm-bench MODEL_DIR THREADS STEPS [REPS]
+      The LSTM alone (a model directory may hold only rnn.* and linear.*) over STEPS frames in
+      one call; prints ms per step (median of REPS).
+  deepvo_onnx.py seq-bench MODEL_DIR THREADS STEPS [REPS]
+      The whole network over a recorded sequence of STEPS pairs in one call (CNN batched over
+      the pairs, the LSTM as one sequence op); prints ms per pair (median of REPS).
 """
 import json
 import os
@@ -53,7 +59,8 @@ def build(model_dir, parts=("cnn", "lstm")):
     for n, k, s, p, cout in LAYERS:
         hh, ww = out_size(hh, k, s, p), out_size(ww, k, s, p)
     # Narrower models ("channels" in config.json) keep Table I's kernels, strides and names.
-    feat = t["conv6.0.weight"].shape[0] * hh * ww
+    # An LSTM alone (the LSTM bench writes no CNN) takes its input size from its weights.
+    feat = t["conv6.0.weight"].shape[0] * hh * ww if "cnn" in parts else t["rnn.weight_ih_l0"].shape[1]
     inputs = []
     if "cnn" in parts:
         inputs.append(helper.make_tensor_value_info("pairs", TensorProto.FLOAT, ["T", 6, h, w]))
@@ -152,9 +159,42 @@ def cmd_bench(model_dir, threads, reps=10):
     print(f"ort lstm step in {feat} hidden {cfg['hidden']} threads {threads}: median {ts[len(ts) // 2]:.2f} ms (min {ts[0]:.2f})")
 
 
+def cmd_lstm_bench(model_dir, threads, steps, reps=10):
+    lstm, cfg, feat = build(model_dir, parts=("lstm",))
+    s = session(lstm, threads)
+    f = np.random.default_rng(1).standard_normal((steps, feat)).astype(np.float32)
+    for _ in range(2):
+        s.run(None, {"features": f})
+    ts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        s.run(None, {"features": f})
+        ts.append((time.perf_counter() - t0) * 1e3 / steps)
+    ts.sort()
+    print(f"ort lstm in {feat} hidden {cfg['hidden']} steps {steps} threads {threads}: median {ts[len(ts) // 2]:.2f} ms per step (min {ts[0]:.2f})")
+
+
+def cmd_seq_bench(model_dir, threads, steps, reps=3):
+    model, cfg, feat = build(model_dir)
+    s = session(model, threads)
+    x = np.random.default_rng(0).standard_normal((steps, 6, cfg["height"], cfg["width"])).astype(np.float32)
+    s.run(None, {"pairs": x})
+    ts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        s.run(None, {"pairs": x})
+        ts.append((time.perf_counter() - t0) * 1e3 / steps)
+    ts.sort()
+    print(f"ort sequence of {steps} pairs {cfg['width']}x{cfg['height']} threads {threads}: median {ts[len(ts) // 2]:.2f} ms per pair (min {ts[0]:.2f})")
+
+
 if __name__ == "__main__":
     if sys.argv[1] == "run":
         cmd_run(sys.argv[2], sys.argv[3], int(sys.argv[4]), sys.argv[5], sys.argv[6], *(int(a) for a in sys.argv[7:]))
+    elif sys.argv[1] == "seq-bench":
+        cmd_seq_bench(sys.argv[2], *(int(a) for a in sys.argv[3:]))
+    elif sys.argv[1] == "lstm-bench":
+        cmd_lstm_bench(sys.argv[2], *(int(a) for a in sys.argv[3:]))
     elif sys.argv[1] == "bench":
         cmd_bench(sys.argv[2], int(sys.argv[3]), *(int(a) for a in sys.argv[4:]))
     else:

@@ -93,6 +93,10 @@ pub struct JournalEntry {
     pub errors: u64,
     /// The last frame posed so far (the next pair's first frame).
     pub context: Option<u64>,
+    /// Bytes of the event log once this frame's event is in it: a restart cuts what a killed
+    /// daemon wrote past it (the event of a frame the journal does not have, to be redone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub events_end: Option<u64>,
 }
 
 /// Where a (re)started stream continues.

@@ -8,6 +8,7 @@
 //! | a torn last line (kill -9 mid-write) | cut, then as below |
 //! | one pose more than the journal records | that pose dropped and redone |
 //! | poses but no journal, or fewer/more poses than it records | refused: the trajectory was changed outside the daemon |
+//! | events past the last journaled frame (kill -9 between a frame's event and its journal entry) | cut: that frame is redone, its event written once |
 //! | the event log deleted (rotated) | nothing: resume does not read it |
 //! | the copy of the last posed frame missing or unreadable | the next frame starts a new pair (zero motion for it) |
 //! | the LSTM state of the last posed frame missing or damaged | a zero state at the last written pose |
@@ -158,6 +159,7 @@ pub fn prepare(cam: &Camera, config: &ModelConfig) -> Result<Resumed> {
             cam.state.path.display()
         );
     }
+    cut_events(cam, &last)?;
     let mut point = ResumePoint {
         next_frame: last.frame + 1,
         after: Some(last.file.clone()),
@@ -190,6 +192,29 @@ pub fn prepare(cam: &Camera, config: &ModelConfig) -> Result<Resumed> {
         errors: last.errors,
         context: last.context,
     })
+}
+
+/// Cuts the event log back to the last journaled frame's event: a kill -9 between a frame's
+/// event and its journal entry leaves an event for a frame that is redone.
+fn cut_events(cam: &Camera, last: &JournalEntry) -> Result<()> {
+    let Some(end) = last.events_end else {
+        return Ok(());
+    };
+    let len = match std::fs::metadata(&cam.events) {
+        Ok(m) => m.len(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", cam.events.display())),
+    };
+    if len > end {
+        tracing::warn!(
+            "{}: removing {} bytes of events after frame {} (its successor is redone)",
+            cam.events.display(),
+            len - end,
+            last.frame
+        );
+        truncate(&cam.events, end)?;
+    }
+    Ok(())
 }
 
 /// Degrades the resume point where the saved context or LSTM state cannot be used.

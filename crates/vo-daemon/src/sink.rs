@@ -1,5 +1,7 @@
-//! The sink of one camera: each pose row appended and fsynced, then its journal entry
-//! (fsynced), then its event line; errors get a journal entry and an event line.
+//! The sink of one camera: each pose row appended and fsynced, then its event line, then its
+//! journal entry (fsynced, with the event log's length): whatever a kill -9 interrupts, a
+//! restart finds each frame's row and event exactly once or redoes the frame. Errors get an
+//! event line and a journal entry.
 
 use crate::camera::Camera;
 use crate::contract::{FrameHeader, PoseMsg, Stage, now_ns};
@@ -48,6 +50,8 @@ pub struct CameraSink {
     pub cam: Camera,
     traj: File,
     events: File,
+    /// Bytes in the event log.
+    events_len: u64,
     journal: File,
     journal_entries: u64,
     pub poses: u64,
@@ -73,9 +77,11 @@ impl CameraSink {
         if cam.format == PoseFormat::Tum && traj.metadata()?.len() == 0 {
             with_file(&cam.out, writeln!(traj, "# timestamp tx ty tz qx qy qz qw"))?;
         }
+        let events = open(&cam.events)?;
         Ok(Self {
             traj,
-            events: open(&cam.events)?,
+            events_len: events.metadata()?.len(),
+            events,
             journal: open(&cam.state.journal())?,
             journal_entries: 1,
             poses: resumed.poses,
@@ -96,6 +102,7 @@ impl CameraSink {
             poses: self.poses,
             errors: self.errors,
             context: self.context,
+            events_end: Some(self.events_len),
         };
         let path = self.cam.state.journal();
         with_file(&path, writeln!(self.journal, "{}", serde_json::to_string(&e)?))?;
@@ -110,13 +117,13 @@ impl CameraSink {
     }
 
     fn event(&mut self, rec: &EventRecord) -> Result<()> {
-        with_file(
-            &self.cam.events,
-            writeln!(self.events, "{}", serde_json::to_string(rec)?),
-        )
+        let line = serde_json::to_string(rec)? + "\n";
+        with_file(&self.cam.events, self.events.write_all(line.as_bytes()))?;
+        self.events_len += line.len() as u64;
+        Ok(())
     }
 
-    /// Writes one pose; returns its event.
+    /// Writes one pose: its row (fsynced), its event, its journal entry.
     pub fn pose(&mut self, hdr: &FrameHeader, msg: &PoseMsg) -> Result<()> {
         let pose = Se3::from_kitti_row(&msg.absolute);
         let row = match self.cam.format {
@@ -126,13 +133,6 @@ impl CameraSink {
         with_file(&self.cam.out, writeln!(self.traj, "{row}"))?;
         with_file(&self.cam.out, self.traj.sync_data())?;
         self.poses += 1;
-        let previous = self.context.replace(hdr.frame);
-        self.journal(hdr, true)?;
-        // Only the newest context is ever needed again.
-        if let Some(p) = previous.filter(|p| *p != hdr.frame) {
-            let _ = std::fs::remove_file(self.cam.state.frame_copy(p));
-            let _ = std::fs::remove_file(self.cam.state.lstm_snapshot(p));
-        }
         let written = now_ns();
         let ms = |s: Stage| hdr.stage_ns[s.index()] as f64 * 1e-6;
         let p = PoseEvent {
@@ -156,7 +156,15 @@ impl CameraSink {
             frame: hdr.frame,
             file: hdr.name(),
             what: Event::Pose(p),
-        })
+        })?;
+        let previous = self.context.replace(hdr.frame);
+        self.journal(hdr, true)?;
+        // Only the newest context is ever needed again.
+        if let Some(p) = previous.filter(|p| *p != hdr.frame) {
+            let _ = std::fs::remove_file(self.cam.state.frame_copy(p));
+            let _ = std::fs::remove_file(self.cam.state.lstm_snapshot(p));
+        }
+        Ok(())
     }
 
     /// Records a file that could not be used.
@@ -169,13 +177,13 @@ impl CameraSink {
             hdr.error()
         );
         self.errors += 1;
-        self.journal(hdr, false)?;
         self.event(&EventRecord {
             camera: self.cam.name.clone(),
             frame: hdr.frame,
             file: hdr.name(),
             what: Event::Error { error: hdr.error() },
-        })
+        })?;
+        self.journal(hdr, false)
     }
 
     pub fn sync(&mut self) -> Result<()> {

@@ -106,20 +106,30 @@ fn swap_cnn_then_lstm_to_external_stages_changes_no_digit() {
     );
 }
 
-/// A swap that changes the arithmetic: the CNN from `reference` to `fast` at about frame 60.
+/// The implementation a stage ran on each frame, from the event log.
+fn implementations(out: &Path, stage: &str) -> Vec<String> {
+    let pick = |p: &vo_daemon::records::PoseEvent| match stage {
+        "cnn" => p.cnn_impl.clone(),
+        _ => p.lstm_impl.clone(),
+    };
+    common::events(out).iter().map(|e| pick(e.pose().unwrap())).collect()
+}
+
+/// A swap between built-in implementations that changes the arithmetic, at about frame 60.
 /// Every frame is written once; the event log says which implementation computed each frame
-/// (reference up to the swap, fast after it); and the trajectory equals, byte for byte, an
-/// in-process stream that switches its CNN at the same frame (so the frames after the swap
-/// are exactly what `fast` computes from that point of the stream).
-#[test]
-fn swap_from_reference_to_fast_changes_the_arithmetic_at_a_frame_boundary() {
+/// (`from` up to the swap, `to` after it); the trajectory equals, byte for byte, an in-process
+/// stream that switches at the same frame (so the frames after the swap are exactly what `to`
+/// computes from that point of the stream, the LSTM state handed over); and it differs from
+/// `from` alone.
+fn swap_builtin_mid_stream(stage: &str, from: &str, to: &str) {
     let d = tempfile::tempdir().unwrap();
     let m = common::model(d.path(), 64, 128, 16, 9);
     let cam = d.path().join("cam");
     let n = 160;
     common::write_frames(&common::drive(192, 64, n, 62), &cam);
     let out = d.path().join("traj.txt");
-    let child = common::daemon(&cam, &m, &out, 3.0, &["--cnn-impl", "reference"])
+    let flag = format!("--{stage}-impl");
+    let child = common::daemon(&cam, &m, &out, 3.0, &[flag.as_str(), from])
         .spawn()
         .unwrap();
     let start = Instant::now();
@@ -127,54 +137,72 @@ fn swap_from_reference_to_fast_changes_the_arithmetic_at_a_frame_boundary() {
         assert!(start.elapsed() < Duration::from_secs(120), "no progress");
         std::thread::sleep(Duration::from_millis(5));
     }
-    let o = swap(&out, "cnn", Path::new("fast"));
+    let o = swap(&out, stage, Path::new(to));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let o = common::finish(child, Duration::from_secs(240));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let ev = common::events(&out);
-    assert_eq!(
-        ev.iter().map(|e| e.frame).collect::<Vec<_>>(),
-        (0..n as u64).collect::<Vec<_>>()
-    );
-    let imps: Vec<String> = ev.iter().map(|e| e.pose().unwrap().cnn_impl.clone()).collect();
+    let frames: Vec<u64> = common::events(&out).iter().map(|e| e.frame).collect();
+    assert_eq!(frames, (0..n as u64).collect::<Vec<_>>());
+    let imps = implementations(&out, stage);
     let at = imps
         .iter()
-        .position(|i| i == "fast")
-        .expect("frames after the swap ran fast");
+        .position(|i| i == to)
+        .expect("frames after the swap ran the new one");
     assert!(
-        at >= 60 && imps[..at].iter().all(|i| i == "reference") && imps[at..].iter().all(|i| i == "fast"),
+        at >= 60 && imps[..at].iter().all(|i| i == from) && imps[at..].iter().all(|i| i == to),
         "{imps:?}"
     );
-    // The same stream in one process, the CNN switched at frame `at`.
-    let model = vo_engine::DeepVo::load(&m).unwrap();
-    let mut dec = model.decoder().unwrap();
-    let mut stream = vo_engine::Stream::new(
-        vo_engine::CnnImpl::Reference.build(model.encoder.clone()),
-        &model.lstm,
-        2,
-    );
-    let mut frame = vec![0.0; model.config.frame_size().unwrap().frame_len()];
-    let mut want = String::new();
-    for (k, p) in vo_io::dataset::list_images(&cam).unwrap().iter().enumerate() {
-        if k == at {
-            stream.set_cnn(vo_engine::CnnImpl::Fast.build(model.encoder.clone()));
-        }
-        dec.decode_file(p, &mut frame).unwrap();
-        want += &(vo_io::poses::format_kitti_row(&stream.push(&frame).unwrap().pose) + "\n");
-    }
+    let want = in_process(&m, &cam, stage, (from, to), at);
     assert_eq!(std::fs::read_to_string(&out).unwrap(), want);
-    // And the swap made a difference: the reference alone writes other digits after it.
-    let reference =
-        vo_engine::offline::infer_folder(&m, &cam, 2, vo_engine::CnnImpl::Reference, Default::default()).unwrap();
-    let (a, b) = (reference.kitti_text(), want.clone());
+    // And the swap made a difference: `from` alone writes other digits after it.
+    let alone = in_process(&m, &cam, stage, (from, from), at);
     assert_eq!(
-        a.lines().take(at).collect::<Vec<_>>(),
-        b.lines().take(at).collect::<Vec<_>>()
+        alone.lines().take(at).collect::<Vec<_>>(),
+        want.lines().take(at).collect::<Vec<_>>()
     );
-    assert_ne!(a, b, "fast and reference differ in the last digits");
+    assert_ne!(alone, want, "{from} and {to} differ in the last digits");
     println!(
-        "swapped at frame {at}: {} frames by reference, {} by fast, trajectory exact",
-        at,
+        "{stage} swapped at frame {at}: {at} frames by {from}, {} by {to}, trajectory exact",
         n - at
     );
+}
+
+/// KITTI rows of an in-process stream whose `stage` runs `imps.0` up to frame `at`, then `imps.1`.
+fn in_process(m: &Path, cam: &Path, stage: &str, imps: (&str, &str), at: usize) -> String {
+    use vo_engine::{CnnImpl, LstmImpl};
+    let model = vo_engine::DeepVo::load(m).unwrap();
+    let mut dec = model.decoder().unwrap();
+    let (mut cnn, mut lstm) = (CnnImpl::default(), LstmImpl::default());
+    let set = |name: &str, cnn: &mut CnnImpl, lstm: &mut LstmImpl| match stage {
+        "cnn" => *cnn = name.parse().unwrap(),
+        _ => *lstm = name.parse().unwrap(),
+    };
+    set(imps.0, &mut cnn, &mut lstm);
+    let mut stream = vo_engine::Stream::new(
+        cnn.build(model.encoder.clone()),
+        lstm.build(model.lstm.clone()).unwrap(),
+        2,
+    );
+    set(imps.1, &mut cnn, &mut lstm);
+    let mut frame = vec![0.0; model.config.frame_size().unwrap().frame_len()];
+    let mut rows = String::new();
+    for (k, p) in vo_io::dataset::list_images(cam).unwrap().iter().enumerate() {
+        if k == at {
+            stream.set_cnn(cnn.build(model.encoder.clone()));
+            stream.set_lstm(lstm.build(model.lstm.clone()).unwrap());
+        }
+        dec.decode_file(p, &mut frame).unwrap();
+        rows += &(vo_io::poses::format_kitti_row(&stream.push(&frame).unwrap().pose) + "\n");
+    }
+    rows
+}
+
+#[test]
+fn swap_from_reference_to_fast_cnn_changes_the_arithmetic_at_a_frame_boundary() {
+    swap_builtin_mid_stream("cnn", "reference", "fast");
+}
+
+#[test]
+fn swap_from_f32_to_f16_lstm_hands_the_state_over() {
+    swap_builtin_mid_stream("lstm", "f32", "f16");
 }

@@ -17,6 +17,8 @@ pub enum Error {
         name: String,
         known: String,
     },
+    #[error("{0}")]
+    Thread(String),
     #[error("frame {frame}: {found} floats, {expected} expected")]
     FrameLen { frame: u64, expected: usize, found: usize },
 }

@@ -4,7 +4,7 @@
 
 use crate::{Error, Result};
 use vo_cnn::{Encoder, FastEncoder, PairEncoder, ReferenceEncoder};
-use vo_lstm::PoseLstm;
+use vo_lstm::{PoseLstm, PoseRegressor, f16};
 
 /// Names and their one parser, shared by every command line that takes them.
 macro_rules! named {
@@ -52,7 +52,8 @@ named!(CnnImpl, "CNN", {
 });
 
 named!(LstmImpl, "LSTM", {
-    F32 => "f32", "f32 weights, AVX2/FMA matrix-vector kernel";
+    F32 => "f32", "f32 weights as trained, AVX2/FMA matrix-vector kernel";
+    F16 => "f16", "weights stored as f16 and widened in registers (F16C), f32 sums and state: half the bytes per step";
 });
 
 // Written out: the default is a decision (the fastest implementation that meets the
@@ -84,10 +85,12 @@ impl CnnImpl {
 }
 
 impl LstmImpl {
-    /// The LSTM of this implementation, built from the loaded f32 weights.
-    pub fn build(self, lstm: PoseLstm) -> PoseLstm {
-        match self {
-            LstmImpl::F32 => lstm,
-        }
+    /// The LSTM of this implementation, built from the loaded f32 weights; `f16` refuses a
+    /// weight beyond its range by tensor name.
+    pub fn build(self, lstm: PoseLstm) -> Result<Box<dyn PoseRegressor>> {
+        Ok(match self {
+            LstmImpl::F32 => Box::new(lstm),
+            LstmImpl::F16 => Box::new(lstm.to_weights::<f16>()?),
+        })
     }
 }

@@ -6,7 +6,7 @@ use crate::{Error, Result};
 use vo_cnn::PairEncoder;
 use vo_io::Se3;
 use vo_io::geometry::PoseVector;
-use vo_lstm::{LstmState, PoseLstm};
+use vo_lstm::{LstmState, PoseRegressor};
 
 /// The last good frame and the stacked pair buffer.
 pub struct Pairing {
@@ -81,9 +81,9 @@ pub struct Step {
 }
 
 /// The whole network over a stream of frames, in one process.
-pub struct Stream<'m> {
+pub struct Stream {
     cnn: Box<dyn PairEncoder>,
-    lstm: &'m PoseLstm,
+    lstm: Box<dyn PoseRegressor>,
     threads: usize,
     pairing: Pairing,
     feature: Vec<f32>,
@@ -92,8 +92,8 @@ pub struct Stream<'m> {
     pub pose: Se3,
 }
 
-impl<'m> Stream<'m> {
-    pub fn new(cnn: Box<dyn PairEncoder>, lstm: &'m PoseLstm, threads: usize) -> Self {
+impl Stream {
+    pub fn new(cnn: Box<dyn PairEncoder>, lstm: Box<dyn PoseRegressor>, threads: usize) -> Self {
         Self {
             pairing: Pairing::new(cnn.input_len() / 2),
             feature: vec![0.0; cnn.feature_len()],
@@ -129,6 +129,12 @@ impl<'m> Stream<'m> {
     pub fn set_cnn(&mut self, cnn: Box<dyn PairEncoder>) {
         assert_eq!(cnn.input_len(), self.cnn.input_len(), "the same model");
         self.cnn = cnn;
+    }
+
+    /// Computes the next steps with another LSTM implementation; the state is handed over.
+    pub fn set_lstm(&mut self, lstm: Box<dyn PoseRegressor>) {
+        assert_eq!(lstm.input_len(), self.lstm.input_len(), "the same model");
+        self.lstm = lstm;
     }
 
     /// The conv6 feature of the last pair.

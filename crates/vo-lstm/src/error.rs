@@ -10,6 +10,12 @@ pub enum Error {
         expected: usize,
         found: usize,
     },
+    #[error("{tensor}: a weight of magnitude {value} does not fit {format}")]
+    Range {
+        tensor: String,
+        format: &'static str,
+        value: f32,
+    },
     #[error("LSTM state does not fit this model: {0}")]
     State(String),
 }

@@ -3,13 +3,21 @@
 //!
 //! - [`PoseLstm::step`]: one feature in, one 6-vector out, state in an explicit, serialisable
 //!   [`LstmState`] so a stage can persist it or hand it to its successor.
-//! - [`PoseLstm::seq`]: T steps whose input projection is one matrix product.
+//! - [`PoseLstm::seq`]: T steps whose input projection is one pass over the weights.
+//! - [`PoseLstm::to_weights`]: the same network with f16 matrices ([`Weight`]); a stage holds
+//!   either as a [`PoseRegressor`].
 //!
 //! Tensors in, tensors out; weights from a [`vo_io::tensors::TensorMap`] with PyTorch names.
 
+mod dot;
 mod error;
 mod lstm;
 mod matvec;
+mod regressor;
+mod weights;
 
 pub use error::{Error, Result};
+pub use half::f16;
 pub use lstm::{LstmLayer, LstmState, PoseLstm};
+pub use regressor::PoseRegressor;
+pub use weights::Weight;

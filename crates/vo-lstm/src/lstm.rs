@@ -1,19 +1,22 @@
 //! Stacked LSTM + Linear head, PyTorch semantics.
 
 use crate::matvec::{matvec, matvecs};
+use crate::weights::Weight;
 use crate::{Error, Result};
 use vo_io::rng::SplitMix64;
 use vo_io::tensors::{Tensor, TensorMap};
 
-/// One LSTM layer: `gates = W_ih x + b_ih + W_hh h + b_hh`, gates ordered i, f, g, o.
+/// One LSTM layer: `gates = W_ih x + b_ih + W_hh h + b_hh`, gates ordered i, f, g, o. The
+/// matrices are stored as `W` (f32 as trained, or f16: half the bytes a step reads); the
+/// biases, the state and all arithmetic stay f32.
 #[derive(Clone, Debug)]
-pub struct LstmLayer {
+pub struct LstmLayer<W = f32> {
     pub input: usize,
     pub hidden: usize,
     /// `4H x input`, row-major.
-    pub w_ih: Vec<f32>,
+    pub w_ih: Vec<W>,
     /// `4H x H`, row-major.
-    pub w_hh: Vec<f32>,
+    pub w_hh: Vec<W>,
     pub b_ih: Vec<f32>,
     pub b_hh: Vec<f32>,
 }
@@ -48,12 +51,25 @@ mod f32_bits {
     }
 }
 
-/// The pose regressor: stacked LSTM layers and `linear` (6 x H).
+/// The pose regressor: stacked LSTM layers and `linear` (6 x H, f32 whatever `W` is: it is
+/// 0.02 % of the weights).
 #[derive(Clone, Debug)]
-pub struct PoseLstm {
-    pub layers: Vec<LstmLayer>,
+pub struct PoseLstm<W = f32> {
+    pub layers: Vec<LstmLayer<W>>,
     pub linear_w: Vec<f32>,
     pub linear_b: Vec<f32>,
+}
+
+/// A single feature of the wrong length, named as such (not as a sequence).
+pub(crate) fn check_input(found: usize, expected: usize) -> Result<()> {
+    if found == expected {
+        return Ok(());
+    }
+    Err(Error::BufferLen {
+        what: "LSTM input",
+        expected,
+        found,
+    })
 }
 
 #[inline]
@@ -61,7 +77,7 @@ fn sigmoid(x: f32) -> f32 {
     1.0 / (1.0 + (-x).exp())
 }
 
-impl LstmLayer {
+impl<W: Weight> LstmLayer<W> {
     /// Combines precomputed `W_ih x` with the recurrent term and advances `h`, `c`.
     fn cell(&self, wx: &[f32], h: &mut [f32], c: &mut [f32], gates: &mut [f32], threads: usize) {
         let hs = self.hidden;
@@ -126,6 +142,52 @@ impl PoseLstm {
         tensors.insert("linear.bias", Tensor::new(vec![6], uni(6)));
     }
 
+    /// The same network with its matrices stored as `V`; a weight `V` cannot hold is an error
+    /// naming its tensor.
+    pub fn to_weights<V: Weight>(&self) -> Result<PoseLstm<V>> {
+        let conv = |w: &[f32], name: String| -> Result<Vec<V>> {
+            w.iter()
+                .map(|&x| V::from_f32(x))
+                .collect::<Option<Vec<V>>>()
+                .ok_or_else(|| {
+                    let worst = w.iter().fold(0.0f32, |m, x| m.max(x.abs()));
+                    Error::Range {
+                        tensor: name,
+                        format: V::NAME,
+                        value: worst,
+                    }
+                })
+        };
+        let layers = self
+            .layers
+            .iter()
+            .enumerate()
+            .map(|(l, layer)| {
+                Ok(LstmLayer {
+                    input: layer.input,
+                    hidden: layer.hidden,
+                    w_ih: conv(&layer.w_ih, format!("rnn.weight_ih_l{l}"))?,
+                    w_hh: conv(&layer.w_hh, format!("rnn.weight_hh_l{l}"))?,
+                    b_ih: layer.b_ih.clone(),
+                    b_hh: layer.b_hh.clone(),
+                })
+            })
+            .collect::<Result<_>>()?;
+        Ok(PoseLstm {
+            layers,
+            linear_w: self.linear_w.clone(),
+            linear_b: self.linear_b.clone(),
+        })
+    }
+}
+
+impl<W: Weight> PoseLstm<W> {
+    /// Bytes of the stored matrices: what one step reads.
+    pub fn weight_bytes(&self) -> usize {
+        let n: usize = self.layers.iter().map(|l| l.w_ih.len() + l.w_hh.len()).sum();
+        n * std::mem::size_of::<W>()
+    }
+
     pub fn input_len(&self) -> usize {
         self.layers[0].input
     }
@@ -173,13 +235,7 @@ impl PoseLstm {
 
     /// One step of the stream: feature (conv6 flattened) → 6-vector; `state` advances.
     pub fn step(&self, feature: &[f32], state: &mut LstmState, threads: usize) -> Result<[f32; 6]> {
-        if feature.len() != self.input_len() {
-            return Err(Error::BufferLen {
-                what: "LSTM input",
-                expected: self.input_len(),
-                found: feature.len(),
-            });
-        }
+        check_input(feature.len(), self.input_len())?;
         let mut y = [0.0f32; 6];
         self.seq_each(feature, 1, state, threads, |_, _, v| y = v)?;
         Ok(y)
@@ -346,5 +402,45 @@ mod tests {
             c: vec![vec![0.0; 3]],
         };
         assert!(m.check_state(&bad).is_err());
+    }
+
+    #[test]
+    fn f16_weights_batch_alike_and_stay_near_f32() {
+        let m = model(300, 24, 2, 6);
+        let h = m.to_weights::<half::f16>().unwrap();
+        assert_eq!(h.weight_bytes() * 2, m.weight_bytes());
+        let mut rng = SplitMix64::new(2);
+        let t = 9;
+        let xs: Vec<f32> = (0..t * 300).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+        let (mut a, mut b, mut c) = (h.zero_state(), h.zero_state(), m.zero_state());
+        let steps: Vec<[f32; 6]> = (0..t)
+            .map(|k| h.step(&xs[k * 300..(k + 1) * 300], &mut a, 1).unwrap())
+            .collect();
+        assert_eq!(
+            steps,
+            h.seq(&xs, t, &mut b, 2).unwrap(),
+            "f16: a batch equals its steps"
+        );
+        assert_eq!(a, b);
+        let full = m.seq(&xs, t, &mut c, 1).unwrap();
+        let worst = steps
+            .iter()
+            .flatten()
+            .zip(full.iter().flatten())
+            .fold(0.0f32, |w, (p, q)| w.max((p - q).abs()));
+        // f16 keeps 11 bits: a weight moves by ≤ 2^-12 of itself.
+        assert!(worst > 0.0 && worst < 1e-3, "f16 vs f32: {worst}");
+        let dynamic: &dyn crate::PoseRegressor = &h;
+        let mut d = h.zero_state();
+        assert_eq!(dynamic.seq(&xs, t, &mut d, 1).unwrap(), steps);
+        assert_eq!(dynamic.format(), "f16");
+    }
+
+    #[test]
+    fn a_weight_beyond_f16_is_refused_by_name() {
+        let mut m = model(4, 3, 2, 1);
+        m.layers[1].w_hh[5] = 1e6;
+        let e = m.to_weights::<half::f16>().unwrap_err().to_string();
+        assert!(e.contains("rnn.weight_hh_l1") && e.contains("f16"), "{e}");
     }
 }

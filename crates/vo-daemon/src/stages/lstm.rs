@@ -7,7 +7,7 @@
 //! `--max-batch` features are collected and computed together: the first layer's weights,
 //! nearly all of the model, are then read once per batch instead of once per frame, which
 //! leaves more of the cores to the CNN when the pipeline runs behind the camera. The numbers
-//! are the same bit for bit ([`vo_lstm::PoseLstm::seq_each`]); a frame with nothing behind it
+//! are the same bit for bit ([`vo_lstm::PoseRegressor::seq_each`]); a frame with nothing behind it
 //! is answered at once.
 
 use super::decode::read_resume;
@@ -19,7 +19,7 @@ use crate::stage_cli::LstmArgs;
 use anyhow::{Context, Result, anyhow, bail};
 use std::time::{Duration, Instant};
 use vo_io::Se3;
-use vo_lstm::{LstmState, PoseLstm};
+use vo_lstm::{LstmState, PoseRegressor};
 
 /// Longest wait for the rest of an announced batch before answering the frames held.
 const BATCH_WAIT: Duration = Duration::from_secs(2);
@@ -34,7 +34,7 @@ struct Track {
 impl Track {
     /// Continues where `resume.json` says: the state saved after the context frame, or a zero
     /// state at the pose the daemon recovered when that state was damaged.
-    fn open(lstm: &PoseLstm, dir: StateDir) -> Result<Self> {
+    fn open(lstm: &dyn PoseRegressor, dir: StateDir) -> Result<Self> {
         let r = read_resume(&dir)?;
         std::fs::create_dir_all(dir.lstm()).with_context(|| format!("cannot create {}", dir.lstm().display()))?;
         let mut t = Track {
@@ -69,7 +69,7 @@ struct Batch {
 }
 
 struct Lstm<'a> {
-    lstm: &'a PoseLstm,
+    lstm: &'a dyn PoseRegressor,
     name: &'static str,
     threads: usize,
     out: Output<PoseMsg>,
@@ -79,17 +79,17 @@ struct Lstm<'a> {
 pub fn run(node: &Node, names: &Names, args: &LstmArgs) -> Result<()> {
     let imp = args.implementation.unwrap_or_default();
     let (_, lstm) = vo_engine::load_lstm(&args.model)?;
-    let lstm = imp.build(lstm);
+    let lstm = imp.build(lstm)?;
     let tracks = args
         .state_dirs
         .iter()
-        .map(|d| Track::open(&lstm, StateDir { path: d.clone() }))
+        .map(|d| Track::open(lstm.as_ref(), StateDir { path: d.clone() }))
         .collect::<Result<Vec<_>>>()?;
     let mut input = Input::<f32>::open(node, names, Link::Features)?;
     let out = Output::<PoseMsg>::open(node, names, Link::Poses, 1)?;
     out.wait_ready(node, CONNECT_TIMEOUT)?;
     let mut s = Lstm {
-        lstm: &lstm,
+        lstm: lstm.as_ref(),
         name: imp.name(),
         threads: args.threads,
         out,
@@ -164,7 +164,7 @@ impl Lstm<'_> {
         let mut steps = Vec::with_capacity(k);
         let track = &mut self.tracks[batch.camera as usize];
         self.lstm
-            .seq_each(&batch.features, k, &mut track.state, self.threads, |_, st, v| {
+            .seq_each(&batch.features, k, &mut track.state, self.threads, &mut |_, st, v| {
                 steps.push((st.clone(), v))
             })?;
         let per_frame = t0.elapsed().as_nanos() as u64 / k as u64;

@@ -82,12 +82,13 @@ fn run(args: Args) -> Result<()> {
     }
     let secs = start.elapsed().as_secs_f64();
     tracing::info!(
-        "{} frames in {secs:.1} s ({:.2} frames/s, {} threads, cnn {}, lstm {}) -> {}",
+        "{} frames in {secs:.1} s ({:.2} frames/s, {} threads, cnn {}, lstm {}; {}) -> {}",
         images.len(),
         images.len() as f64 / secs,
         args.threads,
         args.cnn_impl,
         args.lstm_impl,
+        out.profile.per_pair(),
         args.out.display()
     );
     Ok(())
