@@ -14,7 +14,7 @@ bench=$(ls -t target/release/deps/engine-* | grep -v '\.d$' | head -1)
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 grep -m1 "model name" /proc/cpuinfo
-grep -m1 -o -w -E "avx512f|avx2" /proc/cpuinfo | head -1 | sed 's/^/widest SIMD: /'
+if grep -q -w avx512f /proc/cpuinfo; then echo "widest SIMD: avx512f"; elif grep -q -w avx2 /proc/cpuinfo; then echo "widest SIMD: avx2"; fi
 for size in $sizes; do
   w=${size%x*}; h=${size#*x}
   dir="$work/m$size"

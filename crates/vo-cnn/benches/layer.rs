@@ -4,6 +4,7 @@
 use std::time::Instant;
 use vo_cnn::conv::{Activation, Conv2d, ConvScratch};
 use vo_cnn::fast::direct::{DirectConv, DirectScratch};
+use vo_cnn::fast::phased::{PhasedConv, PhasedScratch};
 use vo_cnn::fast::winograd::{WinogradConv, WinogradScratch};
 use vo_cnn::kernels::Isa;
 use vo_io::rng::SplitMix64;
@@ -23,7 +24,7 @@ fn main() {
     let shapes = vo_cnn::layer_shapes(h, w);
     let (mut ih, mut iw, mut cin) = (h, w, 6);
     println!(
-        "{w}x{h}, {threads} thread(s), {}: layer  reference  direct  winograd (ms)",
+        "{w}x{h}, {threads} thread(s), {}: layer  reference  direct  winograd  phased (ms)",
         isa.name()
     );
     for (spec, &(cout, oh, ow)) in vo_cnn::TABLE_I.iter().zip(&shapes) {
@@ -42,12 +43,14 @@ fn main() {
         let mut out = vec![0.0; cout * oh * ow];
         let d = DirectConv::new(&c);
         let wg = WinogradConv::new(&c);
-        let (mut cs, mut ds, mut ws) = (
+        let ph = PhasedConv::new(&c, isa);
+        let (mut cs, mut ds, mut ws, mut ps) = (
             ConvScratch::default(),
             DirectScratch::default(),
             WinogradScratch::default(),
+            PhasedScratch::default(),
         );
-        let mut t = [Vec::new(), Vec::new(), Vec::new()];
+        let mut t = [Vec::new(), Vec::new(), Vec::new(), Vec::new()];
         for _ in 0..30 {
             let t0 = Instant::now();
             c.forward(&x, ih, iw, &mut out, &mut cs, threads);
@@ -60,6 +63,11 @@ fn main() {
                 wg.forward(isa, &x, ih, iw, &mut out, &mut ws, threads);
                 t[2].push(t0.elapsed().as_secs_f64() * 1e3);
             }
+            if let Some(ph) = &ph {
+                let t0 = Instant::now();
+                ph.forward(isa, &x, ih, iw, &mut out, &mut ps, threads);
+                t[3].push(t0.elapsed().as_secs_f64() * 1e3);
+            }
         }
         let show = |v: &Vec<f64>| -> String {
             if v.is_empty() {
@@ -69,11 +77,12 @@ fn main() {
             format!("{:.2} (min {min:.2})", median(v.clone()))
         };
         println!(
-            "  {:>8} {:>18} {:>18} {:>18}",
+            "  {:>8} {:>18} {:>18} {:>18} {:>18}",
             spec.name,
             show(&t[0]),
             show(&t[1]),
-            show(&t[2])
+            show(&t[2]),
+            show(&t[3])
         );
         (ih, iw, cin) = (oh, ow, cout);
     }

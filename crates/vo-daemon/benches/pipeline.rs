@@ -3,7 +3,8 @@
 //! end-to-end frames/s against the slowest stage alone; then a live feed (a file renamed into
 //! the camera folder every 100 ms) and the latency from each file appearing to its pose row.
 //! `cargo build --release -p vo-daemon && cargo bench -p vo-daemon --bench pipeline --
-//! [WIDTH HEIGHT HIDDEN FRAMES THREADS]` (default 608 184 1000 100 2).
+//! [WIDTH HEIGHT HIDDEN FRAMES THREADS]` (default 608 184 1000 100 2); `VO_BENCH_LSTM=f16` for
+//! one LSTM implementation, `VO_BENCH_DAEMON_ARGS` for more `vo-daemon run` flags.
 
 mod common;
 
@@ -232,7 +233,14 @@ fn main() {
             1e3 / pct(t, 0.5)
         );
     }
-    for imp in LstmImpl::ALL {
+    // `VO_BENCH_LSTM=f16` runs the pipeline with that implementation only.
+    let only = std::env::var("VO_BENCH_LSTM").ok();
+    let impls: Vec<LstmImpl> = LstmImpl::ALL
+        .iter()
+        .copied()
+        .filter(|i| only.as_deref().is_none_or(|o| o == i.name()))
+        .collect();
+    for imp in &impls {
         // The slowest of decode, the CNN and this LSTM.
         let slowest = alone
             .iter()
@@ -241,7 +249,7 @@ fn main() {
             .fold(0.0, f64::max);
         backlog(&cam, &mdir, d.path(), n, threads, *imp, slowest);
     }
-    for imp in LstmImpl::ALL {
+    for imp in &impls {
         live(&cam, &mdir, d.path(), n, threads, *imp, 10.0);
     }
 }

@@ -30,7 +30,9 @@ pub struct RunOptions {
     pub model: PathBuf,
     /// Decode ends the stream once no file was complete or being written for this long.
     pub exit_after_idle: Option<Duration>,
-    pub threads: usize,
+    /// Compute threads of the CNN and of the LSTM stage.
+    pub cnn_threads: usize,
+    pub lstm_threads: usize,
     pub settle_ms: u64,
     pub retry_ms: u64,
     /// Most frames the LSTM stage computes in one batch (see `contract::MAX_BATCH`).
@@ -230,7 +232,7 @@ impl Supervisor<'_> {
                 exe(Stage::Lstm),
                 line(StageArgs::Lstm(LstmArgs {
                     model: o.model.clone(),
-                    threads: o.threads,
+                    threads: o.lstm_threads,
                     implementation: self.impls.lstm.builtin().copied(),
                     state_dirs: states.clone(),
                     max_batch: o.max_batch,
@@ -241,7 +243,7 @@ impl Supervisor<'_> {
                 exe(Stage::Cnn),
                 line(StageArgs::Cnn(CnnArgs {
                     model: o.model.clone(),
-                    threads: o.threads,
+                    threads: o.cnn_threads,
                     implementation: self.impls.cnn.builtin().copied(),
                 })),
             ),

@@ -6,24 +6,31 @@
 
 pub mod cook_toom;
 pub mod direct;
+pub mod phased;
 pub mod winograd;
 
 use crate::kernels::Isa;
 use crate::{Encoder, PairEncoder, Result};
 use direct::{DirectConv, DirectScratch};
+use phased::{PhasedConv, PhasedScratch};
 use winograd::{WinogradConv, WinogradScratch};
 
 /// How one layer is computed.
 enum Layer {
     Direct(DirectConv),
+    Phased(PhasedConv),
     Winograd(WinogradConv),
 }
 
 impl Layer {
-    /// Winograd where the layer's shape takes it, else packed GEMMs.
-    fn of(c: &crate::Conv2d) -> Self {
-        match WinogradConv::new(c) {
-            Some(w) => Layer::Winograd(w),
+    /// Winograd where the layer's shape takes it, the phased direct kernel for a stride-2
+    /// layer with few input channels, else packed GEMMs.
+    fn of(c: &crate::Conv2d, isa: Isa) -> Self {
+        if let Some(w) = WinogradConv::new(c) {
+            return Layer::Winograd(w);
+        }
+        match PhasedConv::new(c, isa) {
+            Some(p) => Layer::Phased(p),
             None => Layer::Direct(DirectConv::new(c)),
         }
     }
@@ -31,6 +38,7 @@ impl Layer {
     fn cout(&self) -> usize {
         match self {
             Layer::Direct(d) => d.cout(),
+            Layer::Phased(p) => p.cout(),
             Layer::Winograd(w) => w.cout(),
         }
     }
@@ -38,6 +46,7 @@ impl Layer {
     pub fn kind(&self) -> &'static str {
         match self {
             Layer::Direct(_) => "packed GEMM",
+            Layer::Phased(_) => "direct on stride phases",
             Layer::Winograd(_) => "Winograd F(4x4,3x3)",
         }
     }
@@ -53,6 +62,7 @@ pub struct FastEncoder {
     a: Vec<f32>,
     b: Vec<f32>,
     direct: DirectScratch,
+    phased: PhasedScratch,
     winograd: WinogradScratch,
 }
 
@@ -62,7 +72,8 @@ impl FastEncoder {
     /// Builds the fast layers from the reference encoder's (folded) weights.
     pub fn new(enc: &Encoder) -> Self {
         let shapes = enc.shapes();
-        let layers: Vec<Layer> = enc.layers.iter().map(Layer::of).collect();
+        let isa = Isa::detected();
+        let layers: Vec<Layer> = enc.layers.iter().map(|c| Layer::of(c, isa)).collect();
         let max = shapes.iter().map(|(c, h, w)| c * h * w).max().unwrap_or(0);
         debug_assert!(layers.iter().zip(&shapes).all(|(l, s)| l.cout() == s.0));
         Self {
@@ -70,10 +81,11 @@ impl FastEncoder {
             height: enc.height,
             width: enc.width,
             shapes,
-            isa: Isa::detected(),
+            isa,
             a: vec![0.0; max],
             b: vec![0.0; max],
             direct: DirectScratch::default(),
+            phased: PhasedScratch::default(),
             winograd: WinogradScratch::default(),
         }
     }
@@ -101,6 +113,7 @@ impl FastEncoder {
             a,
             b,
             direct,
+            phased,
             winograd,
             isa,
             ..
@@ -119,6 +132,7 @@ impl FastEncoder {
             let t0 = std::time::Instant::now();
             match layer {
                 Layer::Direct(d) => d.forward(*isa, src, h, w, dst, direct, threads),
+                Layer::Phased(p) => p.forward(*isa, src, h, w, dst, phased, threads),
                 Layer::Winograd(wg) => wg.forward(*isa, src, h, w, dst, winograd, threads),
             }
             each(i, t0.elapsed().as_secs_f64(), dst);

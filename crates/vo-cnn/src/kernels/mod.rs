@@ -10,6 +10,7 @@ mod avx512;
 pub mod gemm;
 mod generic;
 pub mod im2col;
+pub mod phased;
 pub mod winograd;
 
 pub use gemm::{Activation, Epilogue, MR, NR, PackedA, gemm, pack_b_rows};

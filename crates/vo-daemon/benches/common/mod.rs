@@ -16,6 +16,7 @@ pub fn daemon_exe() -> PathBuf {
 }
 
 /// `vo-daemon run` on `cam` with `model`, writing `out`, exiting after `idle_s` idle seconds,
+/// with `$VO_BENCH_DAEMON_ARGS` (e.g. `--lstm-threads 1`) appended.
 pub fn run_command(cam: &Path, model: &Path, out: &Path, idle_s: u32, threads: usize) -> Command {
     let mut c = Command::new(daemon_exe());
     c.arg("run")
@@ -31,5 +32,8 @@ pub fn run_command(cam: &Path, model: &Path, out: &Path, idle_s: u32, threads: u
             "--threads",
             &threads.to_string(),
         ]);
+    if let Ok(extra) = std::env::var("VO_BENCH_DAEMON_ARGS") {
+        c.args(extra.split_whitespace());
+    }
     c
 }

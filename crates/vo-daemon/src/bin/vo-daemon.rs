@@ -132,6 +132,13 @@ struct RunArgs {
     /// Compute threads of the CNN and LSTM stages.
     #[arg(long, default_value_t = defaults::THREADS)]
     threads: usize,
+    /// Threads of the CNN stage (default: --threads).
+    #[arg(long)]
+    cnn_threads: Option<usize>,
+    /// Threads of the LSTM stage (default: --threads). The two stages share the cores: more
+    /// threads than cores in all makes both wait for each other's time slices.
+    #[arg(long)]
+    lstm_threads: Option<usize>,
     /// A file written in place is complete once its size is stable this long (ms).
     #[arg(long, default_value_t = defaults::SETTLE_MS)]
     settle_ms: u64,
@@ -210,7 +217,8 @@ fn run(cli: Cli) -> Result<()> {
                 cameras: cameras(&a)?,
                 model: a.model.clone(),
                 exit_after_idle: a.exit_after_idle.map(Duration::from_secs_f64),
-                threads: a.threads.max(1),
+                cnn_threads: a.cnn_threads.unwrap_or(a.threads).max(1),
+                lstm_threads: a.lstm_threads.unwrap_or(a.threads).max(1),
                 settle_ms: a.settle_ms,
                 retry_ms: a.retry_ms,
                 max_batch: a.max_batch,

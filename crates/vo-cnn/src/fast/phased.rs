@@ -1,0 +1,217 @@
+//! A stride-2 convolution with few input channels computed directly on the input's four
+//! stride phases ([`crate::kernels::phased`]): no im2col. conv1 (6 input channels, 7 x 7) is
+//! the layer it is for; AVX-512 only (elsewhere the packed GEMM takes the layer).
+
+use crate::conv::Conv2d;
+use crate::kernels::phased::{self, CO, PX};
+use crate::kernels::{Activation, Isa};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// At most this many multiply-adds per output: beyond it the GEMM's reuse of each gathered
+/// column pays for the gathering.
+const MAX_TAPS: usize = 512;
+
+pub struct PhasedConv {
+    cin: usize,
+    cout: usize,
+    k: usize,
+    padding: usize,
+    /// `[co block][ci][ky][kx][CO]`: a block's weights contiguous (9 KiB for conv1).
+    weights: Vec<f32>,
+    cout_padded: usize,
+    bias: Vec<f32>,
+    act: Activation,
+}
+
+/// The phase planes of one call.
+#[derive(Default)]
+pub struct PhasedScratch {
+    planes: Vec<f32>,
+}
+
+struct Out(*mut f32);
+// SAFETY: each work item writes its own rows of its own output channels.
+unsafe impl Sync for Out {}
+
+impl PhasedConv {
+    /// The phased form of `c`, if it is stride 2 with few taps and `isa` runs the kernel.
+    pub fn new(c: &Conv2d, isa: Isa) -> Option<Self> {
+        if isa != Isa::Avx512 || c.stride != 2 || c.cin * c.kernel * c.kernel > MAX_TAPS {
+            return None;
+        }
+        let k = c.kernel;
+        let cout_padded = c.cout.div_ceil(CO) * CO;
+        let taps = c.cin * k * k;
+        let mut weights = vec![0.0; taps * cout_padded];
+        for co in 0..c.cout {
+            for t in 0..taps {
+                weights[((co / CO) * taps + t) * CO + co % CO] = c.weight[co * taps + t];
+            }
+        }
+        Some(Self {
+            cin: c.cin,
+            cout: c.cout,
+            k,
+            padding: c.padding,
+            weights,
+            cout_padded,
+            bias: c.bias.clone(),
+            act: c.activation,
+        })
+    }
+
+    pub fn cout(&self) -> usize {
+        self.cout
+    }
+
+    pub fn out_hw(&self, h: usize, w: usize) -> (usize, usize) {
+        let o = |n: usize| (n + 2 * self.padding - self.k) / 2 + 1;
+        (o(h), o(w))
+    }
+
+    /// Plane rows and columns: every tap of every output, and a whole [`PX`] step past `ow`.
+    fn plane_hw(&self, oh: usize, ow: usize) -> (usize, usize) {
+        let reach = (self.k - 1) / 2;
+        (oh + reach, ow.div_ceil(PX) * PX + reach)
+    }
+
+    /// `planes[ci][py][px][r][c] = input[ci][2r + py - pad][2c + px - pad]`, zero outside.
+    fn split(&self, input: &[f32], h: usize, w: usize, (ph, pw): (usize, usize), planes: &mut [f32]) {
+        let pad = self.padding;
+        for (i, plane) in planes.chunks_exact_mut(ph * pw).enumerate() {
+            let (ci, py, px) = (i / 4, (i / 2) % 2, i % 2);
+            let src = &input[ci * h * w..(ci + 1) * h * w];
+            for (r, row) in plane.chunks_exact_mut(pw).enumerate() {
+                row.fill(0.0);
+                let Some(iy) = (2 * r + py).checked_sub(pad).filter(|iy| *iy < h) else {
+                    continue;
+                };
+                let line = &src[iy * w..(iy + 1) * w];
+                for (c, o) in row.iter_mut().enumerate() {
+                    if let Some(ix) = (2 * c + px).checked_sub(pad).filter(|ix| *ix < w) {
+                        *o = line[ix];
+                    }
+                }
+            }
+        }
+    }
+
+    /// `input`: `cin x h x w`; `out`: `cout x oh x ow`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn forward(
+        &self,
+        isa: Isa,
+        input: &[f32],
+        h: usize,
+        w: usize,
+        out: &mut [f32],
+        scratch: &mut PhasedScratch,
+        threads: usize,
+    ) {
+        assert_eq!(isa, Isa::Avx512, "the phased kernel is AVX-512");
+        let (oh, ow) = self.out_hw(h, w);
+        assert_eq!(input.len(), self.cin * h * w, "conv input length");
+        assert_eq!(out.len(), self.cout * oh * ow, "conv output length");
+        let (ph, pw) = self.plane_hw(oh, ow);
+        scratch.planes.resize(self.cin * 4 * ph * pw, 0.0);
+        self.split(input, h, w, (ph, pw), &mut scratch.planes);
+        let planes = &scratch.planes;
+        let blocks = self.cout_padded / CO;
+        let next = AtomicUsize::new(0);
+        let o = Out(out.as_mut_ptr());
+        let o = &o;
+        vo_threads::run(threads, &|_| {
+            loop {
+                let item = next.fetch_add(1, Ordering::Relaxed);
+                if item >= oh * blocks {
+                    break;
+                }
+                let (y, b) = (item / blocks, item % blocks);
+                let co0 = b * CO;
+                let cos = CO.min(self.cout - co0);
+                let row = phased::Row {
+                    planes,
+                    ph,
+                    pw,
+                    cin: self.cin,
+                    k: self.k,
+                    weights: &self.weights
+                        [b * CO * self.cin * self.k * self.k..(b + 1) * CO * self.cin * self.k * self.k],
+                    bias: std::array::from_fn(|c| if c < cos { self.bias[co0 + c] } else { 0.0 }),
+                    cos,
+                    act: self.act,
+                    y,
+                    ow,
+                };
+                // SAFETY: row y of channels co0..co0 + cos is this item's alone; the planes
+                // were sized by `plane_hw` for this output; the CPU has AVX-512 (asserted).
+                let rows: [*mut f32; CO] =
+                    std::array::from_fn(|c| unsafe { o.0.add(((co0 + c.min(cos - 1)) * oh + y) * ow) });
+                #[cfg(target_arch = "x86_64")]
+                unsafe {
+                    phased::row_avx512(&row, rows)
+                };
+                #[cfg(not(target_arch = "x86_64"))]
+                let _ = (row, rows);
+            }
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::conv::tests::{naive, random};
+    use vo_io::rng::SplitMix64;
+
+    /// Against a direct convolution in f64 for odd sizes, channel counts off the block, each
+    /// activation, 1-3 threads (the same bits on each).
+    #[test]
+    fn matches_direct_convolution_for_odd_shapes() {
+        if !Isa::Avx512.available() {
+            eprintln!("phased conv: this CPU has no AVX-512, nothing to test");
+            return;
+        }
+        let mut rng = SplitMix64::new(13);
+        let cases = [
+            (6, 64, 7, 3, 37, 45, Activation::Relu),
+            (3, 5, 3, 1, 7, 9, Activation::None),
+            (2, 13, 5, 2, 1, 33, Activation::LeakyRelu(0.1)),
+            (6, 9, 7, 3, 64, 70, Activation::None),
+        ];
+        for (cin, cout, k, p, h, w, act) in cases {
+            let c = Conv2d {
+                cin,
+                cout,
+                kernel: k,
+                stride: 2,
+                padding: p,
+                weight: random(&mut rng, cout * cin * k * k, 0.5),
+                bias: random(&mut rng, cout, 0.5),
+                activation: act,
+            };
+            let x = random(&mut rng, cin * h * w, 1.0);
+            let want = naive(&c, &x, h, w);
+            let pc = PhasedConv::new(&c, Isa::Avx512).unwrap();
+            assert_eq!(pc.out_hw(h, w), c.out_hw(h, w));
+            let mut first: Option<Vec<f32>> = None;
+            for threads in [1, 2, 3] {
+                let mut out = vec![f32::NAN; want.len()];
+                pc.forward(Isa::Avx512, &x, h, w, &mut out, &mut PhasedScratch::default(), threads);
+                let worst = out
+                    .iter()
+                    .zip(&want)
+                    .map(|(a, b)| (*a as f64 - b).abs())
+                    .fold(0.0, f64::max);
+                assert!(
+                    worst < 1e-5,
+                    "{cin}->{cout} k{k} p{p} {h}x{w} {threads} threads: {worst}"
+                );
+                match &first {
+                    None => first = Some(out),
+                    Some(f) => assert!(f.iter().zip(&out).all(|(a, b)| a.to_bits() == b.to_bits())),
+                }
+            }
+        }
+    }
+}
