@@ -31,7 +31,7 @@ enum Cmd {
     /// Process the images already in the camera directories, then new ones as they appear,
     /// until SIGINT/SIGTERM (drains what is in flight, exits 0; a second signal forces) or
     /// --exit-after-idle. One daemon per output: a second one on the same --out is refused.
-    Run(RunArgs),
+    Run(Box<RunArgs>),
     /// Swap a stage of the running daemon: it drains to a frame boundary, starts the new
     /// implementation, hands the LSTM state over and continues with no frame lost or repeated.
     /// Waits for the daemon's answer; if the new implementation fails to start, the old one
