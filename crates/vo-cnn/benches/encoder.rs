@@ -61,6 +61,9 @@ fn main() {
     println!("{cpu}; fast kernels: {}", fast.isa().name());
     let mut rng = SplitMix64::new(2);
     let input: Vec<f32> = (0..enc.input_len()).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+    if std::env::var_os("VO_BENCH_APART").is_some() {
+        pairs_apart(&enc, &input, 20);
+    }
     let mut reference = ReferenceEncoder::new(enc);
     let shapes = reference.encoder().shapes();
     let (mut out_r, mut out_f) = (vec![0.0; reference.feature_len()], vec![0.0; reference.feature_len()]);
@@ -121,6 +124,37 @@ fn main() {
             diff / scale
         );
     }
+}
+
+/// Throughput of `fast` with two pairs in flight, one thread each (two encoders), against one
+/// pair at a time on two threads, alternated: whether the cores are better used apart.
+fn pairs_apart(enc: &Encoder, input: &[f32], pairs: usize) {
+    let mut encs = [FastEncoder::new(enc), FastEncoder::new(enc)];
+    let mut feats = vec![vec![0.0; encs[0].feature_len()]; 2];
+    let (mut together, mut apart) = (Vec::new(), Vec::new());
+    for _ in 0..3 {
+        let t0 = Instant::now();
+        for _ in 0..pairs {
+            encs[0].encode(input, &mut feats[0], 2).unwrap();
+        }
+        together.push(t0.elapsed().as_secs_f64() * 1e3 / pairs as f64);
+        let t0 = Instant::now();
+        std::thread::scope(|s| {
+            for (e, f) in encs.iter_mut().zip(feats.iter_mut()) {
+                s.spawn(move || {
+                    for _ in 0..pairs / 2 {
+                        e.encode(input, f, 1).unwrap();
+                    }
+                });
+            }
+        });
+        apart.push(t0.elapsed().as_secs_f64() * 1e3 / pairs as f64);
+    }
+    println!(
+        "fast, {pairs} pairs x 3: one pair at a time on 2 threads {:.2} ms per pair (median); two pairs at once, 1 thread each, {:.2} ms per pair",
+        median(together),
+        median(apart)
+    );
 }
 
 fn reference_scratch(r: &ReferenceEncoder) -> vo_cnn::EncoderScratch {

@@ -15,6 +15,11 @@ pub trait PairEncoder: Send {
     /// `pair` (6 x H x W) → `feature` (C·H·W) on `threads` threads.
     fn encode(&mut self, pair: &[f32], feature: &mut [f32], threads: usize) -> Result<()>;
 
+    /// Another encoder of the same implementation and weights (shared, not copied) with its
+    /// own scratch: pairs of a recorded sequence can then be computed at once, one per core,
+    /// which two cores do faster than one pair on both (no barrier waits between them).
+    fn fork(&self) -> Box<dyn PairEncoder>;
+
     fn feature_len(&self) -> usize {
         let (c, h, w) = self.feature_shape();
         c * h * w
@@ -23,7 +28,7 @@ pub trait PairEncoder: Send {
 
 /// Tiled im2col + faer GEMM, layer by layer ([`Encoder::forward`]): the oracle of the others.
 pub struct ReferenceEncoder {
-    encoder: Encoder,
+    encoder: std::sync::Arc<Encoder>,
     scratch: EncoderScratch,
 }
 
@@ -32,7 +37,10 @@ impl ReferenceEncoder {
 
     pub fn new(encoder: Encoder) -> Self {
         let scratch = encoder.scratch();
-        Self { encoder, scratch }
+        Self {
+            encoder: std::sync::Arc::new(encoder),
+            scratch,
+        }
     }
 
     pub fn encoder(&self) -> &Encoder {
@@ -55,5 +63,12 @@ impl PairEncoder for ReferenceEncoder {
 
     fn encode(&mut self, pair: &[f32], feature: &mut [f32], threads: usize) -> Result<()> {
         self.encoder.forward(pair, feature, &mut self.scratch, threads)
+    }
+
+    fn fork(&self) -> Box<dyn PairEncoder> {
+        Box::new(Self {
+            scratch: self.encoder.scratch(),
+            encoder: self.encoder.clone(),
+        })
     }
 }

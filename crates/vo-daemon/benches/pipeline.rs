@@ -172,6 +172,16 @@ fn live(src: &Path, mdir: &Path, work: &Path, n: usize, threads: usize, lstm: Ls
         .map(|(e, a)| (e["written_ns"].as_f64().unwrap() - a) * 1e-6)
         .collect();
     let within = lat.iter().filter(|l| **l <= 200.0).count();
+    let seen: Vec<f64> = ev[1..].iter().map(|e| e["latency_ms"].as_f64().unwrap()).collect();
+    let col = |k: &str| ev[1..].iter().map(|e| e[k].as_f64().unwrap()).collect::<Vec<f64>>();
+    println!(
+        "decode taking the file -> pose written: p50 {:.0} ms, p99 {:.0} ms; stage times p50: decode {:.1}, cnn {:.1}, lstm {:.1} ms",
+        pct(&seen, 0.5),
+        pct(&seen, 0.99),
+        pct(&col("decode_ms"), 0.5),
+        pct(&col("cnn_ms"), 0.5),
+        pct(&col("lstm_ms"), 0.5)
+    );
     println!(
         "file appeared -> pose written: p50 {:.0} ms, p99 {:.0} ms, max {:.0} ms; {within} of {} within 200 ms; LSTM batch p50 {:.0}",
         pct(&lat, 0.5),

@@ -244,7 +244,12 @@ impl<T: Debug + ZeroCopySend + 'static> Input<T> {
         {
             return Ok(Some(s));
         }
-        let _ = self.wake.timed_wait(|_| {}, timeout);
+        // A zero timeout must not reach the socket: there it means "block until woken".
+        let _ = if timeout.is_zero() {
+            self.wake.try_wait(|_| {})
+        } else {
+            self.wake.timed_wait(|_| {}, timeout)
+        };
         self.handshake();
         self.subscriber
             .receive()

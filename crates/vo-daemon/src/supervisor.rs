@@ -46,6 +46,8 @@ const MAX_RESTARTS: usize = 20;
 const RESTART_WINDOW: Duration = Duration::from_secs(600);
 /// The pipeline counts as stalled after this long without a pose while files wait.
 const STALL: Duration = Duration::from_secs(10);
+/// How long a stage asked to end may take before it is killed.
+const STOP_GRACE: Duration = Duration::from_secs(3);
 
 /// A stage process ended before the end of the stream.
 #[derive(Debug, thiserror::Error)]
@@ -556,7 +558,20 @@ struct Running {
     ready: bool,
 }
 
+/// Asks every stage to end (SIGTERM, which a built-in stage never takes half-way through
+/// creating its iceoryx2 node, so what it leaves is cleanable) and kills what is still there
+/// after [`STOP_GRACE`].
 fn kill_all(stages: &mut [Running]) {
+    for s in stages.iter() {
+        // SAFETY: a signal to a child we have not yet waited for (its pid is still ours).
+        unsafe {
+            libc::kill(s.child.id() as libc::pid_t, libc::SIGTERM);
+        }
+    }
+    let start = Instant::now();
+    while start.elapsed() < STOP_GRACE && stages.iter_mut().any(|s| matches!(s.child.try_wait(), Ok(None))) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
     for s in stages {
         let _ = s.child.kill();
     }

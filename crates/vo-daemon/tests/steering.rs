@@ -217,7 +217,7 @@ fn swaps_that_may_not_run_or_fail_to_start_leave_the_stream_exact() {
     executable(&broken, "#!/bin/sh\nexit 3\n");
     let o = swap("cnn", &broken, true);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("stays on reference"), "{err}");
+    assert!(!o.status.success() && err.contains("stays on fast"), "{err}");
     // Two swaps back to back, without waiting: both are done, in order.
     let marker = d.path().join("ran.txt");
     let stage = Path::new(env!("CARGO_BIN_EXE_vo-daemon")).with_file_name("vo-stage");
@@ -252,7 +252,7 @@ fn swaps_that_may_not_run_or_fail_to_start_leave_the_stream_exact() {
     assert!(
         st.swaps
             .iter()
-            .any(|s| s.error.as_deref().is_some_and(|e| e.contains("stays on reference")))
+            .any(|s| s.error.as_deref().is_some_and(|e| e.contains("stays on fast")))
     );
     assert_eq!(
         std::fs::read_to_string(&out).unwrap(),

@@ -1,18 +1,23 @@
 //! A recorded image folder to a trajectory, in one process (`vo-infer`, and the reference the
 //! pipeline's output is compared with byte for byte).
 //!
-//! A recorded sequence allows what a live stream does not: the next frames are decoded by a
-//! thread of their own while the network runs, and the LSTM takes the features of up to
-//! [`CHUNK`] pairs at once, so its first layer's input weights (nearly all of its bytes) are
-//! read once per chunk instead of once per frame. The numbers are those of the frame-by-frame
-//! [`Stream`](crate::Stream): a batch of steps equals the steps one at a time, bit for bit
-//! (`vo_lstm::PoseRegressor::seq_each`).
+//! A recorded sequence allows what a live stream does not. Frames are taken in chunks of
+//! [`CHUNK`] pairs: the next frames are decoded by a thread of their own while the network
+//! runs; the chunk's pairs go through the CNN one per thread (an encoder per thread, sharing
+//! the weights: two cores compute two pairs apart faster than one pair together, which waits
+//! at every barrier for the slower core); and the LSTM takes the chunk's features at once, so
+//! its first layer's input weights (nearly all of its bytes) are read once per chunk instead of
+//! once per frame. The numbers are those of the frame-by-frame [`Stream`](crate::Stream): the
+//! encoders give the same bits on any thread count, and a batch of LSTM steps equals the steps
+//! one at a time (`vo_lstm::PoseRegressor::seq_each`).
 
-use crate::stream::{Pairing, next_pose};
+use crate::stream::next_pose;
 use crate::{CnnImpl, DeepVo, Error, LstmImpl, Result};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::time::{Duration, Instant};
+use vo_cnn::PairEncoder;
 use vo_io::Se3;
 use vo_io::frame::FrameDecoder;
 use vo_io::poses::format_kitti_row;
@@ -20,8 +25,8 @@ use vo_io::poses::format_kitti_row;
 /// Pairs whose features the LSTM takes in one call.
 pub const CHUNK: usize = 16;
 
-/// Frames decoded ahead of the network.
-const AHEAD: usize = 4;
+/// Frames decoded ahead of the network: a whole chunk, decoded while the last one computes.
+const AHEAD: usize = CHUNK;
 
 /// What to run on which frames.
 pub struct Offline<'a> {
@@ -34,6 +39,10 @@ pub struct Offline<'a> {
 /// Where the time of a run went (wall time of the calling thread).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Profile {
+    /// Building the implementations (packing and transforming the weights).
+    pub setup: Duration,
+    /// From the first frame taken to the last pose.
+    pub frames: Duration,
     /// Waiting for the decoding thread (what decoding ahead did not hide).
     pub decode_wait: Duration,
     pub cnn: Duration,
@@ -42,14 +51,16 @@ pub struct Profile {
 }
 
 impl Profile {
-    /// `cnn x ms, lstm y ms, waiting for decode z ms per pair`.
+    /// `x ms per pair (cnn, lstm, waiting for decode); setup s`.
     pub fn per_pair(&self) -> String {
         let ms = |d: Duration| d.as_secs_f64() * 1e3 / self.pairs.max(1) as f64;
         format!(
-            "cnn {:.1} ms, lstm {:.1} ms, waiting for decode {:.1} ms per pair",
+            "{:.1} ms per pair: cnn {:.1} ms, lstm {:.1} ms, waiting for decode {:.1} ms; setup {:.2} s",
+            ms(self.frames),
             ms(self.cnn),
             ms(self.lstm),
-            ms(self.decode_wait)
+            ms(self.decode_wait),
+            self.setup.as_secs_f64()
         )
     }
 }
@@ -96,20 +107,84 @@ fn decode_ahead(
     }
 }
 
+/// Frames of the current chunk, consecutive, so that pair `i` is `frames[i..i + 2]` as one
+/// slice: the last frame of a chunk becomes the first of the next.
+struct Chunk {
+    frames: Vec<f32>,
+    frame_len: usize,
+    held: usize,
+}
+
+impl Chunk {
+    fn push(&mut self, frame: &[f32]) {
+        let fl = self.frame_len;
+        self.frames[self.held * fl..(self.held + 1) * fl].copy_from_slice(frame);
+        self.held += 1;
+    }
+
+    fn pairs(&self) -> usize {
+        self.held.saturating_sub(1)
+    }
+
+    fn pair(&self, i: usize) -> &[f32] {
+        &self.frames[i * self.frame_len..(i + 2) * self.frame_len]
+    }
+
+    /// Keeps the last frame as the first of the next chunk.
+    fn roll(&mut self) {
+        let (fl, last) = (self.frame_len, self.held - 1);
+        self.frames.copy_within(last * fl..(last + 1) * fl, 0);
+        self.held = 1;
+    }
+}
+
+/// The chunk's pairs through the CNN into `feats`, one pair per encoder at a time, each
+/// encoder on one thread.
+fn encode_chunk(encoders: &[Mutex<Box<dyn PairEncoder>>], chunk: &Chunk, feats: &mut [f32]) -> Result<()> {
+    let fl = feats.len() / chunk.pairs();
+    let outs: Vec<Mutex<&mut [f32]>> = feats.chunks_exact_mut(fl).map(Mutex::new).collect();
+    let failed: Mutex<Option<Error>> = Mutex::new(None);
+    let workers = encoders.len().min(outs.len());
+    vo_threads::run(workers, &|t| {
+        let mut enc = encoders[t].lock().expect("encoder");
+        for i in (t..outs.len()).step_by(workers) {
+            let mut out = outs[i].lock().expect("feature");
+            if let Err(e) = enc.encode(chunk.pair(i), &mut out, 1) {
+                failed.lock().expect("error").get_or_insert(e.into());
+                return;
+            }
+        }
+    });
+    failed.into_inner().expect("error").map_or(Ok(()), Err)
+}
+
 /// Runs every image through the network with the LSTM state carried across the sequence;
 /// `progress` is called once per frame.
 pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<Inferred> {
+    let t_setup = Instant::now();
     let dec = model.decoder()?;
     let DeepVo { encoder, lstm, .. } = model;
-    let mut cnn = run.cnn.build(encoder);
-    let lstm = run.lstm.build(lstm)?;
+    let cnn = run.cnn.build(encoder);
     let threads = run.threads.max(1);
     let (fl, n) = (cnn.feature_len(), run.images.len());
-    let mut pairing = Pairing::new(cnn.input_len() / 2);
+    let frame_len = cnn.input_len() / 2;
+    let mut encoders = vec![cnn];
+    while encoders.len() < threads {
+        encoders.push(encoders[0].fork());
+    }
+    let encoders: Vec<Mutex<Box<dyn PairEncoder>>> = encoders.into_iter().map(Mutex::new).collect();
+    let lstm = run.lstm.build(lstm)?;
     let mut state = lstm.zero_state();
     let mut out = Inferred::default();
     let mut pose = Se3::IDENTITY;
-    let mut feats: Vec<f32> = Vec::with_capacity(CHUNK * fl);
+    let mut chunk = Chunk {
+        frames: vec![0.0; (CHUNK + 1) * frame_len],
+        frame_len,
+        held: 0,
+    };
+    let mut feats = vec![0.0f32; CHUNK * fl];
+    out.profile.setup = t_setup.elapsed();
+    let t_frames = Instant::now();
     std::thread::scope(|s| -> Result<()> {
         let (tx, rx) = sync_channel(AHEAD);
         let (back, free) = sync_channel(AHEAD + 2);
@@ -124,34 +199,39 @@ pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<In
                 .recv()
                 .map_err(|_| Error::Thread("the decoding thread stopped".into()))??;
             p.decode_wait += t0.elapsed();
+            if frame.len() != frame_len {
+                return Err(Error::FrameLen {
+                    frame: k as u64,
+                    expected: frame_len,
+                    found: frame.len(),
+                });
+            }
+            chunk.push(&frame);
+            let _ = back.try_send(frame);
             if k == 0 {
                 out.poses.push(pose);
                 progress();
             }
-            if let Some(pair) = pairing.push(&frame, k as u64)? {
-                let t0 = Instant::now();
-                let at = feats.len();
-                feats.resize(at + fl, 0.0);
-                cnn.encode(pair, &mut feats[at..], threads)?;
-                p.cnn += t0.elapsed();
-                p.pairs += 1;
-            }
-            let _ = back.try_send(frame);
-            let steps = feats.len() / fl;
+            let steps = chunk.pairs();
             if steps == CHUNK || (k + 1 == n && steps > 0) {
                 let t0 = Instant::now();
-                lstm.seq_each(&feats, steps, &mut state, threads, &mut |_, _, v| {
+                encode_chunk(&encoders, &chunk, &mut feats[..steps * fl])?;
+                p.cnn += t0.elapsed();
+                p.pairs += steps;
+                let t0 = Instant::now();
+                lstm.seq_each(&feats[..steps * fl], steps, &mut state, threads, &mut |_, _, v| {
                     pose = next_pose(&pose, &v);
                     out.relative.push(v);
                     out.poses.push(pose);
                     progress();
                 })?;
                 p.lstm += t0.elapsed();
-                feats.clear();
+                chunk.roll();
             }
         }
         Ok(())
     })?;
+    out.profile.frames = t_frames.elapsed();
     Ok(out)
 }
 

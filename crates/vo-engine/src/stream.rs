@@ -29,6 +29,16 @@ impl Pairing {
         self.frame_len
     }
 
+    /// The pair the last [`Pairing::push`] returned.
+    pub fn last_pair(&self) -> &[f32] {
+        &self.pair
+    }
+
+    /// Whether the next frame makes a pair.
+    pub fn has_prev(&self) -> bool {
+        self.prev.is_some()
+    }
+
     fn check(&self, frame: &[f32], index: u64) -> Result<()> {
         if frame.len() == self.frame_len {
             Ok(())

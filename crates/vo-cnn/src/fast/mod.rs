@@ -53,7 +53,8 @@ impl Layer {
 }
 
 pub struct FastEncoder {
-    layers: Vec<Layer>,
+    /// Shared by the encoders [`PairEncoder::fork`] makes.
+    layers: std::sync::Arc<[Layer]>,
     /// Input size and conv6's shape.
     height: usize,
     width: usize,
@@ -73,7 +74,7 @@ impl FastEncoder {
     pub fn new(enc: &Encoder) -> Self {
         let shapes = enc.shapes();
         let isa = Isa::detected();
-        let layers: Vec<Layer> = enc.layers.iter().map(|c| Layer::of(c, isa)).collect();
+        let layers: std::sync::Arc<[Layer]> = enc.layers.iter().map(|c| Layer::of(c, isa)).collect();
         let max = shapes.iter().map(|(c, h, w)| c * h * w).max().unwrap_or(0);
         debug_assert!(layers.iter().zip(&shapes).all(|(l, s)| l.cout() == s.0));
         Self {
@@ -107,8 +108,8 @@ impl FastEncoder {
         )?;
         let (mut h, mut w) = (self.height, self.width);
         let n = self.layers.len();
+        let layers = &*self.layers;
         let Self {
-            layers,
             shapes,
             a,
             b,
@@ -167,5 +168,21 @@ impl PairEncoder for FastEncoder {
 
     fn encode(&mut self, pair: &[f32], feature: &mut [f32], threads: usize) -> Result<()> {
         self.encode_each(pair, feature, threads, |_, _, _| {})
+    }
+
+    fn fork(&self) -> Box<dyn PairEncoder> {
+        let max = self.a.len();
+        Box::new(Self {
+            layers: self.layers.clone(),
+            height: self.height,
+            width: self.width,
+            shapes: self.shapes.clone(),
+            isa: self.isa,
+            a: vec![0.0; max],
+            b: vec![0.0; max],
+            direct: DirectScratch::default(),
+            phased: PhasedScratch::default(),
+            winograd: WinogradScratch::default(),
+        })
     }
 }

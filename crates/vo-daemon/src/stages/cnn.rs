@@ -2,21 +2,41 @@
 //! conv6 feature, computed straight into the loaned sample. The first good frame of a camera
 //! yields an empty feature (there is no pair yet). A bad frame is passed on as an error and
 //! does not break the pairing: the next good frame pairs with the last good one.
+//!
+//! When a second frame is already waiting behind the one taken (a backlog), the two pairs are
+//! computed at once, one per core, each encoder on one thread (they share the weights): two
+//! cores do two pairs apart faster than one pair together, and a core taken for a while by the
+//! LSTM stage then delays one pair, not both. The features are the same bits either way.
 
 use super::{CONNECT_TIMEOUT, pass_on, send_marker};
 use crate::contract::{FrameHeader, Kind, Link, Names, Stage};
 use crate::link::{Input, Node, Output};
 use crate::stage_cli::CnnArgs;
 use anyhow::{Result, anyhow, bail};
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
+use vo_engine::PairEncoder;
 use vo_engine::Pairing;
 
 /// More cameras than this in one daemon is a corrupt header, not a rig.
 pub const MAX_CAMERAS: usize = 256;
 
+struct Cnn {
+    /// One encoder per thread; the first also computes a lone pair on all threads.
+    encoders: Vec<Mutex<Box<dyn PairEncoder>>>,
+    name: &'static str,
+    threads: usize,
+    shape: [u32; 4],
+    out: Output<f32>,
+    pairings: Vec<Pairing>,
+    frame_len: usize,
+    /// The first pair while the second is stacked.
+    held: Vec<f32>,
+}
+
 pub fn run(node: &Node, names: &Names, args: &CnnArgs) -> Result<()> {
     let (config, encoder) = vo_engine::load_encoder(&args.model)?;
-    let mut cnn = args.implementation.unwrap_or_default().build(encoder);
+    let cnn = args.implementation.unwrap_or_default().build(encoder);
     let (c, h, w) = cnn.feature_shape();
     tracing::info!(
         "cnn: {} on {}x{} → conv6 {c}x{h}x{w}, {} threads",
@@ -29,52 +49,157 @@ pub fn run(node: &Node, names: &Names, args: &CnnArgs) -> Result<()> {
     let out = Output::<f32>::open(node, names, Link::Features, cnn.feature_len())?;
     out.wait_ready(node, CONNECT_TIMEOUT)?;
     let frame_len = cnn.input_len() / 2;
-    let mut pairings: Vec<Pairing> = Vec::new();
+    let mut encoders = vec![cnn];
+    while encoders.len() < args.threads.clamp(1, 2) {
+        encoders.push(encoders[0].fork());
+    }
+    let mut s = Cnn {
+        name: encoders[0].name(),
+        encoders: encoders.into_iter().map(Mutex::new).collect(),
+        threads: args.threads,
+        shape: [c as u32, h as u32, w as u32, 0],
+        out,
+        pairings: Vec::new(),
+        frame_len,
+        held: vec![0.0; 2 * frame_len],
+    };
+    let mut waiting = None;
     loop {
-        let Some(sample) = input.next(Duration::from_millis(100))? else {
+        let Some(sample) = waiting
+            .take()
+            .map_or_else(|| input.next(Duration::from_millis(100)), |w| Ok(Some(w)))?
+        else {
             continue;
         };
         let mut hdr: FrameHeader = *sample.user_header();
-        let cam = hdr.camera as usize;
-        if cam >= MAX_CAMERAS {
-            bail!("frame {}: camera index {cam} out of range", hdr.frame);
-        }
-        if pairings.len() <= cam {
-            pairings.resize_with(cam + 1, || Pairing::new(frame_len));
-        }
+        let cam = s.camera(&hdr)?;
         match hdr.kind() {
             Some(Kind::Data) => {
                 let t0 = Instant::now();
-                let pair = pairings[cam].push(sample.payload(), hdr.frame)?;
-                drop(sample);
-                let Some(pair) = pair else {
+                if !s.pairings[cam].has_prev() {
+                    s.pairings[cam].push(sample.payload(), hdr.frame)?;
                     hdr.shape = [0; 4];
-                    hdr.stamp(Stage::Cnn, cnn.name(), t0.elapsed().as_nanos() as u64);
-                    send_marker(&out, hdr)?;
+                    hdr.stamp(Stage::Cnn, s.name, t0.elapsed().as_nanos() as u64);
+                    send_marker(&s.out, hdr)?;
                     continue;
+                }
+                let pair = s.pairings[cam]
+                    .push(sample.payload(), hdr.frame)?
+                    .expect("a previous frame");
+                s.held.copy_from_slice(pair);
+                drop(sample);
+                let next = if s.encoders.len() > 1 {
+                    input.next(Duration::ZERO)?
+                } else {
+                    None
                 };
-                let mut o = out
-                    .publisher
-                    .loan_slice(cnn.feature_len())
-                    .map_err(|e| anyhow!("loan on features: {e:?}"))?;
-                cnn.encode(pair, o.payload_mut(), args.threads)?;
-                hdr.shape = [c as u32, h as u32, w as u32, 0];
-                hdr.stamp(Stage::Cnn, cnn.name(), t0.elapsed().as_nanos() as u64);
-                *o.user_header_mut() = hdr;
-                o.send().map_err(|e| anyhow!("send on features: {e:?}"))?;
-                out.notify();
+                match next {
+                    Some(n) if s.pairs_with(n.user_header()) => {
+                        let h2: FrameHeader = *n.user_header();
+                        let cam2 = s.camera(&h2)?;
+                        s.pairings[cam2].push(n.payload(), h2.frame)?;
+                        drop(n);
+                        s.two([hdr, h2], cam2, t0)?;
+                    }
+                    n => {
+                        waiting = n;
+                        s.one(hdr, t0)?;
+                    }
+                }
             }
             Some(Kind::Context) => {
-                pairings[cam].set_context(sample.payload(), hdr.frame)?;
+                s.pairings[cam].set_context(sample.payload(), hdr.frame)?;
             }
             Some(k @ (Kind::Error | Kind::End)) => {
                 drop(sample);
-                hdr.stamp(Stage::Cnn, cnn.name(), 0);
-                if pass_on(&out, hdr, k)? {
+                hdr.stamp(Stage::Cnn, s.name, 0);
+                if pass_on(&s.out, hdr, k)? {
                     return Ok(());
                 }
             }
             None => return Err(anyhow!("frame {}: unknown sample kind {}", hdr.frame, hdr.kind)),
         }
+    }
+}
+
+impl Cnn {
+    /// The frame's camera, with a pairing for it.
+    fn camera(&mut self, hdr: &FrameHeader) -> Result<usize> {
+        let cam = hdr.camera as usize;
+        if cam >= MAX_CAMERAS {
+            bail!("frame {}: camera index {cam} out of range", hdr.frame);
+        }
+        if self.pairings.len() <= cam {
+            let fl = self.frame_len;
+            self.pairings.resize_with(cam + 1, || Pairing::new(fl));
+        }
+        Ok(cam)
+    }
+
+    /// A good frame that makes a pair at once.
+    fn pairs_with(&self, hdr: &FrameHeader) -> bool {
+        hdr.kind() == Some(Kind::Data) && self.pairings.get(hdr.camera as usize).is_some_and(Pairing::has_prev)
+    }
+
+    /// The held pair on all threads.
+    fn one(&mut self, mut hdr: FrameHeader, t0: Instant) -> Result<()> {
+        let mut o = self
+            .out
+            .publisher
+            .loan_slice(self.out_len())
+            .map_err(|e| anyhow!("loan on features: {e:?}"))?;
+        let mut enc = self.encoders[0].lock().expect("encoder");
+        enc.encode(&self.held, o.payload_mut(), self.threads)?;
+        hdr.shape = self.shape;
+        hdr.stamp(Stage::Cnn, self.name, t0.elapsed().as_nanos() as u64);
+        *o.user_header_mut() = hdr;
+        o.send().map_err(|e| anyhow!("send on features: {e:?}"))?;
+        self.out.notify();
+        Ok(())
+    }
+
+    /// The held pair and camera `cam2`'s last pair at once, one encoder and thread each;
+    /// published in their order.
+    fn two(&mut self, mut hdrs: [FrameHeader; 2], cam2: usize, t0: Instant) -> Result<()> {
+        let len = self.out_len();
+        let loan = || {
+            self.out
+                .publisher
+                .loan_slice(len)
+                .map_err(|e| anyhow!("loan on features: {e:?}"))
+        };
+        let mut outs = [loan()?, loan()?];
+        {
+            // Samples stay on this thread; their payloads go to the workers.
+            let [a, b] = &mut outs;
+            let payloads = [Mutex::new(a.payload_mut()), Mutex::new(b.payload_mut())];
+            let pairs = [&self.held[..], self.pairings[cam2].last_pair()];
+            let encoders = &self.encoders;
+            let failed = Mutex::new(None);
+            vo_threads::run(2, &|t| {
+                let mut enc = encoders[t].lock().expect("encoder");
+                let mut out = payloads[t].lock().expect("feature");
+                if let Err(e) = enc.encode(pairs[t], &mut out, 1) {
+                    *failed.lock().expect("error") = Some(e);
+                }
+            });
+            if let Some(e) = failed.into_inner().expect("error") {
+                return Err(e.into());
+            }
+        }
+        let ns = t0.elapsed().as_nanos() as u64;
+        for (mut o, hdr) in outs.into_iter().zip(hdrs.iter_mut()) {
+            hdr.shape = self.shape;
+            hdr.stamp(Stage::Cnn, self.name, ns);
+            *o.user_header_mut() = *hdr;
+            o.send().map_err(|e| anyhow!("send on features: {e:?}"))?;
+        }
+        tracing::debug!("cnn: frames {} and {} at once", hdrs[0].frame, hdrs[1].frame);
+        self.out.notify();
+        Ok(())
+    }
+
+    fn out_len(&self) -> usize {
+        self.shape[..3].iter().map(|v| *v as usize).product()
     }
 }

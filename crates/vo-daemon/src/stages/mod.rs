@@ -27,10 +27,12 @@ pub fn run(cli: &StageCli) -> Result<()> {
     let names = Names::new(&cli.id);
     let stage = cli.stage();
     // Decode reacts to SIGTERM/SIGINT by draining; the others end with the stream.
-    let node = ipc.node(
-        &format!("{stage}-{}", cli.id),
-        matches!(cli.stage, StageArgs::Decode(_)),
-    )?;
+    let node = crate::process::without_termination(|| {
+        ipc.node(
+            &format!("{stage}-{}", cli.id),
+            matches!(cli.stage, StageArgs::Decode(_)),
+        )
+    })?;
     match &cli.stage {
         StageArgs::Decode(a) => decode::run(&node, &names, a),
         StageArgs::Cnn(a) => cnn::run(&node, &names, a),

@@ -1,7 +1,9 @@
 //! Which files of a camera directory become frames, and in what order.
 //!
-//! Capture order is the natural order of names. A file is complete once renamed into place or
-//! unchanged in size for the settle time; a file still being written holds back the files
+//! Capture order is the natural order of names. A file is complete once it ends as a whole
+//! PNG or JPEG does (its IEND chunk, its EOI marker: no wait for a file renamed into place or
+//! written to its end) or once unchanged in size for the settle time (a file with data after
+//! its end marker); a file still being written holds back the files
 //! named after it (for at most [`HOLD_BACK`]). The policies for files that break the order:
 //! - a file that becomes complete after a later-named one was taken is *refused* with a
 //!   record naming it (posing it late would silently reorder the trajectory);
@@ -240,11 +242,13 @@ impl Watcher {
             l,
         ));
         *seen = l;
+        let ends = || vo_io::frame::ends_complete(&self.dir.join(name));
         if p.size != meta.len() {
             (p.size, p.since) = (meta.len(), now);
-            return None;
-        }
-        if p.since.elapsed() < self.settle {
+            if !ends() {
+                return None;
+            }
+        } else if p.since.elapsed() < self.settle && !ends() {
             return None;
         }
         self.pending.remove(name);

@@ -2,10 +2,12 @@
 //! a bilinear (triangle) filter to the model's W x H, normalise `x = (p/255 - mean_c) / std_c`
 //! and write CHW f32 into a slice the caller owns (later: a shared-memory sample).
 
+mod complete;
 mod decode;
 mod resize;
 mod size;
 
+pub use complete::ends_complete;
 pub use decode::{DecodeLimits, DecodedFrame, FrameDecoder, stack_pair};
 pub use resize::AxisWeights;
 pub use size::{FrameSize, Normalization};
