@@ -150,6 +150,26 @@ fn pairs_apart(enc: &Encoder, input: &[f32], pairs: usize) {
         });
         apart.push(t0.elapsed().as_secs_f64() * 1e3 / pairs as f64);
     }
+    let forked = [
+        std::sync::Mutex::new(encs[0].fork()),
+        std::sync::Mutex::new(encs[0].fork()),
+    ];
+    let mut shared = Vec::new();
+    for _ in 0..3 {
+        let t0 = Instant::now();
+        vo_threads::run(2, &|t| {
+            let mut f = vec![0.0; encs[0].feature_len()];
+            let mut e = forked[t].lock().unwrap();
+            for _ in 0..pairs / 2 {
+                e.encode(input, &mut f, 1).unwrap();
+            }
+        });
+        shared.push(t0.elapsed().as_secs_f64() * 1e3 / pairs as f64);
+    }
+    println!(
+        "two pairs at once as the CNN stage and vo-infer run them (forked encoders sharing the weights, vo_threads): {:.2} ms per pair",
+        median(shared)
+    );
     println!(
         "fast, {pairs} pairs x 3: one pair at a time on 2 threads {:.2} ms per pair (median); two pairs at once, 1 thread each, {:.2} ms per pair",
         median(together),

@@ -6,18 +6,6 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-/// The daemon's child running `vo-stage ... <stage>`.
-fn stage_pid(daemon: u32, stage: &str) -> Option<u32> {
-    common::children_of(daemon).into_iter().find(|p| {
-        let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
-        let args: Vec<String> = cmd
-            .split(|b| *b == 0)
-            .map(|a| String::from_utf8_lossy(a).into_owned())
-            .collect();
-        args.iter().any(|a| a == stage) && args.iter().any(|a| a.ends_with("vo-stage"))
-    })
-}
-
 #[test]
 fn kill_9_of_each_stage_is_recovered_without_loss_or_duplicates() {
     let d = tempfile::tempdir().unwrap();
@@ -39,7 +27,7 @@ fn kill_9_of_each_stage_is_recovered_without_loss_or_duplicates() {
             assert!(child.try_wait().unwrap().is_none(), "daemon ended early");
             std::thread::sleep(Duration::from_millis(5));
         }
-        let pid = stage_pid(child.id(), stage).unwrap_or_else(|| panic!("no {stage} process"));
+        let pid = common::stage_pid(child.id(), stage);
         unsafe {
             libc::kill(pid as i32, libc::SIGKILL);
         }

@@ -85,17 +85,6 @@ fn kill_9_of_the_daemon_takes_its_stages_with_it() {
     );
 }
 
-/// The stage child of `daemon` whose command line names `stage`.
-fn stage_pid(daemon: u32, stage: &str) -> u32 {
-    common::children_of(daemon)
-        .into_iter()
-        .find(|p| {
-            let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
-            cmd.split(|b| *b == 0).any(|a| a == stage.as_bytes())
-        })
-        .unwrap_or_else(|| panic!("no {stage} stage"))
-}
-
 #[test]
 fn a_ring_buffer_camera_survives_stage_crashes_a_swap_and_a_daemon_restart() {
     let d = tempfile::tempdir().unwrap();
@@ -149,7 +138,7 @@ fn a_ring_buffer_camera_survives_stage_crashes_a_swap_and_a_daemon_restart() {
     let mut child = common::daemon(&cam, &m, &out, 3.0, &[]).spawn().unwrap();
     for (what, at) in [("cnn", 12), ("lstm", 24), ("decode", 36)] {
         wait_lines(&out, at, &mut child);
-        kill9(stage_pid(child.id(), what));
+        kill9(common::stage_pid(child.id(), what));
     }
     wait_lines(&out, 48, &mut child);
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
@@ -383,7 +372,7 @@ fn a_stopped_stage_shows_in_status_and_a_second_signal_forces_the_exit() {
     let out = d.path().join("traj.txt");
     let mut child = common::daemon(&cam, &m, &out, 30.0, &[]).spawn().unwrap();
     wait_lines(&out, 10, &mut child);
-    let cnn = stage_pid(child.id(), "cnn");
+    let cnn = common::stage_pid(child.id(), "cnn");
     let stages = common::children_of(child.id());
     // SAFETY: signals to processes we started.
     unsafe { libc::kill(cnn as i32, libc::SIGSTOP) };

@@ -138,3 +138,14 @@ pub fn children_of(pid: u32) -> Vec<u32> {
     }
     out
 }
+
+/// The stage child of `daemon` whose command line names `stage`.
+pub fn stage_pid(daemon: u32, stage: &str) -> u32 {
+    children_of(daemon)
+        .into_iter()
+        .find(|p| {
+            let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
+            cmd.split(|b| *b == 0).any(|a| a == stage.as_bytes())
+        })
+        .unwrap_or_else(|| panic!("no {stage} stage"))
+}
