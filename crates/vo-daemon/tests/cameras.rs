@@ -65,6 +65,7 @@ fn daemon(cams: &[Cam], model: &Path, out: &Path) -> Child {
         c.arg("--camera").arg(format!("{}={}", cam.name, cam.dir.display()));
     }
     c.args(["--threads", "2", "--exit-after-idle", "2"])
+        .env("RUST_LOG", "debug")
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -125,8 +126,16 @@ fn each_camera_equals_vo_infer_on_its_folder_with_1_2_and_4_cameras() {
         assert_eq!(stages.len(), 3, "{count} camera(s): {stages:?}");
         feed_late(&cams);
         let o = common::finish(child, Duration::from_secs(180));
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let log = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{log}");
         check(&cams, &out);
+        if count == 4 {
+            // Files of three cameras waited from the start: the LSTM took them together.
+            assert!(
+                ["of 2 camera(s)", "of 3 camera(s)"].iter().any(|p| log.contains(p)),
+                "no batch across cameras: {log}"
+            );
+        }
     }
 }
 

@@ -26,7 +26,7 @@ pub struct LstmLayer<W = f32> {
 ///
 /// Serialised with each float as its bit pattern (`u32`): decimal text read back through f64
 /// can land one f32 ulp away, and a resumed stream must continue to the bit.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LstmState {
     #[serde(with = "f32_bits")]
     pub h: Vec<Vec<f32>>,
@@ -261,7 +261,26 @@ impl<W: Weight> PoseLstm<W> {
         threads: usize,
         mut each: impl FnMut(usize, &LstmState, [f32; 6]),
     ) -> Result<()> {
-        let inp = self.input_len();
+        let tracks = vec![0; steps];
+        self.interleaved_each(features, &tracks, std::slice::from_mut(state), threads, |t, st, v| {
+            each(t, st, v)
+        })
+    }
+
+    /// Steps of several streams at once (several cameras' frames): step `t` continues stream
+    /// `tracks[t]`, whose state is `states[tracks[t]]`. The first layer's input projection of
+    /// every step is one pass over the weights, as in [`PoseLstm::seq_each`]; each stream's
+    /// numbers are those of its own steps alone, bit for bit (a column of the projection does
+    /// not depend on the others).
+    pub fn interleaved_each(
+        &self,
+        features: &[f32],
+        tracks: &[usize],
+        states: &mut [LstmState],
+        threads: usize,
+        mut each: impl FnMut(usize, &LstmState, [f32; 6]),
+    ) -> Result<()> {
+        let (inp, steps) = (self.input_len(), tracks.len());
         if features.len() != steps * inp {
             return Err(Error::BufferLen {
                 what: "LSTM sequence input",
@@ -269,7 +288,12 @@ impl<W: Weight> PoseLstm<W> {
                 found: features.len(),
             });
         }
-        self.check_state(state)?;
+        if let Some(t) = tracks.iter().find(|t| **t >= states.len()) {
+            return Err(Error::State(format!("step of stream {t}, but {} states", states.len())));
+        }
+        for st in states.iter() {
+            self.check_state(st)?;
+        }
         let hs = self.hidden();
         let first = &self.layers[0];
         let mut wx_first = vec![0.0f32; steps * 4 * hs];
@@ -277,7 +301,8 @@ impl<W: Weight> PoseLstm<W> {
         let mut wx = vec![0.0f32; 4 * hs];
         let mut gates = vec![0.0f32; 4 * hs];
         let mut x: Vec<f32> = Vec::new();
-        for t in 0..steps {
+        for (t, &track) in tracks.iter().enumerate() {
+            let state = &mut states[track];
             for (l, layer) in self.layers.iter().enumerate() {
                 let wx: &[f32] = if l == 0 {
                     &wx_first[t * 4 * hs..(t + 1) * 4 * hs]
@@ -402,6 +427,32 @@ mod tests {
             c: vec![vec![0.0; 3]],
         };
         assert!(m.check_state(&bad).is_err());
+    }
+
+    #[test]
+    fn interleaved_streams_equal_each_stream_alone() {
+        let m = model(33, 12, 2, 9);
+        let mut rng = SplitMix64::new(6);
+        // Three streams, their steps interleaved unevenly: 0 1 0 2 2 1 0.
+        let tracks = [0, 1, 0, 2, 2, 1, 0];
+        let xs: Vec<f32> = (0..tracks.len() * 33).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+        let mut states = vec![m.zero_state(); 3];
+        let mut got = Vec::new();
+        m.interleaved_each(&xs, &tracks, &mut states, 2, |t, _, v| got.push((t, v)))
+            .unwrap();
+        for s in 0..3 {
+            let mine: Vec<usize> = (0..tracks.len()).filter(|t| tracks[*t] == s).collect();
+            let own: Vec<f32> = mine.iter().flat_map(|t| xs[t * 33..(t + 1) * 33].to_vec()).collect();
+            let mut alone = m.zero_state();
+            let expect = m.seq(&own, mine.len(), &mut alone, 1).unwrap();
+            let seen: Vec<[f32; 6]> = mine.iter().map(|t| got[*t].1).collect();
+            assert_eq!(seen, expect, "stream {s}");
+            assert_eq!(states[s], alone, "stream {s}'s state");
+        }
+        assert!(
+            m.interleaved_each(&xs[..33], &[3], &mut states, 1, |_, _, _| {})
+                .is_err()
+        );
     }
 
     #[test]

@@ -13,6 +13,16 @@ pub trait PoseRegressor: Send + Sync {
     fn weight_bytes(&self) -> usize;
     fn zero_state(&self) -> LstmState;
     fn check_state(&self, state: &LstmState) -> Result<()>;
+    /// [`PoseLstm::interleaved_each`].
+    fn interleaved_each(
+        &self,
+        features: &[f32],
+        tracks: &[usize],
+        states: &mut [LstmState],
+        threads: usize,
+        each: &mut dyn FnMut(usize, &LstmState, [f32; 6]),
+    ) -> Result<()>;
+
     /// [`PoseLstm::seq_each`].
     fn seq_each(
         &self,
@@ -21,7 +31,9 @@ pub trait PoseRegressor: Send + Sync {
         state: &mut LstmState,
         threads: usize,
         each: &mut dyn FnMut(usize, &LstmState, [f32; 6]),
-    ) -> Result<()>;
+    ) -> Result<()> {
+        self.interleaved_each(features, &vec![0; steps], std::slice::from_mut(state), threads, each)
+    }
 
     /// [`PoseLstm::step`].
     fn step(&self, feature: &[f32], state: &mut LstmState, threads: usize) -> Result<[f32; 6]> {
@@ -64,14 +76,14 @@ impl<W: Weight> PoseRegressor for PoseLstm<W> {
         PoseLstm::check_state(self, state)
     }
 
-    fn seq_each(
+    fn interleaved_each(
         &self,
         features: &[f32],
-        steps: usize,
-        state: &mut LstmState,
+        tracks: &[usize],
+        states: &mut [LstmState],
         threads: usize,
         each: &mut dyn FnMut(usize, &LstmState, [f32; 6]),
     ) -> Result<()> {
-        PoseLstm::seq_each(self, features, steps, state, threads, each)
+        PoseLstm::interleaved_each(self, features, tracks, states, threads, each)
     }
 }

@@ -6,9 +6,11 @@
 //! While decode reports files waiting behind a frame ([`FrameHeader::backlog`]), up to
 //! `--max-batch` features are collected and computed together: the first layer's weights,
 //! nearly all of the model, are then read once per batch instead of once per frame, which
-//! leaves more of the cores to the CNN when the pipeline runs behind the camera. The numbers
-//! are the same bit for bit ([`vo_lstm::PoseRegressor::seq_each`]); a frame with nothing behind it
-//! is answered at once.
+//! leaves more of the cores to the CNN when the pipeline runs behind the camera. A batch may
+//! hold frames of several cameras (decode takes them round robin), each continuing its own
+//! camera's state. The numbers are the same bit for bit
+//! ([`vo_lstm::PoseRegressor::interleaved_each`]); a frame with nothing behind it is answered
+//! at once.
 
 use super::decode::read_resume;
 use super::{CONNECT_TIMEOUT, pass_on};
@@ -59,10 +61,9 @@ impl Track {
     }
 }
 
-/// Features of one camera waiting to be computed together, with their headers.
+/// Features waiting to be computed together, with their headers (cameras mixed).
 #[derive(Default)]
 struct Batch {
-    camera: u32,
     headers: Vec<FrameHeader>,
     features: Vec<f32>,
     since: Option<Instant>,
@@ -116,11 +117,8 @@ pub fn run(node: &Node, names: &Names, args: &LstmArgs) -> Result<()> {
         }
         match hdr.kind() {
             Some(Kind::Data) if !sample.payload().is_empty() => {
-                if batch.headers.first().is_some_and(|h| h.camera != hdr.camera) {
-                    s.flush(&mut batch)?;
-                }
                 if batch.headers.is_empty() {
-                    (batch.since, batch.camera) = (Some(Instant::now()), hdr.camera);
+                    batch.since = Some(Instant::now());
                 }
                 batch.features.extend_from_slice(sample.payload());
                 batch.headers.push(hdr);
@@ -161,15 +159,32 @@ impl Lstm<'_> {
             return Ok(());
         }
         let t0 = Instant::now();
+        // The batch's cameras; their states move out for the call and back after it.
+        let mut cams: Vec<usize> = batch.headers.iter().map(|h| h.camera as usize).collect();
+        cams.sort_unstable();
+        cams.dedup();
+        let tracks: Vec<usize> = batch
+            .headers
+            .iter()
+            .map(|h| cams.binary_search(&(h.camera as usize)).expect("listed"))
+            .collect();
+        let mut states: Vec<LstmState> = cams
+            .iter()
+            .map(|c| std::mem::take(&mut self.tracks[*c].state))
+            .collect();
         let mut steps = Vec::with_capacity(k);
-        let track = &mut self.tracks[batch.camera as usize];
-        self.lstm
-            .seq_each(&batch.features, k, &mut track.state, self.threads, &mut |_, st, v| {
+        let res = self
+            .lstm
+            .interleaved_each(&batch.features, &tracks, &mut states, self.threads, &mut |_, st, v| {
                 steps.push((st.clone(), v))
-            })?;
+            });
+        for (c, st) in cams.iter().zip(states) {
+            self.tracks[*c].state = st;
+        }
+        res?;
         let per_frame = t0.elapsed().as_nanos() as u64 / k as u64;
         for (mut hdr, (st, v)) in batch.headers.drain(..).zip(steps) {
-            let t = &mut self.tracks[batch.camera as usize];
+            let t = &mut self.tracks[hdr.camera as usize];
             t.pose = vo_engine::next_pose(&t.pose, &v);
             let pose = t.pose;
             hdr.batch = k as u32;
@@ -179,7 +194,7 @@ impl Lstm<'_> {
         batch.features.clear();
         batch.since = None;
         if k > 1 {
-            tracing::debug!("lstm: {k} frames in one batch");
+            tracing::debug!("lstm: {k} frames of {} camera(s) in one batch", cams.len());
         }
         Ok(())
     }
