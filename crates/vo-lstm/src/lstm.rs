@@ -440,14 +440,14 @@ mod tests {
         let mut got = Vec::new();
         m.interleaved_each(&xs, &tracks, &mut states, 2, |t, _, v| got.push((t, v)))
             .unwrap();
-        for s in 0..3 {
+        for (s, state) in states.iter().enumerate() {
             let mine: Vec<usize> = (0..tracks.len()).filter(|t| tracks[*t] == s).collect();
             let own: Vec<f32> = mine.iter().flat_map(|t| xs[t * 33..(t + 1) * 33].to_vec()).collect();
             let mut alone = m.zero_state();
             let expect = m.seq(&own, mine.len(), &mut alone, 1).unwrap();
             let seen: Vec<[f32; 6]> = mine.iter().map(|t| got[*t].1).collect();
             assert_eq!(seen, expect, "stream {s}");
-            assert_eq!(states[s], alone, "stream {s}'s state");
+            assert_eq!(*state, alone, "stream {s}'s state");
         }
         assert!(
             m.interleaved_each(&xs[..33], &[3], &mut states, 1, |_, _, _| {})
