@@ -37,3 +37,20 @@ pub fn run_command(cam: &Path, model: &Path, out: &Path, idle_s: u32, threads: u
     }
     c
 }
+
+/// Processes whose parent is `pid` (the field after the command in /proc/<p>/stat).
+#[allow(dead_code)]
+pub fn children_of(pid: u32) -> Vec<u32> {
+    let parent = |p: u32| -> Option<u32> {
+        let stat = std::fs::read_to_string(format!("/proc/{p}/stat")).ok()?;
+        stat[stat.rfind(')')? + 2..].split_whitespace().nth(1)?.parse().ok()
+    };
+    std::fs::read_dir("/proc")
+        .map(|r| {
+            r.flatten()
+                .filter_map(|e| e.file_name().to_str()?.parse::<u32>().ok())
+                .filter(|p| parent(*p) == Some(pid))
+                .collect()
+        })
+        .unwrap_or_default()
+}

@@ -121,11 +121,21 @@ impl Decode<'_> {
     }
 
     /// Takes files until a drain is asked for or the cameras are idle; says which.
+    ///
+    /// One file per camera per turn, and every folder is looked at again between turns: a
+    /// camera with a backlog cannot hold back a live one for longer than one file of each.
     fn stream(&mut self, node: &Node, feeds: &mut [Feed]) -> Result<&'static str> {
         let idle = self.args.exit_after_idle_ms.map(Duration::from_millis);
         feeds.iter_mut().for_each(|f| f.watcher.wake());
+        let mut took = false;
         loop {
-            if node.wait(Duration::from_millis(15)).is_err() || self.stop_requested(node) {
+            // Wait only when the last turn found nothing to take.
+            let wait = if took {
+                Duration::ZERO
+            } else {
+                Duration::from_millis(15)
+            };
+            if node.wait(wait).is_err() || self.stop_requested(node) {
                 return Ok("drain requested");
             }
             for f in feeds.iter_mut() {
@@ -140,18 +150,11 @@ impl Decode<'_> {
             {
                 return Ok("idle");
             }
-            // Round robin: one entry per camera per turn.
-            let mut any = true;
-            while any {
-                any = false;
-                for f in feeds.iter_mut() {
-                    if self.stop_requested(node) {
-                        return Ok("drain requested");
-                    }
-                    if let Some(next) = f.watcher.next_entry() {
-                        self.handle(f, next)?;
-                        any = true;
-                    }
+            took = false;
+            for f in feeds.iter_mut() {
+                if let Some(next) = f.watcher.next_entry() {
+                    self.handle(f, next)?;
+                    took = true;
                 }
             }
         }
