@@ -97,6 +97,10 @@ pub struct JournalEntry {
     /// daemon wrote past it (the event of a frame the journal does not have, to be redone).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub events_end: Option<u64>,
+    /// This frame's pose row, durable before it is appended to the trajectory: a row a camera
+    /// has seen (and deleted its frame for) is never dropped by a restart, only completed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub row: Option<String>,
 }
 
 /// Where a (re)started stream continues.

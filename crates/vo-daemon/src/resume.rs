@@ -6,7 +6,8 @@
 //! | found | done |
 //! | --- | --- |
 //! | a torn last line (kill -9 mid-write) | cut, then as below |
-//! | one pose more than the journal records | that pose dropped and redone |
+//! | one pose fewer than the journal records (kill -9 between a frame's journal entry and its row) | the row appended from the journal |
+//! | one pose more than the journal records (a state written before rows were journaled) | that pose dropped and redone |
 //! | poses but no journal, or fewer/more poses than it records | refused: the trajectory was changed outside the daemon |
 //! | events past the last journaled frame (kill -9 between a frame's event and its journal entry) | cut: that frame is redone, its event written once |
 //! | the event log deleted (rotated) | nothing: resume does not read it |
@@ -148,6 +149,21 @@ pub fn prepare(cam: &Camera, config: &ModelConfig) -> Result<Resumed> {
         return Ok(r);
     };
     let recorded = last.poses as usize;
+    let mut rows = rows;
+    if let Some(row) = last.row.as_ref().filter(|_| rows.len() + 1 == recorded) {
+        tracing::warn!(
+            "{}: appending the journaled pose of frame {} its row lacked",
+            cam.out.display(),
+            last.frame
+        );
+        let mut f = crate::runtime::open_append(&cam.out)?;
+        use std::io::Write;
+        writeln!(f, "{row}")
+            .and_then(|_| f.sync_data())
+            .with_context(|| format!("cannot write {}", cam.out.display()))?;
+        let start = rows.last().map_or(0, |r| r.1);
+        rows.push((start, start + row.len() + 1, row.clone()));
+    }
     if rows.len() == recorded + 1 {
         tracing::warn!("{}: dropping 1 pose without a journal record", cam.out.display());
         truncate(&cam.out, rows[recorded].0 as u64)?;

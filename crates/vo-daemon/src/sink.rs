@@ -1,7 +1,9 @@
-//! The sink of one camera: each pose row appended and fsynced, then its event line, then its
-//! journal entry (fsynced, with the event log's length): whatever a kill -9 interrupts, a
-//! restart finds each frame's row and event exactly once or redoes the frame. Errors get an
-//! event line and a journal entry.
+//! The sink of one camera: each frame's event line, then its journal entry with its pose row
+//! (fsynced, with the event log's length), then the row appended to the trajectory and
+//! fsynced. Whatever a kill -9 interrupts, a restart finds each frame's row and event exactly
+//! once, completes a journaled row the trajectory lacks, or redoes the frame; and a row is in
+//! the trajectory only once it is durable, so a camera that deletes a frame when its pose
+//! appears (a ring buffer) never loses it. Errors get an event line and a journal entry.
 
 use crate::camera::Camera;
 use crate::contract::{FrameHeader, PoseMsg, Stage, now_ns};
@@ -94,7 +96,7 @@ impl CameraSink {
         })
     }
 
-    fn journal(&mut self, hdr: &FrameHeader, posed: bool) -> Result<()> {
+    fn journal(&mut self, hdr: &FrameHeader, posed: bool, row: Option<String>) -> Result<()> {
         let e = JournalEntry {
             frame: hdr.frame,
             file: hdr.name(),
@@ -103,6 +105,7 @@ impl CameraSink {
             errors: self.errors,
             context: self.context,
             events_end: Some(self.events_len),
+            row,
         };
         let path = self.cam.state.journal();
         with_file(&path, writeln!(self.journal, "{}", serde_json::to_string(&e)?))?;
@@ -123,15 +126,13 @@ impl CameraSink {
         Ok(())
     }
 
-    /// Writes one pose: its row (fsynced), its event, its journal entry.
+    /// Writes one pose: its event, its journal entry (with the row), its row.
     pub fn pose(&mut self, hdr: &FrameHeader, msg: &PoseMsg) -> Result<()> {
         let pose = Se3::from_kitti_row(&msg.absolute);
         let row = match self.cam.format {
             PoseFormat::Kitti => format_kitti_row(&pose),
             PoseFormat::Tum => format_tum_row(&TumPose::from_se3(hdr.capture_ns as f64 * 1e-9, &pose)),
         };
-        with_file(&self.cam.out, writeln!(self.traj, "{row}"))?;
-        with_file(&self.cam.out, self.traj.sync_data())?;
         self.poses += 1;
         let written = now_ns();
         let ms = |s: Stage| hdr.stage_ns[s.index()] as f64 * 1e-6;
@@ -158,7 +159,9 @@ impl CameraSink {
             what: Event::Pose(p),
         })?;
         let previous = self.context.replace(hdr.frame);
-        self.journal(hdr, true)?;
+        self.journal(hdr, true, Some(row.clone()))?;
+        with_file(&self.cam.out, writeln!(self.traj, "{row}"))?;
+        with_file(&self.cam.out, self.traj.sync_data())?;
         // Only the newest context is ever needed again.
         if let Some(p) = previous.filter(|p| *p != hdr.frame) {
             let _ = std::fs::remove_file(self.cam.state.frame_copy(p));
@@ -183,7 +186,7 @@ impl CameraSink {
             file: hdr.name(),
             what: Event::Error { error: hdr.error() },
         })?;
-        self.journal(hdr, false)
+        self.journal(hdr, false, None)
     }
 
     pub fn sync(&mut self) -> Result<()> {

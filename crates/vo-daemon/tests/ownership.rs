@@ -235,6 +235,20 @@ fn a_deleted_event_log_repeats_no_pose() {
 }
 
 #[test]
+fn a_row_journaled_but_not_yet_written_is_completed_not_redone() {
+    // A kill -9 between a frame's journal entry and its row: the row is appended from the
+    // journal, so a ring-buffer camera that deleted nothing yet loses nothing either.
+    let d = tempfile::tempdir().unwrap();
+    let (got, want, log) = two_runs(d.path(), &|k| frame_name(k), &|out| {
+        let t = text(out);
+        let keep = t[..t.len() - 1].rfind('\n').map_or(0, |i| i + 1);
+        std::fs::write(out, &t[..keep]).unwrap();
+    });
+    assert!(log.contains("appending the journaled pose of frame 19"), "{log}");
+    assert_eq!(got, want);
+}
+
+#[test]
 fn a_damaged_lstm_state_continues_from_the_last_pose_without_a_gap() {
     let d = tempfile::tempdir().unwrap();
     let (got, want, log) = two_runs(d.path(), &|k| frame_name(k), &|out| {
