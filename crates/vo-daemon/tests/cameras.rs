@@ -140,7 +140,7 @@ fn each_camera_equals_vo_infer_on_its_folder_with_1_2_and_4_cameras() {
 }
 
 #[test]
-fn kill_9_of_the_cnn_stage_while_3_cameras_stream_loses_nothing() {
+fn kill_9_of_the_cnn_stage_and_a_swap_while_3_cameras_stream_lose_nothing() {
     let d = tempfile::tempdir().unwrap();
     let m = common::model(d.path(), 64, 128, 16, 8);
     let cams = rig(d.path(), &m, 3);
@@ -152,11 +152,37 @@ fn kill_9_of_the_cnn_stage_while_3_cameras_stream_loses_nothing() {
     unsafe {
         libc::kill(cnn as i32, libc::SIGKILL);
     }
+    // Then a swap of the LSTM stage to an external executable (the built-in one behind a
+    // script that records it ran): one drain, every camera's state handed over.
+    let marker = d.path().join("ran.txt");
+    let script = d.path().join("my-lstm");
+    let stage = Path::new(env!("CARGO_BIN_EXE_vo-daemon")).with_file_name("vo-stage");
+    std::fs::write(
+        &script,
+        format!(
+            "#!/bin/sh\necho lstm >> '{}'\nexec '{}' \"$@\"\n",
+            marker.display(),
+            stage.display()
+        ),
+    )
+    .unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
+    wait_for_poses(&cams, &out, 10, &mut child);
+    let sw = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
+        .args(["swap", "lstm", "--impl"])
+        .arg(&script)
+        .arg("--out")
+        .arg(out.join("front.txt"))
+        .output()
+        .unwrap();
+    assert!(sw.status.success(), "{}", String::from_utf8_lossy(&sw.stderr));
     feed_late(&cams);
     let o = common::finish(child, Duration::from_secs(180));
     let log = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{log}");
     assert_eq!(log.matches("restarting the stages").count(), 1, "{log}");
+    assert!(std::fs::read_to_string(&marker).unwrap().contains("lstm"));
     check(&cams, &out);
     for cam in &cams {
         let ev = common::events(&out.join(format!("{}.txt", cam.name)));

@@ -39,7 +39,7 @@ enum Cmd {
     Swap {
         /// decode | cnn | lstm
         stage: Stage,
-        /// A built-in implementation (cnn: see `vo-infer --help`; lstm: f32; decode: image), or
+        /// A built-in implementation (cnn: fast, reference; lstm: f32, f16; decode: image), or
         /// the path of an executable that speaks the stage contract (yours or root's, not
         /// writable by others).
         #[arg(long = "impl")]
