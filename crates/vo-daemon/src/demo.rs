@@ -34,7 +34,7 @@ pub struct DemoReport {
     pub r_rel_deg_per_100m: Option<f64>,
     pub ate_rmse_m: f64,
     /// From the file's rename into the camera folder to its pose written (ms): p50, p99, max.
-    /// Includes the decode stage's settle wait (100 ms by default).
+    /// A complete PNG is taken at once (no settle wait: it ends with its IEND chunk).
     pub arrival_to_pose_ms: [f64; 3],
     pub seconds: f64,
     pub outputs: Vec<PathBuf>,

@@ -357,7 +357,7 @@ fn demo(out: PathBuf, model: Option<PathBuf>, frames: usize, seed: u64, rate: f6
     println!("  ATE rmse   {:.2} m (no alignment)", r.ate_rmse_m);
     let [p50, p99, max] = r.arrival_to_pose_ms;
     println!(
-        "  latency    file in camera folder -> pose written: p50 {p50:.0} ms, p99 {p99:.0} ms, max {max:.0} ms (incl. the 100 ms settle wait)"
+        "  latency    file in camera folder -> pose written: p50 {p50:.0} ms, p99 {p99:.0} ms, max {max:.0} ms"
     );
     println!("outputs in {}:", out.display());
     for p in &r.outputs {
