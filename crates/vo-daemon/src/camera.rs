@@ -2,6 +2,7 @@
 
 use crate::durable::StateDir;
 use std::path::{Path, PathBuf};
+use vo_io::geometry::Axes;
 use vo_io::poses::PoseFormat;
 
 #[derive(Clone, Debug)]
@@ -14,6 +15,8 @@ pub struct Camera {
     /// The event log (one JSON line per frame).
     pub events: PathBuf,
     pub format: PoseFormat,
+    /// The axes rows are written in (`--frame`); the stream itself is in camera axes.
+    pub axes: Axes,
     pub state: StateDir,
 }
 
@@ -26,8 +29,15 @@ impl Camera {
             out: out.to_owned(),
             events: events.map_or_else(|| out.with_extension("events.jsonl"), Path::to_owned),
             format,
+            axes: Axes::Camera,
             state: StateDir::of_output(out),
         }
+    }
+
+    /// The same camera writing its rows in `axes`.
+    pub fn with_axes(mut self, axes: Axes) -> Self {
+        self.axes = axes;
+        self
     }
 
     /// Refuses outputs that would collide with the stream's own files.

@@ -99,11 +99,13 @@ fn journal(path: &Path) -> Result<Vec<JournalEntry>> {
 }
 
 /// The pose of a trajectory row.
-fn parse_row(path: &Path, format: PoseFormat, row: &str) -> Result<Se3> {
-    Ok(match format {
-        PoseFormat::Kitti => vo_io::poses::parse_kitti(path, row)?.poses[0],
-        PoseFormat::Tum => vo_io::poses::parse_tum(path, row)?[0].to_se3(),
-    })
+/// A written row as a camera-axes pose.
+fn parse_row(cam: &Camera, row: &str) -> Result<Se3> {
+    let p = match cam.format {
+        PoseFormat::Kitti => vo_io::poses::parse_kitti(&cam.out, row)?.poses[0],
+        PoseFormat::Tum => vo_io::poses::parse_tum(&cam.out, row)?[0].to_se3(),
+    };
+    Ok(cam.axes.to_camera(&p))
 }
 
 /// Checks (or records) that the output belongs to this stream.
@@ -270,7 +272,7 @@ fn check_context(
         });
     if let Err(e) = usable {
         let row = last_row.context("a posed frame without a pose row")?;
-        let pose = parse_row(&cam.out, cam.format, row)?;
+        let pose = parse_row(cam, row)?;
         tracing::warn!(
             "{}: the LSTM state after frame {f} ({}) cannot be used ({e:#}): continuing from a zero state at the last written pose; poses after it differ from an uninterrupted run",
             cam.name,

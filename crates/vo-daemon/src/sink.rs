@@ -128,7 +128,7 @@ impl CameraSink {
 
     /// Writes one pose: its event, its journal entry (with the row), its row.
     pub fn pose(&mut self, hdr: &FrameHeader, msg: &PoseMsg) -> Result<()> {
-        let pose = Se3::from_kitti_row(&msg.absolute);
+        let pose = self.cam.axes.from_camera(&Se3::from_kitti_row(&msg.absolute));
         let row = match self.cam.format {
             PoseFormat::Kitti => format_kitti_row(&pose),
             PoseFormat::Tum => format_tum_row(&TumPose::from_se3(hdr.capture_ns as f64 * 1e-9, &pose)),

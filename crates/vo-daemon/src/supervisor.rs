@@ -101,7 +101,11 @@ pub fn run(opt: &RunOptions) -> Result<()> {
             model: model.clone(),
             width: config.width,
             height: config.height,
-            format: cam.format.to_string(),
+            // Rows in ROS axes are another stream's file; camera axes keep the old name.
+            format: match cam.axes {
+                vo_io::geometry::Axes::Camera => cam.format.to_string(),
+                axes => format!("{}/{axes}", cam.format),
+            },
         };
         crate::resume::check_identity(cam, &id)?;
     }

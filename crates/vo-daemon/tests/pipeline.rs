@@ -273,3 +273,43 @@ fn a_model_slower_to_load_than_the_idle_time_still_poses_every_waiting_file() {
         std::fs::read_to_string(&reference).unwrap()
     );
 }
+
+#[test]
+fn tum_rows_in_ros_axes_are_the_same_trajectory() {
+    let (d, m, cam) = scratch();
+    common::write_frames(&drive(192, 64, 12, 31), &cam);
+    let reference = d.path().join("ref.txt");
+    vo_infer(&m, &cam, &reference);
+    let out = d.path().join("traj.tum");
+    let o = finish(
+        daemon(&cam, &m, &out, 1.0, &["--format", "tum", "--frame", "ros"])
+            .spawn()
+            .unwrap(),
+        Duration::from_secs(120),
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let got = vo_io::poses::read_tum(&out).unwrap();
+    let want = vo_io::poses::read_kitti(&reference).unwrap().poses;
+    assert_eq!(got.len(), want.len());
+    for (g, w) in got.iter().zip(&want) {
+        let back = vo_io::geometry::Axes::Ros.to_camera(&g.to_se3());
+        let err = (0..3)
+            .flat_map(|i| (0..3).map(move |j| (i, j)))
+            .map(|(i, j)| (back.r[i][j] - w.r[i][j]).abs())
+            .chain((0..3).map(|i| (back.t[i] - w.t[i]).abs()))
+            .fold(0.0, f64::max);
+        assert!(err < 1e-9, "{err}");
+    }
+    // The car drives forward: camera z, which ROS calls x.
+    let last = got.last().unwrap().to_se3();
+    let cam_last = want.last().unwrap();
+    assert_eq!(
+        (last.t[0], last.t[1], last.t[2]),
+        (cam_last.t[2], -cam_last.t[0], -cam_last.t[1])
+    );
+    // KITTI rows are camera axes by definition.
+    let k = daemon(&cam, &m, &d.path().join("k.txt"), 0.5, &["--frame", "ros"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&k.stderr).contains("--frame ros is for --format tum"));
+}

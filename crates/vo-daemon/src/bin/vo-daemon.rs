@@ -125,6 +125,10 @@ struct RunArgs {
     /// kitti | tum (TUM uses each file's modification time as its timestamp).
     #[arg(long, default_value = "kitti")]
     format: PoseFormat,
+    /// Axes of the written poses: camera (x right, y down, z forward; KITTI's) or ros (x
+    /// forward, y left, z up; REP 103, for --format tum).
+    #[arg(long, default_value = "camera")]
+    frame: vo_io::geometry::Axes,
     /// End once every stage is ready and no file was complete, waiting or being written for
     /// this many seconds (what was taken is still written).
     #[arg(long, value_parser = idle_secs)]
@@ -178,8 +182,13 @@ fn main() {
 }
 
 fn cameras(a: &RunArgs) -> Result<Vec<Camera>> {
+    if a.frame == vo_io::geometry::Axes::Ros && a.format == PoseFormat::Kitti {
+        bail!("--frame ros is for --format tum: KITTI rows are in camera axes by definition");
+    }
     if let (Some(dir), Some(out)) = (&a.camera_dir, &a.out) {
-        return Ok(vec![Camera::new("default", dir, out, a.events.as_deref(), a.format)]);
+        return Ok(vec![
+            Camera::new("default", dir, out, a.events.as_deref(), a.format).with_axes(a.frame),
+        ]);
     }
     if a.camera_dir.is_some() {
         bail!("--camera-dir needs --out");
@@ -200,7 +209,7 @@ fn cameras(a: &RunArgs) -> Result<Vec<Camera>> {
             bail!("camera {name} is given twice");
         }
         let out = out_dir.join(format!("{name}.txt"));
-        cams.push(Camera::new(name, &dir, &out, None, a.format));
+        cams.push(Camera::new(name, &dir, &out, None, a.format).with_axes(a.frame));
     }
     Ok(cams)
 }
@@ -356,9 +365,7 @@ fn demo(out: PathBuf, model: Option<PathBuf>, frames: usize, seed: u64, rate: f6
     }
     println!("  ATE rmse   {:.2} m (no alignment)", r.ate_rmse_m);
     let [p50, p99, max] = r.arrival_to_pose_ms;
-    println!(
-        "  latency    file in camera folder -> pose written: p50 {p50:.0} ms, p99 {p99:.0} ms, max {max:.0} ms"
-    );
+    println!("  latency    file in camera folder -> pose written: p50 {p50:.0} ms, p99 {p99:.0} ms, max {max:.0} ms");
     println!("outputs in {}:", out.display());
     for p in &r.outputs {
         println!("  {}", p.display());
