@@ -210,13 +210,7 @@ fn main() {
         *a.get(3).unwrap_or(&30),
     );
     common::daemon_exe();
-    let cpu = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    println!(
-        "{}",
-        cpu.lines()
-            .find(|l| l.starts_with("model name"))
-            .unwrap_or("model name: ?")
-    );
+    common::print_cpu();
     let d = tempfile::tempdir().unwrap();
     let m = model(d.path(), h, w, hidden);
     for k in 0..4 {

@@ -208,13 +208,7 @@ fn main() {
         *a.get(4).unwrap_or(&2),
     );
     common::daemon_exe();
-    let cpu = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    println!(
-        "{}",
-        cpu.lines()
-            .find(|l| l.starts_with("model name"))
-            .unwrap_or("model name: ?")
-    );
+    common::print_cpu();
     let d = tempfile::tempdir().unwrap();
     let cfg = ModelConfig::new(Preset::Paper, h, w, hidden);
     let mdir = d.path().join("model");

@@ -155,19 +155,7 @@ fn kill_9_of_the_cnn_stage_and_a_swap_while_3_cameras_stream_lose_nothing() {
     // Then a swap of the LSTM stage to an external executable (the built-in one behind a
     // script that records it ran): one drain, every camera's state handed over.
     let marker = d.path().join("ran.txt");
-    let script = d.path().join("my-lstm");
-    let stage = Path::new(env!("CARGO_BIN_EXE_vo-daemon")).with_file_name("vo-stage");
-    std::fs::write(
-        &script,
-        format!(
-            "#!/bin/sh\necho lstm >> '{}'\nexec '{}' \"$@\"\n",
-            marker.display(),
-            stage.display()
-        ),
-    )
-    .unwrap();
-    use std::os::unix::fs::PermissionsExt;
-    std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let script = common::recording_stage(d.path(), "my-lstm", &marker);
     wait_for_poses(&cams, &out, 10, &mut child);
     let sw = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
         .args(["swap", "lstm", "--impl"])
@@ -182,7 +170,7 @@ fn kill_9_of_the_cnn_stage_and_a_swap_while_3_cameras_stream_lose_nothing() {
     let log = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{log}");
     assert_eq!(log.matches("restarting the stages").count(), 1, "{log}");
-    assert!(std::fs::read_to_string(&marker).unwrap().contains("lstm"));
+    assert!(std::fs::read_to_string(&marker).unwrap().contains("my-lstm"));
     check(&cams, &out);
     for cam in &cams {
         let ev = common::events(&out.join(format!("{}.txt", cam.name)));

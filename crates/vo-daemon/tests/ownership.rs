@@ -122,19 +122,7 @@ fn a_ring_buffer_camera_survives_stage_crashes_a_swap_and_a_daemon_restart() {
         })
     };
     let marker = d.path().join("ran.txt");
-    let wrapper = d.path().join("my-cnn");
-    let vo_stage = Path::new(env!("CARGO_BIN_EXE_vo-daemon")).with_file_name("vo-stage");
-    std::fs::write(
-        &wrapper,
-        format!(
-            "#!/bin/sh\necho cnn >> '{}'\nexec '{}' \"$@\"\n",
-            marker.display(),
-            vo_stage.display()
-        ),
-    )
-    .unwrap();
-    use std::os::unix::fs::PermissionsExt;
-    std::fs::set_permissions(&wrapper, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let wrapper = common::recording_stage(d.path(), "my-cnn", &marker);
     let mut child = common::daemon(&cam, &m, &out, 3.0, &[]).spawn().unwrap();
     for (what, at) in [("cnn", 12), ("lstm", 24), ("decode", 36)] {
         wait_lines(&out, at, &mut child);
@@ -159,7 +147,7 @@ fn a_ring_buffer_camera_survives_stage_crashes_a_swap_and_a_daemon_restart() {
     let log = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{log}");
     assert_eq!(text(&out), text(&reference), "{log}");
-    assert!(std::fs::read_to_string(&marker).unwrap().contains("cnn"));
+    assert!(std::fs::read_to_string(&marker).unwrap().contains("my-cnn"));
 }
 
 #[test]

@@ -72,13 +72,7 @@ fn main() {
         .split(',')
         .map(|t| t.parse().expect("threads"))
         .collect();
-    let cpu = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    println!(
-        "{}",
-        cpu.lines()
-            .find(|l| l.starts_with("model name"))
-            .unwrap_or("model name: ?")
-    );
+    println!("{}", vo_testkit::cpu_model());
     let py = vo_testkit::python_with("lstm bench: onnxruntime", "onnx, onnxruntime, safetensors");
     println!("| size | impl | threads | batch | ms/step | GB/s | ort ms/step | ours/ort |");
     println!("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |");

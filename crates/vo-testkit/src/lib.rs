@@ -74,3 +74,12 @@ pub fn python_with(test: &str, modules: &str) -> Option<PathBuf> {
         None
     }
 }
+
+/// The CPU's model name (`/proc/cpuinfo`), which every benchmark table starts with: the
+/// machines vary between sessions.
+pub fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| c.lines().find(|l| l.starts_with("model name")).map(str::to_owned))
+        .unwrap_or_else(|| "model name: ?".to_owned())
+}

@@ -54,3 +54,9 @@ pub fn children_of(pid: u32) -> Vec<u32> {
         })
         .unwrap_or_default()
 }
+
+/// Prints the CPU model, the line every bench table starts with.
+#[allow(dead_code)]
+pub fn print_cpu() {
+    println!("{}", vo_testkit::cpu_model());
+}

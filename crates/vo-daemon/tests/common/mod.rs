@@ -149,3 +149,19 @@ pub fn stage_pid(daemon: u32, stage: &str) -> u32 {
         })
         .unwrap_or_else(|| panic!("no {stage} stage"))
 }
+
+/// An external stage: a script at `dir/name` that appends `name` to `marker` and runs the
+/// built-in `vo-stage` (so its numbers are the built-in's, and the test sees it ran).
+pub fn recording_stage(dir: &Path, name: &str, marker: &Path) -> PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let p = dir.join(name);
+    let stage = Path::new(env!("CARGO_BIN_EXE_vo-daemon")).with_file_name("vo-stage");
+    let text = format!(
+        "#!/bin/sh\necho {name} >> '{}'\nexec '{}' \"$@\"\n",
+        marker.display(),
+        stage.display()
+    );
+    std::fs::write(&p, text).unwrap();
+    std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
+    p
+}
