@@ -30,9 +30,12 @@ pub const TEXT_LEN: usize = 256;
 pub const PRODUCER_LEN: usize = 32;
 /// Contract version; a stage built against another cannot open the services (the header's
 /// type name carries it).
-pub const VERSION: u32 = 3;
-/// Samples a subscriber may queue before its publisher blocks.
-pub const LINK_BUFFER: usize = 4;
+pub const VERSION: u32 = 4;
+/// Samples a subscriber may queue before its publisher blocks. Two keep every stage fed (the
+/// CNN's second waiting frame, the LSTM's batch build up as they arrive) while few frames of a
+/// flooding camera queue ahead of a live one (4 gave a live camera 3x its latency alone
+/// beside a 1000-file backlog, 2 gives 2.2-2.4x; `--bench cameras`).
+pub const LINK_BUFFER: usize = 2;
 /// Most frames the LSTM stage computes in one batch (see [`FrameHeader::backlog`]).
 pub const MAX_BATCH: usize = 4;
 
@@ -104,7 +107,7 @@ impl std::str::FromStr for Stage {
 /// The user header of every sample on every link.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("DeepVoFrameHeaderV3")]
+#[type_name("DeepVoFrameHeaderV4")]
 pub struct FrameHeader {
     /// Identifies the daemon run; frames of another run are refused.
     pub sequence: u64,
