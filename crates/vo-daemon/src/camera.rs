@@ -17,6 +17,8 @@ pub struct Camera {
     pub format: PoseFormat,
     /// The axes rows are written in (`--frame`); the stream itself is in camera axes.
     pub axes: Axes,
+    /// The folder may appear after the start (`--camera NAME=DIR`): until then it is empty.
+    pub may_appear: bool,
     pub state: StateDir,
 }
 
@@ -30,7 +32,23 @@ impl Camera {
             events: events.map_or_else(|| out.with_extension("events.jsonl"), Path::to_owned),
             format,
             axes: Axes::Camera,
+            may_appear: false,
             state: StateDir::of_output(out),
+        }
+    }
+
+    /// The same camera, its folder allowed to appear later.
+    pub fn appearing(mut self) -> Self {
+        self.may_appear = true;
+        self
+    }
+
+    /// The camera folder as recorded in the stream's identity: resolved, or absolute while it
+    /// does not exist yet.
+    pub fn dir_identity(&self) -> std::io::Result<std::path::PathBuf> {
+        match std::fs::canonicalize(&self.dir) {
+            Err(e) if self.may_appear && e.kind() == std::io::ErrorKind::NotFound => std::path::absolute(&self.dir),
+            r => r,
         }
     }
 
@@ -59,6 +77,7 @@ impl Camera {
         }
         match std::fs::metadata(&self.dir) {
             Ok(m) if m.is_dir() => Ok(()),
+            Err(e) if self.may_appear && e.kind() == std::io::ErrorKind::NotFound => Ok(()),
             Ok(_) => Err(format!("camera directory {} is not a directory", self.dir.display())),
             Err(e) => Err(format!("camera directory {}: {e}", self.dir.display())),
         }

@@ -97,7 +97,7 @@ pub fn run(opt: &RunOptions) -> Result<()> {
     let model = vo_io::digest::fingerprint(&[&opt.model.join("config.json"), &ModelDir::weights_path(&opt.model)])?;
     for cam in &opt.cameras {
         let id = StreamIdentity {
-            camera_dir: std::fs::canonicalize(&cam.dir)?.into_os_string().into_encoded_bytes(),
+            camera_dir: cam.dir_identity()?.into_os_string().into_encoded_bytes(),
             model: model.clone(),
             width: config.width,
             height: config.height,

@@ -1,7 +1,8 @@
 //! Several cameras on one daemon (`--camera NAME=DIR ... --out-dir OUT`): one set of three
 //! stage processes serves them all, and each camera's trajectory is what `vo-infer` writes on
 //! its own folder, byte for byte — with drives of different lengths and seeds, a camera that
-//! starts late, one with a corrupt file, and a kill -9 of the CNN stage while they stream.
+//! starts late (its folder does not exist yet when the daemon starts), one with a corrupt
+//! file, and a kill -9 of the CNN stage and a swap while they stream.
 
 mod common;
 
@@ -19,7 +20,7 @@ struct Cam {
 }
 
 /// `count` cameras: camera k has 14 + 5k frames of its own drive; camera 1 starts late (its
-/// folder is empty at the start), camera 2 has a corrupt file in the middle.
+/// folder appears after the start), camera 2 has a corrupt file in the middle.
 fn rig(root: &Path, model: &Path, count: usize) -> Vec<Cam> {
     (0..count)
         .map(|k| {
@@ -29,7 +30,9 @@ fn rig(root: &Path, model: &Path, count: usize) -> Vec<Cam> {
             let reference = root.join(format!("{name}-ref.txt"));
             common::vo_infer(model, &good, &reference);
             let dir = root.join(&name);
-            std::fs::create_dir_all(&dir).unwrap();
+            if k != 1 {
+                std::fs::create_dir_all(&dir).unwrap();
+            }
             let mut late = Vec::new();
             for e in sorted(&good) {
                 if k == 1 {
@@ -88,6 +91,7 @@ fn wait_for_poses(cams: &[Cam], out: &Path, n: usize, child: &mut Child) {
 /// The late camera's files, written and renamed into its folder at 20 Hz.
 fn feed_late(cams: &[Cam]) {
     for cam in cams.iter().filter(|c| !c.late.is_empty()) {
+        std::fs::create_dir_all(&cam.dir).unwrap();
         for f in &cam.late {
             let tmp = cam.dir.with_extension("part");
             std::fs::copy(f, &tmp).unwrap();

@@ -209,7 +209,11 @@ fn cameras(a: &RunArgs) -> Result<Vec<Camera>> {
             bail!("camera {name} is given twice");
         }
         let out = out_dir.join(format!("{name}.txt"));
-        cams.push(Camera::new(name, &dir, &out, None, a.format).with_axes(a.frame));
+        cams.push(
+            Camera::new(name, &dir, &out, None, a.format)
+                .with_axes(a.frame)
+                .appearing(),
+        );
     }
     Ok(cams)
 }

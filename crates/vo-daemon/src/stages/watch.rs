@@ -84,8 +84,12 @@ pub struct Watcher {
 }
 
 impl Watcher {
+    /// A folder that does not exist yet is watched as empty until it appears.
     pub fn new(dir: &Path, settle: Duration, retry: Duration, resume_after: Option<String>) -> std::io::Result<Self> {
-        let root = std::fs::canonicalize(dir)?;
+        let root = match std::fs::canonicalize(dir) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => std::path::absolute(dir)?,
+            r => r?,
+        };
         Ok(Self {
             dir: dir.to_owned(),
             root,
@@ -135,9 +139,19 @@ impl Watcher {
             return Ok(());
         }
         self.listed = Some((mtime, Instant::now()));
+        let entries = match std::fs::read_dir(&self.dir) {
+            Ok(r) => r,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+            Err(e) => return Err(e),
+        };
+        if mtime.is_some() && self.listing == 0 {
+            // The first listing of a folder that may have appeared since: links are judged
+            // against where it really is.
+            self.root = std::fs::canonicalize(&self.dir)?;
+        }
         self.listing += 1;
         let mut complete = Vec::new();
-        for e in std::fs::read_dir(&self.dir)?.flatten() {
+        for e in entries.flatten() {
             if let Some(c) = self.look_at(&e) {
                 complete.push(c);
             }
