@@ -334,6 +334,37 @@ pub(crate) mod tests {
         (0..n).map(|_| rng.range(-scale, scale) as f32).collect()
     }
 
+    /// A layer of this shape with random weights and biases (the kernel tests' cases).
+    #[allow(clippy::too_many_arguments)]
+    pub fn random_conv(
+        rng: &mut SplitMix64,
+        cin: usize,
+        cout: usize,
+        kernel: usize,
+        stride: usize,
+        padding: usize,
+        activation: Activation,
+    ) -> Conv2d {
+        Conv2d {
+            cin,
+            cout,
+            kernel,
+            stride,
+            padding,
+            weight: random(rng, cout * cin * kernel * kernel, 0.5),
+            bias: random(rng, cout, 0.5),
+            activation,
+        }
+    }
+
+    /// Largest |out - want| against the f64 oracle.
+    pub fn worst(out: &[f32], want: &[f64]) -> f64 {
+        out.iter()
+            .zip(want)
+            .map(|(a, b)| (*a as f64 - b).abs())
+            .fold(0.0, f64::max)
+    }
+
     #[test]
     fn col2im_is_the_adjoint_of_im2col() {
         // <im2col(x), c> == <x, col2im(c)> for random x and c.
@@ -375,27 +406,14 @@ pub(crate) mod tests {
             (3, 70, 3, 1, 0, 40, 45, Activation::LeakyRelu(0.2)),
         ];
         for (cin, cout, k, s, p, h, w, act) in cases {
-            let c = Conv2d {
-                cin,
-                cout,
-                kernel: k,
-                stride: s,
-                padding: p,
-                weight: random(&mut rng, cout * cin * k * k, 0.5),
-                bias: random(&mut rng, cout, 0.5),
-                activation: act,
-            };
+            let c = random_conv(&mut rng, cin, cout, k, s, p, act);
             let x = random(&mut rng, cin * h * w, 1.0);
             let want = naive(&c, &x, h, w);
             for threads in [1, 2, 3] {
                 let (oh, ow) = c.out_hw(h, w);
                 let mut out = vec![f32::NAN; cout * oh * ow];
                 c.forward(&x, h, w, &mut out, &mut ConvScratch::default(), threads);
-                let worst = out
-                    .iter()
-                    .zip(&want)
-                    .map(|(a, b)| (*a as f64 - b).abs())
-                    .fold(0.0, f64::max);
+                let worst = worst(&out, &want);
                 assert!(
                     worst < 1e-5,
                     "case {cin} {cout} {k} {s} {p} {h}x{w} threads {threads}: {worst}"

@@ -185,7 +185,7 @@ impl DirectConv {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::conv::tests::{naive, random};
+    use crate::conv::tests::{naive, random, random_conv, worst};
     use vo_io::rng::SplitMix64;
 
     /// Against a direct convolution in f64, for odd sizes, paddings, strides and channel
@@ -202,16 +202,7 @@ mod tests {
             (3, 9, 5, 2, 2, 1, 3, Activation::None),
         ];
         for (cin, cout, k, s, p, h, w, act) in cases {
-            let c = Conv2d {
-                cin,
-                cout,
-                kernel: k,
-                stride: s,
-                padding: p,
-                weight: random(&mut rng, cout * cin * k * k, 0.5),
-                bias: random(&mut rng, cout, 0.5),
-                activation: act,
-            };
+            let c = random_conv(&mut rng, cin, cout, k, s, p, act);
             let x = random(&mut rng, cin * h * w, 1.0);
             let want = naive(&c, &x, h, w);
             let d = DirectConv::new(&c);
@@ -222,11 +213,7 @@ mod tests {
                 for threads in [1, 2, 3] {
                     let mut out = vec![f32::NAN; want.len()];
                     d.forward(isa, &x, h, w, &mut out, &mut DirectScratch::default(), threads);
-                    let worst = out
-                        .iter()
-                        .zip(&want)
-                        .map(|(a, b)| (*a as f64 - b).abs())
-                        .fold(0.0, f64::max);
+                    let worst = worst(&out, &want);
                     assert!(
                         worst < 1e-5,
                         "{cin}->{cout} k{k} s{s} p{p} {h}x{w} {isa:?} {threads} threads: {worst}"

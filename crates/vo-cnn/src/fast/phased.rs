@@ -161,7 +161,7 @@ impl PhasedConv {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::conv::tests::{naive, random};
+    use crate::conv::tests::{naive, random, random_conv, worst};
     use vo_io::rng::SplitMix64;
 
     /// Against a direct convolution in f64 for odd sizes, channel counts off the block, each
@@ -180,16 +180,7 @@ mod tests {
             (6, 9, 7, 3, 64, 70, Activation::None),
         ];
         for (cin, cout, k, p, h, w, act) in cases {
-            let c = Conv2d {
-                cin,
-                cout,
-                kernel: k,
-                stride: 2,
-                padding: p,
-                weight: random(&mut rng, cout * cin * k * k, 0.5),
-                bias: random(&mut rng, cout, 0.5),
-                activation: act,
-            };
+            let c = random_conv(&mut rng, cin, cout, k, 2, p, act);
             let x = random(&mut rng, cin * h * w, 1.0);
             let want = naive(&c, &x, h, w);
             let pc = PhasedConv::new(&c, Isa::Avx512).unwrap();
@@ -198,11 +189,7 @@ mod tests {
             for threads in [1, 2, 3] {
                 let mut out = vec![f32::NAN; want.len()];
                 pc.forward(Isa::Avx512, &x, h, w, &mut out, &mut PhasedScratch::default(), threads);
-                let worst = out
-                    .iter()
-                    .zip(&want)
-                    .map(|(a, b)| (*a as f64 - b).abs())
-                    .fold(0.0, f64::max);
+                let worst = worst(&out, &want);
                 assert!(
                     worst < 1e-5,
                     "{cin}->{cout} k{k} p{p} {h}x{w} {threads} threads: {worst}"

@@ -386,7 +386,7 @@ impl WinogradConv {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::conv::tests::{naive, random};
+    use crate::conv::tests::{naive, random, random_conv, worst};
     use vo_io::rng::SplitMix64;
 
     /// Both kinds against a direct convolution in f64, for sizes that are not multiples of
@@ -404,16 +404,7 @@ mod tests {
             (33, 17, 3, 1, 1, 50, 70, Activation::LeakyRelu(0.2)),
         ];
         for (cin, cout, k, s, p, h, w, act) in cases {
-            let c = Conv2d {
-                cin,
-                cout,
-                kernel: k,
-                stride: s,
-                padding: p,
-                weight: random(&mut rng, cout * cin * k * k, 0.5),
-                bias: random(&mut rng, cout, 0.5),
-                activation: act,
-            };
+            let c = random_conv(&mut rng, cin, cout, k, s, p, act);
             let x = random(&mut rng, cin * h * w, 1.0);
             let want = naive(&c, &x, h, w);
             let wg = WinogradConv::new(&c).unwrap();
@@ -426,11 +417,7 @@ mod tests {
                 for threads in [1, 2, 3] {
                     let mut out = vec![f32::NAN; want.len()];
                     wg.forward(isa, &x, h, w, &mut out, &mut WinogradScratch::default(), threads);
-                    let worst = out
-                        .iter()
-                        .zip(&want)
-                        .map(|(a, b)| (*a as f64 - b).abs())
-                        .fold(0.0, f64::max);
+                    let worst = worst(&out, &want);
                     assert!(
                         worst < 2e-5 * scale.max(1.0),
                         "{cin}->{cout} k{k} s{s} {h}x{w} {act:?} {isa:?} {threads} threads: {worst} (scale {scale})"
