@@ -131,31 +131,29 @@ def cmd_run(model_dir, pairs_path, steps, feat_out, pose_out, threads=2):
     p.astype("<f4").tofile(pose_out)
 
 
+def timings(s, feeds, reps, warmup, per=1):
+    """Sorted ms of `reps` session calls after `warmup` untimed ones, each divided by `per`."""
+    for _ in range(warmup):
+        s.run(None, feeds)
+    ts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        s.run(None, feeds)
+        ts.append((time.perf_counter() - t0) * 1e3 / per)
+    return sorted(ts)
+
+
 def cmd_bench(model_dir, threads, reps=10):
     cnn, cfg, feat = build(model_dir, parts=("cnn",))
     s = session(cnn, threads)
     x = np.random.default_rng(0).standard_normal((1, 6, cfg["height"], cfg["width"])).astype(np.float32)
-    for _ in range(2):
-        s.run(None, {"pairs": x})
-    ts = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        s.run(None, {"pairs": x})
-        ts.append((time.perf_counter() - t0) * 1e3)
-    ts.sort()
+    ts = timings(s, {"pairs": x}, reps, 2)
     print(f"ort encoder {cfg['width']}x{cfg['height']} threads {threads}: median {ts[len(ts) // 2]:.2f} ms (min {ts[0]:.2f})")
     del s, cnn
     lstm, _, _ = build(model_dir, parts=("lstm",))
     s = session(lstm, threads)
     f = np.random.default_rng(1).standard_normal((1, feat)).astype(np.float32)
-    for _ in range(2):
-        s.run(None, {"features": f})
-    ts = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        s.run(None, {"features": f})
-        ts.append((time.perf_counter() - t0) * 1e3)
-    ts.sort()
+    ts = timings(s, {"features": f}, reps, 2)
     print(f"ort lstm step in {feat} hidden {cfg['hidden']} threads {threads}: median {ts[len(ts) // 2]:.2f} ms (min {ts[0]:.2f})")
 
 
@@ -163,14 +161,7 @@ def cmd_lstm_bench(model_dir, threads, steps, reps=10):
     lstm, cfg, feat = build(model_dir, parts=("lstm",))
     s = session(lstm, threads)
     f = np.random.default_rng(1).standard_normal((steps, feat)).astype(np.float32)
-    for _ in range(2):
-        s.run(None, {"features": f})
-    ts = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        s.run(None, {"features": f})
-        ts.append((time.perf_counter() - t0) * 1e3 / steps)
-    ts.sort()
+    ts = timings(s, {"features": f}, reps, 2, steps)
     print(f"ort lstm in {feat} hidden {cfg['hidden']} steps {steps} threads {threads}: median {ts[len(ts) // 2]:.2f} ms per step (min {ts[0]:.2f})")
 
 
@@ -178,13 +169,7 @@ def cmd_seq_bench(model_dir, threads, steps, reps=3):
     model, cfg, feat = build(model_dir)
     s = session(model, threads)
     x = np.random.default_rng(0).standard_normal((steps, 6, cfg["height"], cfg["width"])).astype(np.float32)
-    s.run(None, {"pairs": x})
-    ts = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        s.run(None, {"pairs": x})
-        ts.append((time.perf_counter() - t0) * 1e3 / steps)
-    ts.sort()
+    ts = timings(s, {"pairs": x}, reps, 1, steps)
     print(f"ort sequence of {steps} pairs {cfg['width']}x{cfg['height']} threads {threads}: median {ts[len(ts) // 2]:.2f} ms per pair (min {ts[0]:.2f})")
 
 
