@@ -19,7 +19,7 @@ pub use conv::{Activation, Conv2d, ConvScratch};
 pub use encoder::{Encoder, EncoderScratch};
 pub use error::{Error, Result};
 pub use fast::FastEncoder;
-pub use pair_encoder::{PairEncoder, ReferenceEncoder};
+pub use pair_encoder::{PairEncoder, ReferenceEncoder, encode_apart};
 pub use table::{
     ConvSpec, TABLE_I, TABLE_I_CHANNELS, channels_of, feature_len, feature_len_with, flops, flops_with, layer_shapes,
     layer_shapes_with,

@@ -26,6 +26,31 @@ pub trait PairEncoder: Send {
     }
 }
 
+/// Encodes `pairs[i]` into `features[i]`, the pairs apart: encoder `t` (one thread each; forks
+/// of one another) takes pairs `t`, `t + n`, ... The features are the bits each pair gets
+/// alone; the first error is returned.
+pub fn encode_apart(
+    encoders: &[std::sync::Mutex<Box<dyn PairEncoder>>],
+    pairs: &[&[f32]],
+    features: Vec<&mut [f32]>,
+) -> Result<()> {
+    assert_eq!(pairs.len(), features.len(), "a feature per pair");
+    let outs: Vec<std::sync::Mutex<&mut [f32]>> = features.into_iter().map(std::sync::Mutex::new).collect();
+    let failed = std::sync::Mutex::new(None);
+    let workers = encoders.len().min(pairs.len());
+    vo_threads::run(workers, &|t| {
+        let mut enc = encoders[t].lock().expect("encoder");
+        for i in (t..pairs.len()).step_by(workers) {
+            let mut out = outs[i].lock().expect("feature");
+            if let Err(e) = enc.encode(pairs[i], &mut out, 1) {
+                failed.lock().expect("error").get_or_insert(e);
+                return;
+            }
+        }
+    });
+    failed.into_inner().expect("error").map_or(Ok(()), Err)
+}
+
 /// Tiled im2col + faer GEMM, layer by layer ([`Encoder::forward`]): the oracle of the others.
 pub struct ReferenceEncoder {
     encoder: std::sync::Arc<Encoder>,

@@ -142,20 +142,12 @@ impl Chunk {
 /// encoder on one thread.
 fn encode_chunk(encoders: &[Mutex<Box<dyn PairEncoder>>], chunk: &Chunk, feats: &mut [f32]) -> Result<()> {
     let fl = feats.len() / chunk.pairs();
-    let outs: Vec<Mutex<&mut [f32]>> = feats.chunks_exact_mut(fl).map(Mutex::new).collect();
-    let failed: Mutex<Option<Error>> = Mutex::new(None);
-    let workers = encoders.len().min(outs.len());
-    vo_threads::run(workers, &|t| {
-        let mut enc = encoders[t].lock().expect("encoder");
-        for i in (t..outs.len()).step_by(workers) {
-            let mut out = outs[i].lock().expect("feature");
-            if let Err(e) = enc.encode(chunk.pair(i), &mut out, 1) {
-                failed.lock().expect("error").get_or_insert(e.into());
-                return;
-            }
-        }
-    });
-    failed.into_inner().expect("error").map_or(Ok(()), Err)
+    let pairs: Vec<&[f32]> = (0..chunk.pairs()).map(|i| chunk.pair(i)).collect();
+    Ok(vo_cnn::encode_apart(
+        encoders,
+        &pairs,
+        feats.chunks_exact_mut(fl).collect(),
+    )?)
 }
 
 /// Runs every image through the network with the LSTM state carried across the sequence;

@@ -172,20 +172,8 @@ impl Cnn {
         {
             // Samples stay on this thread; their payloads go to the workers.
             let [a, b] = &mut outs;
-            let payloads = [Mutex::new(a.payload_mut()), Mutex::new(b.payload_mut())];
             let pairs = [&self.held[..], self.pairings[cam2].last_pair()];
-            let encoders = &self.encoders;
-            let failed = Mutex::new(None);
-            vo_threads::run(2, &|t| {
-                let mut enc = encoders[t].lock().expect("encoder");
-                let mut out = payloads[t].lock().expect("feature");
-                if let Err(e) = enc.encode(pairs[t], &mut out, 1) {
-                    *failed.lock().expect("error") = Some(e);
-                }
-            });
-            if let Some(e) = failed.into_inner().expect("error") {
-                return Err(e.into());
-            }
+            vo_engine::encode_apart(&self.encoders, &pairs, vec![a.payload_mut(), b.payload_mut()])?;
         }
         let ns = t0.elapsed().as_nanos() as u64;
         for (mut o, hdr) in outs.into_iter().zip(hdrs.iter_mut()) {
