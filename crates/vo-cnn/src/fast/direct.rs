@@ -22,7 +22,7 @@ pub struct DirectConv {
 /// Per-thread buffers: one packed B block each.
 #[derive(Default)]
 pub struct DirectScratch {
-    bufs: Vec<Vec<f32>>,
+    bufs: Vec<crate::kernels::AlignedBuf>,
 }
 
 struct SendPtr(*mut f32);
@@ -139,7 +139,7 @@ impl DirectConv {
         let threads = threads.max(1);
         scratch
             .bufs
-            .resize_with(threads.max(scratch.bufs.len()), || vec![0.0; b_len(KC, NB)]);
+            .resize_with(threads.max(scratch.bufs.len()), || crate::kernels::AlignedBuf::zeroed(b_len(KC, NB)));
         let blocks = n.div_ceil(NB);
         let epi = Epilogue::BiasAct(&self.bias, self.act);
         let ptr = SendPtr(out.as_mut_ptr());

@@ -17,7 +17,7 @@ use super::cook_toom::CookToom;
 use crate::conv::Conv2d;
 use crate::kernels::gemm::{b_index, b_len};
 use crate::kernels::winograd::{self, OutLane};
-use crate::kernels::{Activation, Epilogue, Isa, NR, PackedA, gemm};
+use crate::kernels::{Activation, AlignedBuf, Epilogue, Isa, NR, PackedA, gemm};
 
 const T: usize = 36;
 /// Tiles per block: a transform position's B (channels x 128) stays in L2 during its GEMM,
@@ -45,12 +45,12 @@ pub struct WinogradConv {
     act: Activation,
 }
 
-/// Buffers of one layer call, shared by its threads.
+/// Buffers of one layer call, shared by its threads (and by the layers of an encoder).
 #[derive(Default)]
 pub struct WinogradScratch {
-    padded: Vec<f32>,
-    v: Vec<f32>,
-    m: Vec<f32>,
+    padded: AlignedBuf,
+    v: AlignedBuf,
+    m: AlignedBuf,
 }
 
 struct Shared(*mut f32);
@@ -319,9 +319,9 @@ impl WinogradConv {
         let threads = threads.max(1);
         let plane = g.hp * g.wp;
         let block = MAX_BLOCK.min(g.tiles().div_ceil(NR) * NR);
-        scratch.padded.resize(self.kin * plane, 0.0);
-        scratch.v.resize(T * b_len(self.kin, block), 0.0);
-        scratch.m.resize(T * self.cout * block + NR, 0.0);
+        scratch.padded.resize(self.kin * plane);
+        scratch.v.resize(T * b_len(self.kin, block));
+        scratch.m.resize(T * self.cout * block + NR);
         let (padded, v, m, o) = (
             Shared(scratch.padded.as_mut_ptr()),
             Shared(scratch.v.as_mut_ptr()),

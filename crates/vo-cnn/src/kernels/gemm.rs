@@ -55,7 +55,7 @@ pub fn huge_pages(buf: &mut [f32]) {
 pub struct PackedA {
     pub m: usize,
     pub k: usize,
-    data: Vec<f32>,
+    data: super::AlignedBuf,
 }
 
 impl PackedA {
@@ -68,7 +68,7 @@ impl PackedA {
     /// From `value(row, col)`.
     pub fn from_fn(m: usize, k: usize, value: impl Fn(usize, usize) -> f32) -> Self {
         let panels = m.div_ceil(MR);
-        let mut data = vec![0.0f32; panels * MR * k];
+        let mut data = super::AlignedBuf::zeroed(panels * MR * k);
         huge_pages(&mut data);
         for (k0, kc) in k_blocks(k) {
             for p in 0..panels {

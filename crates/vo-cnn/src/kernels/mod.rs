@@ -3,6 +3,7 @@
 //! run time ([`Isa::detected`]; `VO_CNN_ISA=generic|avx2|avx512` forces one, for tests and
 //! comparisons). The portable kernel is the oracle the others are tested against.
 
+pub mod aligned;
 #[cfg(target_arch = "x86_64")]
 mod avx2;
 #[cfg(target_arch = "x86_64")]
@@ -13,6 +14,7 @@ pub mod im2col;
 pub mod phased;
 pub mod winograd;
 
+pub use aligned::AlignedBuf;
 pub use gemm::{Activation, Epilogue, MR, NR, PackedA, gemm, pack_b_rows};
 
 /// Instruction sets the micro-kernels are written for.
