@@ -26,11 +26,12 @@ pub struct PhasedConv {
 /// The phase planes of one call.
 #[derive(Default)]
 pub struct PhasedScratch {
-    planes: Vec<f32>,
+    planes: crate::kernels::AlignedBuf,
 }
 
 struct Out(*mut f32);
-// SAFETY: each work item writes its own rows of its own output channels.
+// SAFETY: each work item writes its own rows of its own output channels; each thread its own
+// planes of the split, before a barrier.
 unsafe impl Sync for Out {}
 
 impl PhasedConv {
@@ -75,24 +76,27 @@ impl PhasedConv {
         (oh + reach, ow.div_ceil(PX) * PX + reach)
     }
 
-    /// `planes[ci][py][px][r][c] = input[ci][2r + py - pad][2c + px - pad]`, zero outside.
-    fn split(&self, input: &[f32], h: usize, w: usize, (ph, pw): (usize, usize), planes: &mut [f32]) {
+    /// Plane `i` = (ci, py, px) of the split: `plane[r][c] = input[ci][2r + py - pad][2c + px
+    /// - pad]`, zero outside.
+    fn split_plane(&self, input: &[f32], h: usize, w: usize, i: usize, pw: usize, plane: &mut [f32]) {
         let pad = self.padding;
-        for (i, plane) in planes.chunks_exact_mut(ph * pw).enumerate() {
-            let (ci, py, px) = (i / 4, (i / 2) % 2, i % 2);
-            let src = &input[ci * h * w..(ci + 1) * h * w];
-            for (r, row) in plane.chunks_exact_mut(pw).enumerate() {
+        let (ci, py, px) = (i / 4, (i / 2) % 2, i % 2);
+        let src = &input[ci * h * w..(ci + 1) * h * w];
+        // Columns c whose 2c + px - pad lies in 0..w: c0..c1.
+        let c0 = pad.saturating_sub(px).div_ceil(2);
+        let c1 = (w + pad - px).div_ceil(2).min(pw);
+        for (r, row) in plane.chunks_exact_mut(pw).enumerate() {
+            let Some(iy) = (2 * r + py).checked_sub(pad).filter(|iy| *iy < h) else {
                 row.fill(0.0);
-                let Some(iy) = (2 * r + py).checked_sub(pad).filter(|iy| *iy < h) else {
-                    continue;
-                };
-                let line = &src[iy * w..(iy + 1) * w];
-                for (c, o) in row.iter_mut().enumerate() {
-                    if let Some(ix) = (2 * c + px).checked_sub(pad).filter(|ix| *ix < w) {
-                        *o = line[ix];
-                    }
-                }
+                continue;
+            };
+            let line = &src[iy * w..(iy + 1) * w];
+            let line = &line[(2 * c0 + px - pad).min(w)..];
+            row[..c0].fill(0.0);
+            for (o, v) in row[c0..c1].iter_mut().zip(line.iter().step_by(2)) {
+                *o = *v;
             }
+            row[c1..].fill(0.0);
         }
     }
 
@@ -113,14 +117,24 @@ impl PhasedConv {
         assert_eq!(input.len(), self.cin * h * w, "conv input length");
         assert_eq!(out.len(), self.cout * oh * ow, "conv output length");
         let (ph, pw) = self.plane_hw(oh, ow);
-        scratch.planes.resize(self.cin * 4 * ph * pw, 0.0);
-        self.split(input, h, w, (ph, pw), &mut scratch.planes);
-        let planes = &scratch.planes;
+        scratch.planes.resize(self.cin * 4 * ph * pw);
+        let count = self.cin * 4;
+        let split = Out(scratch.planes.as_mut_ptr());
+        let split = &split;
         let blocks = self.cout_padded / CO;
         let next = AtomicUsize::new(0);
         let o = Out(out.as_mut_ptr());
         let o = &o;
-        vo_threads::run(threads, &|_| {
+        let barrier = vo_threads::Barrier::new(threads);
+        vo_threads::run(threads, &|t| {
+            for i in (count * t / threads)..(count * (t + 1) / threads) {
+                // SAFETY: plane i is this thread's alone until the barrier.
+                let plane = unsafe { std::slice::from_raw_parts_mut(split.0.add(i * ph * pw), ph * pw) };
+                self.split_plane(input, h, w, i, pw, plane);
+            }
+            barrier.wait();
+            // SAFETY: written before the barrier, only read after it.
+            let planes = unsafe { std::slice::from_raw_parts(split.0, count * ph * pw) };
             loop {
                 let item = next.fetch_add(1, Ordering::Relaxed);
                 if item >= oh * blocks {
@@ -165,7 +179,7 @@ mod tests {
     use vo_io::rng::SplitMix64;
 
     /// Against a direct convolution in f64 for odd sizes, channel counts off the block, each
-    /// activation, 1-3 threads (the same bits on each).
+    /// activation, 1-3 threads (the same bits on each), one scratch throughout.
     #[test]
     fn matches_direct_convolution_for_odd_shapes() {
         if !Isa::Avx512.available() {
@@ -178,7 +192,10 @@ mod tests {
             (3, 5, 3, 1, 7, 9, Activation::None),
             (2, 13, 5, 2, 1, 33, Activation::LeakyRelu(0.1)),
             (6, 9, 7, 3, 64, 70, Activation::None),
+            (1, 4, 5, 2, 2, 3, Activation::None),
         ];
+        // One scratch for all cases: a larger call's leftovers must not leak into a smaller one.
+        let mut scratch = PhasedScratch::default();
         for (cin, cout, k, p, h, w, act) in cases {
             let c = random_conv(&mut rng, cin, cout, k, 2, p, act);
             let x = random(&mut rng, cin * h * w, 1.0);
@@ -188,7 +205,7 @@ mod tests {
             let mut first: Option<Vec<f32>> = None;
             for threads in [1, 2, 3] {
                 let mut out = vec![f32::NAN; want.len()];
-                pc.forward(Isa::Avx512, &x, h, w, &mut out, &mut PhasedScratch::default(), threads);
+                pc.forward(Isa::Avx512, &x, h, w, &mut out, &mut scratch, threads);
                 let worst = worst(&out, &want);
                 assert!(
                     worst < 1e-5,

@@ -403,6 +403,8 @@ mod tests {
             (7, 3, 3, 1, 1, 1, 1, Activation::None),
             (33, 17, 3, 1, 1, 50, 70, Activation::LeakyRelu(0.2)),
         ];
+        // One scratch for all cases: a larger call's leftovers must not leak into a smaller one.
+        let mut scratch = WinogradScratch::default();
         for (cin, cout, k, s, p, h, w, act) in cases {
             let c = random_conv(&mut rng, cin, cout, k, s, p, act);
             let x = random(&mut rng, cin * h * w, 1.0);
@@ -416,7 +418,7 @@ mod tests {
             {
                 for threads in [1, 2, 3] {
                     let mut out = vec![f32::NAN; want.len()];
-                    wg.forward(isa, &x, h, w, &mut out, &mut WinogradScratch::default(), threads);
+                    wg.forward(isa, &x, h, w, &mut out, &mut scratch, threads);
                     let worst = worst(&out, &want);
                     assert!(
                         worst < 2e-5 * scale.max(1.0),
