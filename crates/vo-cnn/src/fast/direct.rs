@@ -137,9 +137,9 @@ impl DirectConv {
         assert_eq!(input.len(), self.geom.cin * h * w, "conv input length");
         assert_eq!(out.len(), self.cout() * n, "conv output length");
         let threads = threads.max(1);
-        scratch
-            .bufs
-            .resize_with(threads.max(scratch.bufs.len()), || crate::kernels::AlignedBuf::zeroed(b_len(KC, NB)));
+        scratch.bufs.resize_with(threads.max(scratch.bufs.len()), || {
+            crate::kernels::AlignedBuf::zeroed(b_len(KC, NB))
+        });
         let blocks = n.div_ceil(NB);
         let epi = Epilogue::BiasAct(&self.bias, self.act);
         let ptr = SendPtr(out.as_mut_ptr());

@@ -23,11 +23,16 @@ enum Layer {
 }
 
 impl Layer {
-    /// Winograd where the layer's shape takes it, the phased direct kernel for a stride-2
-    /// layer with few input channels, else packed GEMMs.
-    fn of(c: &crate::Conv2d, isa: Isa) -> Self {
-        if let Some(w) = WinogradConv::new(c) {
-            return Layer::Winograd(w);
+    /// Winograd where the layer's shape takes it and its `h x w` input has enough tiles, the
+    /// phased direct kernel for a stride-2 layer with few input channels, else packed GEMMs.
+    ///
+    /// Winograd's weights are 4x the direct ones (36 transform positions for 9 taps); with
+    /// few tiles they are read for little work, and packed GEMMs win (conv5_1 at 608 x 184:
+    /// 10 tiles, 4.3 ms direct vs 4.6 Winograd on 1 thread, 2.7 vs 3.1 on 2, and 28 MB less).
+    fn of(c: &crate::Conv2d, isa: Isa, (h, w): (usize, usize)) -> Self {
+        const MIN_TILES: usize = 16;
+        if let Some(wg) = WinogradConv::new(c).filter(|wg| wg.tiles(h, w) >= MIN_TILES) {
+            return Layer::Winograd(wg);
         }
         match PhasedConv::new(c, isa) {
             Some(p) => Layer::Phased(p),
@@ -74,7 +79,13 @@ impl FastEncoder {
     pub fn new(enc: &Encoder) -> Self {
         let shapes = enc.shapes();
         let isa = Isa::detected();
-        let layers: std::sync::Arc<[Layer]> = enc.layers.iter().map(|c| Layer::of(c, isa)).collect();
+        let inputs = std::iter::once((enc.height, enc.width)).chain(shapes.iter().map(|&(_, h, w)| (h, w)));
+        let layers: std::sync::Arc<[Layer]> = enc
+            .layers
+            .iter()
+            .zip(inputs)
+            .map(|(c, hw)| Layer::of(c, isa, hw))
+            .collect();
         let max = shapes.iter().map(|(c, h, w)| c * h * w).max().unwrap_or(0);
         debug_assert!(layers.iter().zip(&shapes).all(|(l, s)| l.cout() == s.0));
         Self {

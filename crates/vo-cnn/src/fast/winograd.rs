@@ -158,6 +158,11 @@ impl WinogradConv {
         }
     }
 
+    /// 4 x 4 output tiles for an `h x w` input.
+    pub fn tiles(&self, h: usize, w: usize) -> usize {
+        self.geom(h, w).tiles()
+    }
+
     /// Output (H, W) for an `h x w` input.
     pub fn out_hw(&self, h: usize, w: usize) -> (usize, usize) {
         let g = self.geom(h, w);
@@ -331,28 +336,29 @@ impl WinogradConv {
         let (padded, v, m, o) = (&padded, &v, &m, &o);
         let barrier = vo_threads::Barrier::new(threads);
         let barrier = &barrier;
-        let share = |n: usize, t: usize| (n * t / threads)..(n * (t + 1) / threads);
+        let blocks = g.tiles().div_ceil(block);
+        let dealer = Dealer::new(1 + 3 * blocks);
+        let dealer = &dealer;
         let (vlen, mlen) = (scratch.v.len(), scratch.m.len());
-        let work = move |t: usize| {
-            // SAFETY (all slices below): each phase's threads touch disjoint ranges (channels,
-            // transform positions, output channels), and a barrier separates the phases.
-            for ck in share(self.kin, t) {
+        let work = move |_: usize| {
+            // SAFETY (all slices below): each phase's items (channels, transform positions,
+            // output channels) go to one thread each, and a barrier separates the phases.
+            dealer.each(0, self.kin, 4, |ck| {
                 let dst = unsafe { std::slice::from_raw_parts_mut(padded.0.add(ck * plane), plane) };
                 self.pad_channel(input, &g, ck, dst);
-            }
+            });
             barrier.wait();
             let padded = unsafe { std::slice::from_raw_parts(padded.0, self.kin * plane) };
-            let mut p0 = 0;
-            while p0 < g.tiles() {
-                let n = block.min(g.tiles() - p0);
+            for b in 0..blocks {
+                let (p0, n) = (b * block, block.min(g.tiles() - b * block));
                 let vs = unsafe { std::slice::from_raw_parts_mut(v.0, vlen) };
                 let corners = Self::corners(&g, p0, n);
-                for ck in share(self.kin, t) {
+                dealer.each(1 + 3 * b, self.kin, 4, |ck| {
                     self.transform_in(isa, &padded[ck * plane..(ck + 1) * plane], g.wp, &corners, ck, n, vs);
-                }
+                });
                 barrier.wait();
                 let blen = b_len(self.kin, n);
-                for tp in share(T, t) {
+                dealer.each(2 + 3 * b, T, 1, |tp| {
                     let vt = unsafe { std::slice::from_raw_parts(v.0.add(tp * blen), blen) };
                     // SAFETY: M's matrix tp (cout x n) is this thread's alone in this phase.
                     unsafe {
@@ -367,19 +373,40 @@ impl WinogradConv {
                             Epilogue::None,
                         );
                     }
-                }
+                });
                 barrier.wait();
                 let ms = unsafe { std::slice::from_raw_parts(m.0, mlen) };
                 let lanes = Self::out_lanes(&g, p0, n);
-                for co in share(self.cout, t) {
+                dealer.each(3 + 3 * b, self.cout, 4, |co| {
                     let plane = unsafe { o.0.add(co * g.ph * g.pw) };
                     self.transform_out(isa, ms, g.pw, &lanes, co, n, plane);
-                }
+                });
                 barrier.wait();
-                p0 += n;
             }
         };
         vo_threads::run(threads, &work);
+    }
+}
+
+/// Hands out each phase's items in chunks to whichever thread asks next: a thread whose core
+/// another process is using takes fewer (static halves waited for the slower one at every
+/// barrier). Every item is computed the same way by whoever takes it.
+struct Dealer(Vec<std::sync::atomic::AtomicUsize>);
+
+impl Dealer {
+    fn new(phases: usize) -> Self {
+        Self((0..phases).map(|_| Default::default()).collect())
+    }
+
+    /// Calls `f(i)` for the items `0..n` of `phase` this thread takes, `chunk` at a time.
+    fn each(&self, phase: usize, n: usize, chunk: usize, mut f: impl FnMut(usize)) {
+        loop {
+            let i0 = self.0[phase].fetch_add(chunk, std::sync::atomic::Ordering::Relaxed);
+            if i0 >= n {
+                return;
+            }
+            (i0..(i0 + chunk).min(n)).for_each(&mut f);
+        }
     }
 }
 
