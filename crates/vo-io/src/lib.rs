@@ -16,6 +16,7 @@ pub mod error;
 pub mod frame;
 pub mod geometry;
 pub mod logging;
+pub mod memory;
 pub mod model;
 pub mod poses;
 pub mod rng;

@@ -119,7 +119,7 @@ pub fn read_safetensors_where(path: &Path, keep: impl Fn(&str) -> bool) -> Resul
         f.seek(SeekFrom::Start(data_start + e.start))
             .map_err(|err| Error::io(path, err))?;
         let mut left = (e.end - e.start) as usize;
-        let mut values = Vec::with_capacity(left / e.dtype.width());
+        let mut values = crate::memory::huge_vec(left / e.dtype.width());
         while left > 0 {
             let n = left.min(raw.len());
             f.read_exact(&mut raw[..n]).map_err(|err| Error::io(path, err))?;

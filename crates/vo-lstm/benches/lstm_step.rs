@@ -83,9 +83,10 @@ fn main() {
         let mut t = TensorMap::new("random");
         PoseLstm::init_tensors(&mut t, input, HIDDEN, 2, &mut SplitMix64::new(1));
         let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("lstm-bench-{size}"));
-        if py.is_some() {
-            ModelDir::write(&dir, &ModelConfig::new(Preset::Paper, h, w, HIDDEN), &t, StoreAs::F32).unwrap();
-        }
+        // Written and read back, so the weights sit where a loaded model's do (huge pages).
+        ModelDir::write(&dir, &ModelConfig::new(Preset::Paper, h, w, HIDDEN), &t, StoreAs::F32).unwrap();
+        drop(t);
+        let mut t = vo_io::tensors::read_safetensors(&dir.join("model.safetensors")).unwrap();
         let f32m = PoseLstm::from_tensors(&mut t, input, HIDDEN, 2).unwrap();
         drop(t);
         let f16m = f32m.to_weights::<f16>().unwrap();

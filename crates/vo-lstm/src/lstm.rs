@@ -146,17 +146,16 @@ impl PoseLstm {
     /// naming its tensor.
     pub fn to_weights<V: Weight>(&self) -> Result<PoseLstm<V>> {
         let conv = |w: &[f32], name: String| -> Result<Vec<V>> {
-            w.iter()
-                .map(|&x| V::from_f32(x))
-                .collect::<Option<Vec<V>>>()
-                .ok_or_else(|| {
-                    let worst = w.iter().fold(0.0f32, |m, x| m.max(x.abs()));
-                    Error::Range {
-                        tensor: name,
-                        format: V::NAME,
-                        value: worst,
-                    }
-                })
+            // On huge pages, as the loader's f32 matrices are (streamed once per step).
+            let mut out = vo_io::memory::huge_vec(w.len());
+            for &x in w {
+                out.push(V::from_f32(x).ok_or_else(|| Error::Range {
+                    tensor: name.clone(),
+                    format: V::NAME,
+                    value: w.iter().fold(0.0f32, |m, x| m.max(x.abs())),
+                })?);
+            }
+            Ok(out)
         };
         let layers = self
             .layers

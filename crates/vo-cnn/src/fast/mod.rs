@@ -9,7 +9,7 @@ pub mod direct;
 pub mod phased;
 pub mod winograd;
 
-use crate::kernels::Isa;
+use crate::kernels::{AlignedBuf, Isa};
 use crate::{Encoder, PairEncoder, Result};
 use direct::{DirectConv, DirectScratch};
 use phased::{PhasedConv, PhasedScratch};
@@ -65,8 +65,8 @@ pub struct FastEncoder {
     width: usize,
     shapes: Vec<(usize, usize, usize)>,
     isa: Isa,
-    a: Vec<f32>,
-    b: Vec<f32>,
+    a: AlignedBuf,
+    b: AlignedBuf,
     direct: DirectScratch,
     phased: PhasedScratch,
     winograd: WinogradScratch,
@@ -94,8 +94,8 @@ impl FastEncoder {
             width: enc.width,
             shapes,
             isa,
-            a: vec![0.0; max],
-            b: vec![0.0; max],
+            a: AlignedBuf::zeroed(max),
+            b: AlignedBuf::zeroed(max),
             direct: DirectScratch::default(),
             phased: PhasedScratch::default(),
             winograd: WinogradScratch::default(),
@@ -189,8 +189,8 @@ impl PairEncoder for FastEncoder {
             width: self.width,
             shapes: self.shapes.clone(),
             isa: self.isa,
-            a: vec![0.0; max],
-            b: vec![0.0; max],
+            a: AlignedBuf::zeroed(max),
+            b: AlignedBuf::zeroed(max),
             direct: DirectScratch::default(),
             phased: PhasedScratch::default(),
             winograd: WinogradScratch::default(),

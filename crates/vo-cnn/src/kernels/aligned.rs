@@ -1,4 +1,5 @@
-//! A scratch buffer of f32 that starts on a 64-byte boundary and never gives memory back.
+//! A scratch buffer of f32 that starts on a 64-byte boundary, lies on huge pages where it is
+//! large, and never gives memory back.
 //!
 //! A large `Vec` comes from `mmap` 16 bytes past a page start, so every 64-byte vector of a
 //! packed panel would straddle two cache lines: a split load in every micro-kernel step and a
@@ -30,6 +31,9 @@ impl AlignedBuf {
     pub fn resize(&mut self, len: usize) {
         if self.off + len > self.raw.len() {
             let mut raw = vec![0.0f32; len + LINE];
+            // Fresh zeroed memory is mapped lazily, so the advice still takes: the transform
+            // buffers span megabytes, more than 4 KB pages' TLB reach.
+            vo_io::memory::advise_huge_pages(&mut raw);
             let off = raw.as_ptr().align_offset(LINE * 4).min(LINE);
             let keep = self.len.min(len);
             raw[off..off + keep].copy_from_slice(&self[..keep]);

@@ -33,23 +33,6 @@ pub fn k_blocks(k: usize) -> impl Iterator<Item = (usize, usize)> {
     (0..k.div_ceil(KC)).map(move |b| (b * KC, KC.min(k - b * KC)))
 }
 
-/// Asks the kernel for 2 MB pages under a large buffer not touched yet: weights are streamed
-/// once per frame, and with 4 KB pages a page walk every 4 KB costs as much as the reading.
-pub fn huge_pages(buf: &mut [f32]) {
-    #[cfg(target_os = "linux")]
-    {
-        const HUGE: usize = 2 << 20;
-        let (start, len) = (buf.as_mut_ptr() as usize, std::mem::size_of_val(buf));
-        let first = start.div_ceil(HUGE) * HUGE;
-        let end = (start + len) / HUGE * HUGE;
-        if end > first {
-            // SAFETY: advice on pages inside our own allocation; it changes no contents.
-            unsafe { libc::madvise(first as *mut libc::c_void, end - first, libc::MADV_HUGEPAGE) };
-        }
-    }
-    let _ = buf;
-}
-
 /// A packed once (see the module doc); rows beyond `m` are zero.
 #[derive(Clone, Debug)]
 pub struct PackedA {
@@ -69,7 +52,7 @@ impl PackedA {
     pub fn from_fn(m: usize, k: usize, value: impl Fn(usize, usize) -> f32) -> Self {
         let panels = m.div_ceil(MR);
         let mut data = super::AlignedBuf::zeroed(panels * MR * k);
-        huge_pages(&mut data);
+        vo_io::memory::advise_huge_pages(&mut data);
         for (k0, kc) in k_blocks(k) {
             for p in 0..panels {
                 let base = k0 * panels * MR + p * kc * MR;
