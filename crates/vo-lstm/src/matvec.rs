@@ -1,4 +1,4 @@
-//! `y = A x` for a large row-major A, rows split across threads (the LSTM step is bound by
+//! `y = A x` for a large row-major A, blocks of rows shared by threads (the LSTM step is bound by
 //! reading A once from memory, so every core should stream its own rows), and the same for
 //! several vectors at once, which reads A once for all of them.
 //!
@@ -24,27 +24,38 @@ pub fn matvecs<W: Weight>(a: &[W], rows: usize, cols: usize, xs: &[f32], k: usiz
     }
     // Waking a worker costs microseconds, more than a small matrix takes on one core.
     let threads = if rows * cols < SMALL { 1 } else { threads.clamp(1, rows) };
-    let per = rows.div_ceil(threads);
-    // Each thread fills `k x n` for its rows, then writes them into its own rows of `ys`.
+    // Blocks of rows from a shared counter: a thread whose core another process is using
+    // takes fewer (static halves waited for the slower one). Each block fills `k x n` for its
+    // rows, then writes them into those rows of `ys`.
+    let block = if threads == 1 { rows } else { BLOCK_ROWS };
+    let blocks = rows.div_ceil(block);
     struct Out(*mut f32);
-    // SAFETY: each thread writes only the rows r0..r0 + n of every vector.
+    // SAFETY: each block writes only its rows r0..r0 + n of every vector.
     unsafe impl Sync for Out {}
     let out = Out(ys.as_mut_ptr());
     let out = &out;
-    vo_threads::run(threads, &|t| {
-        let r0 = (t * per).min(rows);
-        let n = per.min(rows - r0);
-        if n == 0 {
-            return;
-        }
-        let mut part = vec![0.0f32; k * n];
-        W::rows_dot(&a[r0 * cols..(r0 + n) * cols], n, cols, xs, k, &mut part);
-        for j in 0..k {
-            // SAFETY: rows r0..r0 + n of vector j lie inside `ys` and are this thread's.
-            unsafe { std::ptr::copy_nonoverlapping(part[j * n..].as_ptr(), out.0.add(j * rows + r0), n) };
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    vo_threads::run(threads, &|_| {
+        let mut part = Vec::new();
+        loop {
+            let b = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            if b >= blocks {
+                return;
+            }
+            let r0 = b * block;
+            let n = block.min(rows - r0);
+            part.resize(k * n, 0.0);
+            W::rows_dot(&a[r0 * cols..(r0 + n) * cols], n, cols, xs, k, &mut part);
+            for j in 0..k {
+                // SAFETY: rows r0..r0 + n of vector j lie inside `ys` and are this block's.
+                unsafe { std::ptr::copy_nonoverlapping(part[j * n..].as_ptr(), out.0.add(j * rows + r0), n) };
+            }
         }
     });
 }
+
+/// Rows per block when threads share a product (4000-row gate matrices: 63 blocks).
+const BLOCK_ROWS: usize = 64;
 
 /// Below this many weights a matrix-vector product stays on the calling thread.
 const SMALL: usize = 1 << 16;
