@@ -230,28 +230,86 @@ mod avx512 {
         let off: [i32; NR] = std::array::from_fn(|l| lanes[l].off as i32);
         // SAFETY: 16 i32 lanes.
         let off = unsafe { _mm512_loadu_si512(off.as_ptr().cast()) };
-        let mut cols = [[_mm512_setzero_ps(); 4]; 6];
-        for (j, col) in cols.iter_mut().enumerate() {
-            // SAFETY: the caller's contract.
-            let v: [__m512; 6] = std::array::from_fn(|i| unsafe { _mm512_loadu_ps(m.add((i * 6 + j) * stride)) });
+        // The lanes with at least i + 1 valid rows, and columns.
+        let (mut rows, mut cols) = ([0 as __mmask16; 4], [0 as __mmask16; 4]);
+        for (l, lane) in lanes.iter().enumerate() {
+            for i in 0..4 {
+                rows[i] |= ((i < lane.rows as usize) as u16) << l;
+                cols[i] |= ((i < lane.cols as usize) as u16) << l;
+            }
+        }
+        let mut at = [[_mm512_setzero_ps(); 4]; 6];
+        for (j, col) in at.iter_mut().enumerate() {
+            let mut v = [_mm512_setzero_ps(); 6];
+            for (i, vi) in v.iter_mut().enumerate() {
+                // SAFETY: the caller's contract.
+                *vi = unsafe { _mm512_loadu_ps(m.add((i * 6 + j) * stride)) };
+            }
             *col = at6(v);
         }
+        // Sixteen whole tiles side by side in one tile row (most panels): each output row's
+        // 64 values are contiguous, so they are interleaved in registers and stored, not
+        // scattered (a scatter costs a store per lane).
+        let side_by_side = rows[3] == u16::MAX
+            && cols[3] == u16::MAX
+            && (1..NR).all(|l| lanes[l].off == lanes[0].off + (4 * l) as u32);
         let b = _mm512_set1_ps(bias);
         for i in 0..4 {
-            let y = at6(std::array::from_fn(|j| cols[j][i]));
+            let mut row = [_mm512_setzero_ps(); 6];
+            for (j, r) in row.iter_mut().enumerate() {
+                *r = at[j][i];
+            }
+            let mut y = at6(row);
+            for yv in y.iter_mut() {
+                *yv = activate(_mm512_add_ps(*yv, b), act);
+            }
+            if side_by_side {
+                // SAFETY: the 64 outputs of row i from lanes[0].off are inside the plane.
+                unsafe { store_interleaved(&y, out.add(lanes[0].off as usize + i * pw)) };
+                continue;
+            }
             for (j, yv) in y.iter().enumerate() {
-                let mut mask: __mmask16 = 0;
-                for (l, lane) in lanes.iter().enumerate() {
-                    if i < lane.rows as usize && j < lane.cols as usize {
-                        mask |= 1 << l;
-                    }
-                }
+                let mask = rows[i] & cols[j];
                 let idx = _mm512_add_epi32(off, _mm512_set1_epi32((i * pw + j) as i32));
                 // SAFETY: the caller bounds every lane's valid outputs.
-                unsafe { _mm512_mask_i32scatter_ps::<4>(out.cast(), mask, idx, activate(_mm512_add_ps(*yv, b), act)) };
+                unsafe { _mm512_mask_i32scatter_ps::<4>(out.cast(), mask, idx, *yv) };
             }
         }
     }
+
+    /// `dst[4 l + j] = y[j][l]` for the 16 lanes l and j < 4, as four full stores.
+    ///
+    /// # Safety
+    /// AVX-512F; `dst` valid for 64 floats.
+    #[target_feature(enable = "avx512f")]
+    unsafe fn store_interleaved(y: &[__m512; 4], dst: *mut f32) {
+        for (k, idx) in PAIRS.iter().enumerate() {
+            // SAFETY: 16 i32 lanes.
+            let idx = unsafe { _mm512_loadu_si512(idx.as_ptr().cast()) };
+            let v01 = _mm512_permutex2var_ps(y[0], idx, y[1]);
+            let v23 = _mm512_permutex2var_ps(y[2], idx, y[3]);
+            // Columns 2 and 3 (e % 4 ≥ 2) come from the second pair.
+            let v = _mm512_mask_blend_ps(0xCCCC, v01, v23);
+            // SAFETY: vector k of the 64 floats.
+            unsafe { _mm512_storeu_ps(dst.add(16 * k), v) };
+        }
+    }
+
+    /// Output vector k, element e is lane (16 k + e) / 4, column j = e % 4; the two-source
+    /// permutes of (y0, y1) and (y2, y3) take lane | (j % 2) · 16.
+    const PAIRS: [[i32; NR]; 4] = {
+        let mut t = [[0i32; NR]; 4];
+        let mut k = 0;
+        while k < 4 {
+            let mut e = 0;
+            while e < NR {
+                t[k][e] = ((16 * k + e) / 4) as i32 | (((e % 4) % 2) as i32) << 4;
+                e += 1;
+            }
+            k += 1;
+        }
+        t
+    };
 }
 
 #[cfg(test)]
@@ -279,13 +337,26 @@ mod tests {
             .map(|(x, y)| (x - y).abs())
             .fold(0.0, f32::max);
         assert!(worst < 1e-5, "{worst}");
-        let lanes: [OutLane; NR] = std::array::from_fn(|l| OutLane {
+        let apart: [OutLane; NR] = std::array::from_fn(|l| OutLane {
             off: (l * 16) as u32,
             rows: 4 - (l % 3) as u8,
             cols: 4 - (l % 2) as u8,
         });
-        let (mut o1, mut o2) = (vec![7.0f32; 16 * 16 + 64], vec![7.0f32; 16 * 16 + 64]);
-        // SAFETY: lane l writes 4 x 4 at l·16 with row stride 4.
+        let side_by_side: [OutLane; NR] = std::array::from_fn(|l| OutLane {
+            off: (4 * l + 3) as u32,
+            rows: 4,
+            cols: 4,
+        });
+        check_output(&a, &apart, 4);
+        check_output(&a, &side_by_side, 69);
+    }
+
+    /// Both ISAs' output transforms agree and write the same positions: partial tiles apart
+    /// (scattered), 16 whole tiles side by side (interleaved and stored).
+    fn check_output(a: &[[f32; NR]; 36], lanes: &[OutLane; NR], pw: usize) {
+        let len = 16 * 16 + 64 + 4 * pw;
+        let (mut o1, mut o2) = (vec![7.0f32; len], vec![7.0f32; len]);
+        // SAFETY: each lane writes 4 x 4 at its offset with row stride pw, inside len.
         unsafe {
             output16(
                 Isa::Generic,
@@ -293,8 +364,8 @@ mod tests {
                 NR,
                 0.5,
                 Activation::LeakyRelu(0.1),
-                4,
-                &lanes,
+                pw,
+                lanes,
                 o1.as_mut_ptr(),
             );
             output16(
@@ -303,8 +374,8 @@ mod tests {
                 NR,
                 0.5,
                 Activation::LeakyRelu(0.1),
-                4,
-                &lanes,
+                pw,
+                lanes,
                 o2.as_mut_ptr(),
             );
         }
