@@ -19,6 +19,8 @@ pub enum Error {
     },
     #[error("{0}")]
     Thread(String),
+    #[error("{0}")]
+    Import(String),
     #[error("frame {frame}: {found} floats, {expected} expected")]
     FrameLen { frame: u64, expected: usize, found: usize },
 }

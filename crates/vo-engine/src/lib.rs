@@ -7,11 +7,13 @@
 //!   the whole stateful stream ([`Stream`]); the pipeline's stages use the same pieces, so the
 //!   in-process and multi-process paths compute the same numbers.
 //! - [`offline`]: a recorded folder to a trajectory (`vo-infer`).
+//! - [`import`]: the config for weights trained elsewhere (`vo-model import`).
 //!
 //! No IPC and no processes: those are vo-daemon's.
 
 pub mod error;
 pub mod impls;
+pub mod import;
 pub mod model;
 pub mod offline;
 pub mod stream;

@@ -69,6 +69,10 @@ impl TensorMap {
         self.tensors.get(name)
     }
 
+    pub fn remove(&mut self, name: &str) -> Option<Tensor> {
+        self.tensors.remove(name)
+    }
+
     pub fn len(&self) -> usize {
         self.tensors.len()
     }
