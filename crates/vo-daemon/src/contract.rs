@@ -30,7 +30,7 @@ pub const TEXT_LEN: usize = 256;
 pub const PRODUCER_LEN: usize = 32;
 /// Contract version; a stage built against another cannot open the services (the header's
 /// type name carries it).
-pub const VERSION: u32 = 4;
+pub const VERSION: u32 = 5;
 /// Samples a subscriber may queue before its publisher blocks. Two keep every stage fed (the
 /// CNN's second waiting frame, the LSTM's batch build up as they arrive) while few frames of a
 /// flooding camera queue ahead of a live one (4 gave a live camera 3x its latency alone
@@ -58,6 +58,44 @@ impl Kind {
             2 => Some(Kind::End),
             3 => Some(Kind::Context),
             _ => None,
+        }
+    }
+}
+
+/// Why a file gave no frame ([`FrameHeader::error_kind`] of a [`Kind::Error`] sample).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u32)]
+pub enum ErrorKind {
+    /// It could not be read or decoded (corrupt, truncated, empty, not an image, too large).
+    Unreadable = 1,
+    /// It became complete after a later-named file was taken.
+    OutOfOrder = 2,
+    /// Not a frame at all: a link out of the folder, a name that is not UTF-8, a directory or
+    /// FIFO named like an image.
+    Skipped = 3,
+    /// It was removed before it could be read.
+    Vanished = 4,
+}
+
+impl ErrorKind {
+    pub const ALL: [ErrorKind; 4] = [
+        ErrorKind::Unreadable,
+        ErrorKind::OutOfOrder,
+        ErrorKind::Skipped,
+        ErrorKind::Vanished,
+    ];
+
+    pub fn from_u32(v: u32) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| *k as u32 == v)
+    }
+
+    /// The name in event records and metrics labels.
+    pub fn name(self) -> &'static str {
+        match self {
+            ErrorKind::Unreadable => "unreadable",
+            ErrorKind::OutOfOrder => "out_of_order",
+            ErrorKind::Skipped => "skipped",
+            ErrorKind::Vanished => "vanished",
         }
     }
 }
@@ -107,7 +145,7 @@ impl std::str::FromStr for Stage {
 /// The user header of every sample on every link.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("DeepVoFrameHeaderV4")]
+#[type_name("DeepVoFrameHeaderV5")]
 pub struct FrameHeader {
     /// Identifies the daemon run; frames of another run are refused.
     pub sequence: u64,
@@ -133,6 +171,8 @@ pub struct FrameHeader {
     pub backlog: u32,
     /// Frames the LSTM stage computed together with this one (1: alone).
     pub batch: u32,
+    /// [`ErrorKind`] as u32 for [`Kind::Error`] (0 otherwise).
+    pub error_kind: u32,
     /// Time each stage spent on this frame (ns), indexed by [`Stage::index`].
     pub stage_ns: [u64; 4],
     /// Each stage's implementation name, indexed by [`Stage::index`] (each stage writes its
@@ -157,6 +197,7 @@ impl Default for FrameHeader {
             camera: 0,
             backlog: 0,
             batch: 0,
+            error_kind: 0,
             stage_ns: [0; 4],
             producers: [[0; PRODUCER_LEN]; 3],
             name: [0; NAME_LEN],
@@ -191,6 +232,10 @@ impl FrameHeader {
 
     pub fn error(&self) -> String {
         get_text(&self.error)
+    }
+
+    pub fn error_kind(&self) -> Option<ErrorKind> {
+        ErrorKind::from_u32(self.error_kind)
     }
 
     pub fn producer(&self, stage: Stage) -> String {

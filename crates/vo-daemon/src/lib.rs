@@ -19,6 +19,7 @@ pub mod durable;
 pub mod impls;
 pub mod link;
 pub mod lock;
+pub mod metrics;
 pub mod process;
 pub mod records;
 pub mod resume;

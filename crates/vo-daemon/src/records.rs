@@ -22,6 +22,9 @@ pub enum Event {
     /// A file that could not be used; the stream went on without it.
     Error {
         error: String,
+        /// `unreadable`, `out_of_order`, `skipped` or `vanished` (`contract::ErrorKind`).
+        #[serde(default)]
+        kind: String,
     },
 }
 

@@ -6,13 +6,15 @@
 //! appears (a ring buffer) never loses it. Errors get an event line and a journal entry.
 
 use crate::camera::Camera;
-use crate::contract::{FrameHeader, PoseMsg, Stage, now_ns};
+use crate::contract::{ErrorKind, FrameHeader, PoseMsg, Stage, now_ns};
 use crate::durable::JournalEntry;
+use crate::metrics::Metrics;
 use crate::records::{Event, EventRecord, PoseEvent};
 use crate::resume::Resumed;
 use anyhow::{Context, Result};
 use std::fs::File;
 use std::io::Write;
+use std::sync::Arc;
 use vo_io::Se3;
 use vo_io::poses::{PoseFormat, TumPose, format_kitti_row, format_tum_row};
 
@@ -64,6 +66,7 @@ pub struct CameraSink {
     /// Per stage processing time (ms).
     pub stage_ms: [Recent; 3],
     pub last_pose: Option<std::time::Instant>,
+    metrics: Arc<Metrics>,
 }
 
 fn with_file<T>(path: &std::path::Path, r: std::io::Result<T>) -> Result<T> {
@@ -71,7 +74,7 @@ fn with_file<T>(path: &std::path::Path, r: std::io::Result<T>) -> Result<T> {
 }
 
 impl CameraSink {
-    pub fn open(cam: &Camera, resumed: &Resumed) -> Result<Self> {
+    pub fn open(cam: &Camera, resumed: &Resumed, metrics: Arc<Metrics>) -> Result<Self> {
         let open = |p: &std::path::Path| {
             crate::runtime::open_append(p).with_context(|| format!("cannot open {}", p.display()))
         };
@@ -92,6 +95,7 @@ impl CameraSink {
             latency: Recent::default(),
             stage_ms: Default::default(),
             last_pose: None,
+            metrics,
             cam: cam.clone(),
         })
     }
@@ -152,6 +156,7 @@ impl CameraSink {
             self.stage_ms[s.index()].push(ms(s));
         }
         self.last_pose = Some(std::time::Instant::now());
+        self.metrics.pose(&self.cam.name, &p);
         self.event(&EventRecord {
             camera: self.cam.name.clone(),
             frame: hdr.frame,
@@ -180,11 +185,15 @@ impl CameraSink {
             hdr.error()
         );
         self.errors += 1;
+        self.metrics.error(&self.cam.name, hdr.error_kind());
         self.event(&EventRecord {
             camera: self.cam.name.clone(),
             frame: hdr.frame,
             file: hdr.name(),
-            what: Event::Error { error: hdr.error() },
+            what: Event::Error {
+                error: hdr.error(),
+                kind: hdr.error_kind().map_or("unknown", ErrorKind::name).to_owned(),
+            },
         })?;
         self.journal(hdr, false, None)
     }

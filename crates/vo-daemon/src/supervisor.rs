@@ -13,6 +13,7 @@ use crate::durable::StreamIdentity;
 use crate::impls::Impls;
 use crate::link::{Input, Ipc, Service, publishers};
 use crate::lock::OutputLock;
+use crate::metrics::Metrics;
 use crate::process::{builtin_stage_exe, proc_state, signals};
 use crate::records::{CameraStatus, StageStatus, Status, SwapOutcome};
 use crate::resume::Resumed;
@@ -22,6 +23,7 @@ use crate::stage_cli::{CnnArgs, DecodeArgs, LstmArgs, StageArgs, StageCli};
 use anyhow::{Context, Result, anyhow, bail};
 use std::path::PathBuf;
 use std::process::Child;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use vo_io::model::{ModelConfig, ModelDir};
 
@@ -39,6 +41,8 @@ pub struct RunOptions {
     pub max_batch: u32,
     /// Implementations to start with (`vo-daemon swap` changes them while running).
     pub impls: Impls,
+    /// Where to serve `/metrics`, if anywhere.
+    pub metrics: Option<std::net::SocketAddr>,
 }
 
 /// More stage crashes than this within [`RESTART_WINDOW`] and the daemon gives up.
@@ -79,6 +83,7 @@ struct Supervisor<'a> {
     swaps: Vec<SwapOutcome>,
     /// Swaps applied to the generation starting now, confirmed once their stage is ready.
     unconfirmed: Vec<(SwapOutcome, Impls)>,
+    metrics: Arc<Metrics>,
 }
 
 /// Runs the daemon until the stream ends; see the module doc.
@@ -113,6 +118,10 @@ pub fn run(opt: &RunOptions) -> Result<()> {
     let dir = DaemonDir::for_outputs(&rt, &outs)?;
     dir.create()?;
     crate::process::install_signal_handlers();
+    let metrics = Metrics::new(&opt.cameras.iter().map(|c| c.name.clone()).collect::<Vec<_>>());
+    if let Some(addr) = opt.metrics {
+        crate::metrics::serve(addr, metrics.clone())?;
+    }
     let mut sup = Supervisor {
         opt,
         config,
@@ -123,6 +132,7 @@ pub fn run(opt: &RunOptions) -> Result<()> {
         restarts: Vec::new(),
         swaps: Vec::new(),
         unconfirmed: Vec::new(),
+        metrics,
     };
     let res = sup.generations();
     sup.final_status();
@@ -167,6 +177,7 @@ impl Supervisor<'_> {
                 let err = format!("{died}; {} stays on {}", died.stage, back.name(died.stage));
                 tracing::error!("swap to {} failed: {err}", o.implementation);
                 o.error = Some(err);
+                self.metrics.swap(o.stage, "failed");
                 self.swaps.push(o);
                 self.impls = back;
                 return Ok(());
@@ -179,6 +190,7 @@ impl Supervisor<'_> {
             bail!("{died}; {MAX_RESTARTS} restarts within {RESTART_WINDOW:?}: giving up");
         }
         self.restarts.push(now);
+        self.metrics.restart();
         tracing::warn!(
             "{died}; restarting the stages ({}/{MAX_RESTARTS}) and replaying the frames in flight",
             self.restarts.len()
@@ -283,7 +295,7 @@ impl Supervisor<'_> {
         let mut sinks = Vec::new();
         for cam in &self.opt.cameras {
             let r: Resumed = crate::resume::prepare(cam, &self.config)?;
-            sinks.push(CameraSink::open(cam, &r)?);
+            sinks.push(CameraSink::open(cam, &r, self.metrics.clone())?);
         }
         let _ = std::fs::remove_file(self.dir.stop_file());
         self.impls.recheck().map_err(anyhow::Error::msg)?;
@@ -419,6 +431,7 @@ impl Supervisor<'_> {
                 }
                 Err(why) => {
                     tracing::error!("swap request {request} refused: {why}");
+                    self.metrics.swap(Stage::Cnn, "refused");
                     self.swaps.push(SwapOutcome {
                         request,
                         stage: Stage::Cnn,
@@ -445,6 +458,7 @@ impl Supervisor<'_> {
                 {
                     let (o, _) = self.unconfirmed.remove(pos);
                     tracing::info!("swap: {} now runs {}", o.stage, o.implementation);
+                    self.metrics.swap(o.stage, "done");
                     self.swaps.push(o);
                 }
             }
@@ -475,6 +489,7 @@ impl Supervisor<'_> {
             .map(|s| {
                 let files = vo_io::dataset::count_images(&s.cam.dir).map_or(0, |n| n as u64);
                 let lag = files.saturating_sub(s.poses + s.errors);
+                self.metrics.backlog(&s.cam.name, lag);
                 let stalled = s.last_pose.map_or(self.started.elapsed(), |t| t.elapsed());
                 CameraStatus {
                     name: s.cam.name.clone(),

@@ -164,6 +164,11 @@ struct RunArgs {
     /// lowest latency when the camera outruns the CNN.
     #[arg(long, default_value_t = defaults::MAX_BATCH, value_parser = clap::value_parser!(u32).range(1..=64))]
     max_batch: u32,
+    /// Serve Prometheus/OpenMetrics text at http://ADDR/metrics: poses and errors by kind per
+    /// camera, latency and per-stage time histograms, backlog, restarts, swaps. PORT alone
+    /// binds 127.0.0.1 (loopback); give an address to expose it.
+    #[arg(long, value_name = "[ADDR:]PORT", value_parser = vo_daemon::metrics::parse_addr)]
+    metrics: Option<std::net::SocketAddr>,
 }
 
 fn main() {
@@ -236,6 +241,7 @@ fn run(cli: Cli) -> Result<()> {
                 retry_ms: a.retry_ms,
                 max_batch: a.max_batch,
                 impls,
+                metrics: a.metrics,
             })
         }
         Cmd::Swap {

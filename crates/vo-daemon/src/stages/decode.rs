@@ -4,7 +4,7 @@
 
 use super::watch::{Next, Watcher};
 use super::{CONNECT_TIMEOUT, send_marker};
-use crate::contract::{FrameHeader, Kind, Link, Names, Stage, now_ns, put_text};
+use crate::contract::{ErrorKind, FrameHeader, Kind, Link, Names, Stage, now_ns, put_text};
 use crate::durable::{ResumePoint, StateDir};
 use crate::link::{Node, Output};
 use crate::stage_cli::DecodeArgs;
@@ -174,11 +174,12 @@ impl Decode<'_> {
 
     fn handle(&mut self, feed: &mut Feed, next: Next) -> Result<()> {
         match next {
-            Next::Refused { name, why } => {
+            Next::Refused { name, kind, why } => {
                 tracing::warn!("decode: {name}: {why}");
                 self.report(
                     feed,
                     &name,
+                    kind,
                     &format!("{}: {why}", feed.watcher.dir.join(&name).display()),
                 )
             }
@@ -187,9 +188,10 @@ impl Decode<'_> {
     }
 
     /// One error record for `name`; it takes a frame index like a frame.
-    fn report(&mut self, feed: &mut Feed, name: &str, error: &str) -> Result<()> {
+    fn report(&mut self, feed: &mut Feed, name: &str, kind: ErrorKind, error: &str) -> Result<()> {
         let mut hdr = self.header(feed, name);
         hdr.kind = Kind::Error as u32;
+        hdr.error_kind = kind as u32;
         hdr.stamp(Stage::Decode, PRODUCER, 0);
         put_text(&mut hdr.error, error);
         feed.next_frame += 1;
@@ -209,6 +211,7 @@ impl Decode<'_> {
                 return self.report(
                     feed,
                     &name,
+                    ErrorKind::Vanished,
                     &format!("{}: removed before it could be read", path.display()),
                 );
             }

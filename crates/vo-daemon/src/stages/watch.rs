@@ -17,6 +17,7 @@
 //! 500 ms (file systems with coarse mtimes), so a folder of 100 000 files is not re-read every
 //! 15 ms. Names are forgotten once gone from the folder (a ring buffer), so memory stays flat.
 
+use crate::contract::ErrorKind;
 use std::collections::{HashMap, VecDeque};
 use std::fs::Metadata;
 use std::path::{Path, PathBuf};
@@ -47,7 +48,7 @@ struct Failed {
 
 enum Entry {
     Frame(Metadata),
-    Refused(String),
+    Refused(ErrorKind, String),
 }
 
 /// What the watcher hands out, in capture order.
@@ -59,7 +60,7 @@ pub enum Next {
         backlog: usize,
     },
     /// An entry that will not become a frame, and why (one error record).
-    Refused { name: String, why: String },
+    Refused { name: String, kind: ErrorKind, why: String },
 }
 
 pub struct Watcher {
@@ -178,7 +179,11 @@ impl Watcher {
         let Some(name) = raw.to_str() else {
             let lossy = raw.to_string_lossy().into_owned();
             if self.done.insert(format!("\0{lossy}"), l).is_none() {
-                self.refuse(lossy, "file name is not valid UTF-8: skipped".into());
+                self.refuse(
+                    lossy,
+                    ErrorKind::Skipped,
+                    "file name is not valid UTF-8: skipped".into(),
+                );
             }
             return None;
         };
@@ -203,7 +208,7 @@ impl Watcher {
             && let Some(why) = self.link_refusal(&e.path())
         {
             self.done.insert(name.to_owned(), l);
-            self.refuse(name.to_owned(), why);
+            self.refuse(name.to_owned(), ErrorKind::Skipped, why);
             return None;
         }
         let meta = std::fs::metadata(e.path()).ok()?;
@@ -211,6 +216,7 @@ impl Watcher {
             self.done.insert(name.to_owned(), l);
             self.refuse(
                 name.to_owned(),
+                ErrorKind::Skipped,
                 "not a regular file (a directory, FIFO or device named like an image): skipped".into(),
             );
             return None;
@@ -222,7 +228,7 @@ impl Watcher {
             } else if Instant::now() >= f.until {
                 let (f, _) = self.failed.remove(name).expect("present");
                 self.done.insert(name.to_owned(), l);
-                self.refuse(name.to_owned(), f.error);
+                self.refuse(name.to_owned(), ErrorKind::Unreadable, f.error);
                 return None;
             } else {
                 return None;
@@ -279,14 +285,14 @@ impl Watcher {
                  (give it a name after the last frame to include it)"
             );
             self.done.insert(name.clone(), self.listing);
-            self.refuse(name, why);
+            self.refuse(name, ErrorKind::OutOfOrder, why);
             return;
         }
         self.enqueue(name, Entry::Frame(meta));
     }
 
-    fn refuse(&mut self, name: String, why: String) {
-        self.enqueue(name, Entry::Refused(why));
+    fn refuse(&mut self, name: String, kind: ErrorKind, why: String) {
+        self.enqueue(name, Entry::Refused(kind, why));
     }
 
     /// The first name that may not be taken yet: a file still being written (within
@@ -317,7 +323,7 @@ impl Watcher {
         }
         let (name, e) = self.ready.pop_front().expect("front checked");
         Some(match e {
-            Entry::Refused(why) => Next::Refused { name, why },
+            Entry::Refused(kind, why) => Next::Refused { name, kind, why },
             Entry::Frame(meta) => {
                 let backlog = self
                     .ready

@@ -94,7 +94,7 @@ pub fn errors(out: &Path) -> Vec<(String, String)> {
     events(out)
         .into_iter()
         .filter_map(|e| match e.what {
-            vo_daemon::records::Event::Error { error } => Some((e.file, error)),
+            vo_daemon::records::Event::Error { error, .. } => Some((e.file, error)),
             vo_daemon::records::Event::Pose(_) => None,
         })
         .collect()
