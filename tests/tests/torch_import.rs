@@ -207,7 +207,9 @@ fn bad_checkpoints_are_clear_errors_and_nothing_in_them_runs() {
     );
 }
 
-/// The parser alone on every prefix of a small checkpoint: errors, never a panic.
+/// The parser alone on every prefix of a small checkpoint, and on thousands of copies with
+/// bytes overwritten (lengths, opcodes, sizes and strides turned huge or zero): an error or a
+/// state dict, never a panic or an allocation a file asked for.
 #[test]
 fn every_prefix_of_a_checkpoint_is_an_error_not_a_panic() {
     let Some(py) = python_with(TEST, "numpy, safetensors") else {

@@ -279,8 +279,29 @@ fn tensors_of(dict: Value, under: Option<&str>) -> Result<Named> {
 /// The elements of a view, row-major, as f32.
 fn materialize(t: &TensorRef, bytes: &[u8]) -> std::result::Result<Vec<f32>, String> {
     let s = &t.storage;
-    let n: usize = t.size.iter().product();
-    let need = s.offset + s.numel;
+    // A state dict's tensors do not overlap themselves: more elements than the storage holds
+    // (zero strides, or sizes that overflow) is a file not to trust with an allocation.
+    let n = t
+        .size
+        .iter()
+        .try_fold(1usize, |a, &d| a.checked_mul(d))
+        .filter(|&n| n <= s.numel)
+        .ok_or_else(|| {
+            format!(
+                "a view of size {:?} has more elements than its {}-element storage",
+                t.size, s.numel
+            )
+        })?;
+    let need = s
+        .offset
+        .checked_add(s.numel)
+        .filter(|n| n.checked_mul(s.dtype.size()).is_some());
+    let Some(need) = need else {
+        return Err(format!(
+            "a storage view of {} elements at {} overflows",
+            s.numel, s.offset
+        ));
+    };
     if bytes.len() < need * s.dtype.size() {
         return Err(format!(
             "its storage has {} bytes, {} elements of {:?} need {}",
@@ -293,10 +314,12 @@ fn materialize(t: &TensorRef, bytes: &[u8]) -> std::result::Result<Vec<f32>, Str
     if n == 0 {
         return Ok(Vec::new());
     }
-    let last = t.offset + t.size.iter().zip(&t.stride).map(|(d, st)| (d - 1) * st).sum::<usize>();
-    if last >= s.numel {
+    let last = t.size.iter().zip(&t.stride).try_fold(t.offset, |a, (d, st)| {
+        (d - 1).checked_mul(*st).and_then(|x| a.checked_add(x))
+    });
+    if last.is_none_or(|l| l >= s.numel) {
         return Err(format!(
-            "the view (offset {}, size {:?}, stride {:?}) reaches element {last} of a {}-element storage",
+            "the view (offset {}, size {:?}, stride {:?}) reaches past its {}-element storage",
             t.offset, t.size, t.stride, s.numel
         ));
     }

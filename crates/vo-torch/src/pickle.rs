@@ -243,6 +243,30 @@ impl Machine<'_, '_> {
         })
     }
 
+    /// The list on top of the stack, for `op` to add to.
+    fn top_list(&mut self, op: &str) -> Result<&mut Vec<Value>> {
+        let at = self.at;
+        match self.top()? {
+            Value::List(l) => Ok(l),
+            other => Err(Error::Pickle {
+                at,
+                msg: format!("{op} to {}", other.kind()),
+            }),
+        }
+    }
+
+    /// The dict on top of the stack, for `op` to add to.
+    fn top_dict(&mut self, op: &str) -> Result<&mut Vec<(Value, Value)>> {
+        let at = self.at;
+        match self.top()? {
+            Value::Dict(d) => Ok(d),
+            other => Err(Error::Pickle {
+                at,
+                msg: format!("{op} on {}", other.kind()),
+            }),
+        }
+    }
+
     /// The values above the last mark, the mark removed.
     fn pop_mark(&mut self) -> Result<Vec<Value>> {
         let m = self.marks.pop().ok_or_else(|| self.err("no mark to pop to"))?;
@@ -354,57 +378,21 @@ impl Machine<'_, '_> {
                 }
                 b'a' => {
                     let v = self.pop()?;
-                    let at = self.at;
-                    match self.top()? {
-                        Value::List(l) => l.push(v),
-                        other => {
-                            return Err(Error::Pickle {
-                                at,
-                                msg: format!("APPEND to {}", other.kind()),
-                            });
-                        }
-                    }
+                    self.top_list("APPEND")?.push(v);
                 }
                 b'e' => {
                     let items = self.pop_mark()?;
-                    let at = self.at;
-                    match self.top()? {
-                        Value::List(l) => l.extend(items),
-                        other => {
-                            return Err(Error::Pickle {
-                                at,
-                                msg: format!("APPENDS to {}", other.kind()),
-                            });
-                        }
-                    }
+                    self.top_list("APPENDS")?.extend(items);
                 }
                 b's' => {
                     let v = self.pop()?;
                     let k = self.pop()?;
-                    let at = self.at;
-                    match self.top()? {
-                        Value::Dict(d) => d.push((k, v)),
-                        other => {
-                            return Err(Error::Pickle {
-                                at,
-                                msg: format!("SETITEM on {}", other.kind()),
-                            });
-                        }
-                    }
+                    self.top_dict("SETITEM")?.push((k, v));
                 }
                 b'u' => {
                     let items = self.pop_mark()?;
                     let more = pairs(items).map_err(|m| self.err(m))?;
-                    let at = self.at;
-                    match self.top()? {
-                        Value::Dict(d) => d.extend(more),
-                        other => {
-                            return Err(Error::Pickle {
-                                at,
-                                msg: format!("SETITEMS on {}", other.kind()),
-                            });
-                        }
-                    }
+                    self.top_dict("SETITEMS")?.extend(more);
                 }
                 b'0' => {
                     self.pop()?;
@@ -597,4 +585,65 @@ fn pairs(items: Vec<Value>) -> std::result::Result<Vec<(Value, Value)>, String> 
         out.push((k, v));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(bytes: &[u8]) -> Result<Value> {
+        let mut none = |_: Value| -> std::result::Result<Value, String> { Err("none here".into()) };
+        load(bytes, &mut 0, &mut none)
+    }
+
+    fn s(v: &str) -> Value {
+        Value::Str(v.into())
+    }
+
+    /// Bytes from CPython's `pickle.dumps(..., protocol=2)`.
+    #[test]
+    fn reads_what_cpython_writes() {
+        assert_eq!(
+            read(b"\x80\x02}q\x00X\x01\x00\x00\x00aq\x01K\x01s.").unwrap(),
+            Value::Dict(vec![(s("a"), Value::Int(1))])
+        );
+        let od = b"\x80\x02ccollections\nOrderedDict\nq\x00)Rq\x01X\x01\x00\x00\x00wq\x02]q\x03(K\x01G@\x04\x00\x00\x00\x00\x00\x00N\x88es.";
+        assert_eq!(
+            read(od).unwrap(),
+            Value::Dict(vec![(
+                s("w"),
+                Value::List(vec![Value::Int(1), Value::Float(2.5), Value::None, Value::Bool(true)])
+            )])
+        );
+        let mixed = b"\x80\x02}q\x00(X\x03\x00\x00\x00bigq\x01\x8a\t\x00\x00\x00\x00\x00\x00\x00\x00@X\x03\x00\x00\x00negq\x02J\xfb\xff\xff\xffX\x01\x00\x00\x00tq\x03K\x01K\x02K\x03\x87q\x04u.";
+        let Value::Dict(d) = read(mixed).unwrap() else {
+            panic!("a dict")
+        };
+        assert_eq!(d[0].1, Value::BigInt(vec![0, 0, 0, 0, 0, 0, 0, 0, 0x40]));
+        assert_eq!(d[1].1, Value::Int(-5));
+        assert_eq!(d[2].1, Value::Tuple(vec![Value::Int(1), Value::Int(2), Value::Int(3)]));
+    }
+
+    #[test]
+    fn refuses_what_a_state_dict_never_holds() {
+        let e = read(b"\x80\x02cos\nsystem\nq\x00X\x02\x00\x00\x00lsq\x01\x85q\x02Rq\x03.").unwrap_err();
+        assert!(matches!(&e, Error::Global { name, .. } if name == "os.system"), "{e}");
+        let e = read(b"\x80\x02cbuiltins\neval\n.").unwrap_err();
+        assert!(e.to_string().contains("builtins.eval"), "{e}");
+        assert!(
+            read(b"\x80\x02}q\x00X\x01\x00\x00\x00")
+                .unwrap_err()
+                .to_string()
+                .contains("truncated")
+        );
+        assert!(read(b"\x80\x02s.").unwrap_err().to_string().contains("underflow"));
+        assert!(read(b"\x80\x02h\x07.").unwrap_err().to_string().contains("memo 7"));
+        assert!(read(b"\x80\x02\xff.").unwrap_err().to_string().contains("opcode 0xff"));
+        assert!(
+            read(b"\x80\x02(K\x01K\x02\x81.")
+                .unwrap_err()
+                .to_string()
+                .contains("object construction")
+        );
+    }
 }

@@ -9,37 +9,28 @@ pub struct Entry {
     pub data: std::ops::Range<usize>,
 }
 
-fn u16_at(b: &[u8], at: usize) -> Result<u16> {
-    b.get(at..at + 2)
-        .map(|s| u16::from_le_bytes([s[0], s[1]]))
+/// The `N` bytes at `at`, or an error saying the archive ends first.
+fn field<const N: usize>(b: &[u8], at: usize) -> Result<[u8; N]> {
+    b.get(at..at.saturating_add(N))
+        .map(|s| s.try_into().expect("N bytes"))
         .ok_or_else(|| {
             zip(format!(
-                "truncated: a 2-byte field at {at} is past the end ({} bytes)",
+                "truncated: a {N}-byte field at {at} is past the end ({} bytes)",
                 b.len()
             ))
         })
+}
+
+fn u16_at(b: &[u8], at: usize) -> Result<u16> {
+    field(b, at).map(u16::from_le_bytes)
 }
 
 fn u32_at(b: &[u8], at: usize) -> Result<u32> {
-    b.get(at..at + 4)
-        .map(|s| u32::from_le_bytes(s.try_into().expect("4")))
-        .ok_or_else(|| {
-            zip(format!(
-                "truncated: a 4-byte field at {at} is past the end ({} bytes)",
-                b.len()
-            ))
-        })
+    field(b, at).map(u32::from_le_bytes)
 }
 
 fn u64_at(b: &[u8], at: usize) -> Result<u64> {
-    b.get(at..at + 8)
-        .map(|s| u64::from_le_bytes(s.try_into().expect("8")))
-        .ok_or_else(|| {
-            zip(format!(
-                "truncated: an 8-byte field at {at} is past the end ({} bytes)",
-                b.len()
-            ))
-        })
+    field(b, at).map(u64::from_le_bytes)
 }
 
 const EOCD: u32 = 0x0605_4b50;
