@@ -50,11 +50,13 @@ enum Cmd {
         /// and a DataParallel `module.` prefix are handled).
         #[arg(long)]
         pth: PathBuf,
+        /// The model directory to write (config.json + model.safetensors).
         #[arg(long)]
         out: PathBuf,
-        /// Frame size the network was trained at (DeepVO-pytorch: 608 x 184).
+        /// Frame height the network was trained at (DeepVO-pytorch: 184).
         #[arg(long, default_value_t = 184)]
         height: usize,
+        /// Frame width the network was trained at (DeepVO-pytorch: 608).
         #[arg(long, default_value_t = 608)]
         width: usize,
         /// paper | deepvo-pytorch (default: from the tensors)
@@ -65,6 +67,7 @@ enum Cmd {
         /// img_means (0.6901,0.6517,0.6066), std = img_stds (0.2611,0.2573,0.2516).
         #[arg(long, value_parser = rgb)]
         mean: Option<[f32; 3]>,
+        /// See `--mean`.
         #[arg(long, value_parser = rgb)]
         std: Option<[f32; 3]>,
     },
