@@ -233,19 +233,17 @@ fn state_dict(top: Value) -> Result<(Named, Option<String>)> {
             "an optimizer's state (keys `state`, `param_groups`), not a model's: import the model file instead".into(),
         ));
     }
-    if let Some((name, inner)) = items.iter().find_map(|(k, v)| {
-        let k = key(k)?;
-        (NESTED.contains(&k.as_str()) && matches!(v, Value::Dict(_))).then(|| (k, v.clone()))
-    }) {
+    let nested = items.iter().find_map(|(k, v)| match (key(k), v) {
+        (Some(k), Value::Dict(inner)) if NESTED.contains(&k.as_str()) => Some((k, inner.clone())),
+        _ => None,
+    });
+    if let Some((name, inner)) = nested {
         return Ok((tensors_of(inner, Some(&name))?, Some(name)));
     }
-    Ok((tensors_of(Value::Dict(items), None)?, None))
+    Ok((tensors_of(items, None)?, None))
 }
 
-fn tensors_of(dict: Value, under: Option<&str>) -> Result<Named> {
-    let Value::Dict(items) = dict else {
-        unreachable!("called with a dict")
-    };
+fn tensors_of(items: Vec<(Value, Value)>, under: Option<&str>) -> Result<Named> {
     let place = under.map_or(String::new(), |u| format!(" (under `{u}`)"));
     let mut out = Vec::with_capacity(items.len());
     for (k, v) in items {
