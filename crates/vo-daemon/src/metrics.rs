@@ -202,9 +202,13 @@ fn answer(conn: TcpStream, metrics: &Metrics) -> std::io::Result<()> {
     let mut reader = BufReader::new(conn.try_clone()?);
     let mut line = String::new();
     reader.by_ref().take(8192).read_line(&mut line)?;
-    // The rest of the request head (headers up to the empty line) is read and ignored.
+    // The rest of the request head (headers up to the empty line) is read and ignored; a
+    // client that keeps sending header lines is cut off after 100.
     let mut header = String::new();
-    while reader.by_ref().take(8192).read_line(&mut header)? > 2 {
+    for _ in 0..100 {
+        if reader.by_ref().take(8192).read_line(&mut header)? <= 2 {
+            break;
+        }
         header.clear();
     }
     let path = line.split_whitespace().nth(1).unwrap_or("");
