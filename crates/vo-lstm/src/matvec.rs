@@ -34,14 +34,10 @@ pub fn matvecs<W: Weight>(a: &[W], rows: usize, cols: usize, xs: &[f32], k: usiz
     unsafe impl Sync for Out {}
     let out = Out(ys.as_mut_ptr());
     let out = &out;
-    let next = std::sync::atomic::AtomicUsize::new(0);
+    let items = vo_threads::Items::new();
     vo_threads::run(threads, &|_| {
         let mut part = Vec::new();
-        loop {
-            let b = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-            if b >= blocks {
-                return;
-            }
+        items.each(blocks, 1, |b| {
             let r0 = b * block;
             let n = block.min(rows - r0);
             part.resize(k * n, 0.0);
@@ -50,7 +46,7 @@ pub fn matvecs<W: Weight>(a: &[W], rows: usize, cols: usize, xs: &[f32], k: usiz
                 // SAFETY: rows r0..r0 + n of vector j lie inside `ys` and are this block's.
                 unsafe { std::ptr::copy_nonoverlapping(part[j * n..].as_ptr(), out.0.add(j * rows + r0), n) };
             }
-        }
+        });
     });
 }
 

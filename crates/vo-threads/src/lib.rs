@@ -12,7 +12,8 @@
 //! idle pool takes no CPU from other processes. Threads are still an argument of every
 //! compute function; this is only how they are provided.
 //!
-//! [`Barrier`] separates the phases of one job.
+//! [`Barrier`] separates the phases of one job; [`Items`] hands a phase's work items to
+//! whichever thread asks next.
 
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Condvar, Mutex, OnceLock};
@@ -181,6 +182,30 @@ impl Barrier {
     }
 }
 
+/// Work items `0..n` handed out, `chunk` at a time, to whichever thread asks next: a thread
+/// whose core another process is using takes fewer (static halves wait for the slower one).
+/// Every item is taken once; one `Items` serves one phase.
+#[derive(Debug, Default)]
+pub struct Items(AtomicUsize);
+
+impl Items {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Calls `f(i)` for each item of `0..n` this thread takes.
+    pub fn each(&self, n: usize, chunk: usize, mut f: impl FnMut(usize)) {
+        let chunk = chunk.max(1);
+        loop {
+            let i0 = self.0.fetch_add(chunk, Ordering::Relaxed);
+            if i0 >= n {
+                return;
+            }
+            (i0..(i0 + chunk).min(n)).for_each(&mut f);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -221,5 +246,22 @@ mod tests {
             }
         });
         assert_eq!(total.load(Ordering::SeqCst), 4 * 20 * 2);
+    }
+
+    #[test]
+    fn items_are_each_taken_once_by_some_thread() {
+        for (n, chunk, threads) in [(0, 4, 2), (1, 4, 3), (37, 4, 2), (100, 1, 3), (9, 0, 2)] {
+            let hits: Vec<AtomicUsize> = (0..n).map(|_| AtomicUsize::new(0)).collect();
+            let items = Items::new();
+            run(threads, &|_| {
+                items.each(n, chunk, |i| {
+                    hits[i].fetch_add(1, Ordering::SeqCst);
+                })
+            });
+            assert!(
+                hits.iter().all(|h| h.load(Ordering::SeqCst) == 1),
+                "{n} items, chunk {chunk}"
+            );
+        }
     }
 }

@@ -6,7 +6,6 @@ use crate::conv::Conv2d;
 use crate::kernels::gemm::{KC, b_len, gemm_block, k_blocks};
 use crate::kernels::im2col::{self, PanelPixels};
 use crate::kernels::{Activation, Epilogue, Isa, MR, NR, PackedA};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Output pixels per block (whole panels): its B block (KC x NB) is 96 KB.
 const NB: usize = 12 * NR;
@@ -144,8 +143,8 @@ impl DirectConv {
         let epi = Epilogue::BiasAct(&self.bias, self.act);
         let ptr = SendPtr(out.as_mut_ptr());
         let ptr = &ptr;
-        let next = AtomicUsize::new(0);
-        let next = &next;
+        let items = vo_threads::Items::new();
+        let items = &items;
         let panels = self.a.panels();
         // Few pixels (late layers): every thread takes all of them for its share of the rows.
         let by_rows = blocks < 2 * threads && threads > 1;
@@ -171,13 +170,9 @@ impl DirectConv {
             }
             // Blocks from a shared counter: a thread that shares its core with another
             // process takes fewer; each block is computed the same way by anyone.
-            loop {
-                let b = next.fetch_add(1, Ordering::Relaxed);
-                if b >= blocks {
-                    break;
-                }
+            items.each(blocks, 1, |b| {
                 self.block(isa, (input, h, w, ow, n), b, 0..panels, buf, ptr, epi);
-            }
+            });
         });
     }
 }

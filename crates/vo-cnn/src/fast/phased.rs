@@ -5,7 +5,6 @@
 use crate::conv::Conv2d;
 use crate::kernels::phased::{self, CO, PX};
 use crate::kernels::{Activation, Isa};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// At most this many multiply-adds per output: beyond it the GEMM's reuse of each gathered
 /// column pays for the gathering.
@@ -122,7 +121,7 @@ impl PhasedConv {
         let split = Out(scratch.planes.as_mut_ptr());
         let split = &split;
         let blocks = self.cout_padded / CO;
-        let next = AtomicUsize::new(0);
+        let items = vo_threads::Items::new();
         let o = Out(out.as_mut_ptr());
         let o = &o;
         let barrier = vo_threads::Barrier::new(threads);
@@ -135,11 +134,7 @@ impl PhasedConv {
             barrier.wait();
             // SAFETY: written before the barrier, only read after it.
             let planes = unsafe { std::slice::from_raw_parts(split.0, count * ph * pw) };
-            loop {
-                let item = next.fetch_add(1, Ordering::Relaxed);
-                if item >= oh * blocks {
-                    break;
-                }
+            items.each(oh * blocks, 1, |item| {
                 let (y, b) = (item / blocks, item % blocks);
                 let co0 = b * CO;
                 let cos = CO.min(self.cout - co0);
@@ -167,7 +162,7 @@ impl PhasedConv {
                 };
                 #[cfg(not(target_arch = "x86_64"))]
                 let _ = (row, rows);
-            }
+            });
         });
     }
 }

@@ -337,13 +337,14 @@ impl WinogradConv {
         let barrier = vo_threads::Barrier::new(threads);
         let barrier = &barrier;
         let blocks = g.tiles().div_ceil(block);
-        let dealer = Dealer::new(1 + 3 * blocks);
-        let dealer = &dealer;
+        // One hand-out of items per phase: the padding, then three per block.
+        let phases: Vec<vo_threads::Items> = (0..1 + 3 * blocks).map(|_| vo_threads::Items::new()).collect();
+        let phases = &phases;
         let (vlen, mlen) = (scratch.v.len(), scratch.m.len());
         let work = move |_: usize| {
             // SAFETY (all slices below): each phase's items (channels, transform positions,
             // output channels) go to one thread each, and a barrier separates the phases.
-            dealer.each(0, self.kin, 4, |ck| {
+            phases[0].each(self.kin, 4, |ck| {
                 let dst = unsafe { std::slice::from_raw_parts_mut(padded.0.add(ck * plane), plane) };
                 self.pad_channel(input, &g, ck, dst);
             });
@@ -353,12 +354,12 @@ impl WinogradConv {
                 let (p0, n) = (b * block, block.min(g.tiles() - b * block));
                 let vs = unsafe { std::slice::from_raw_parts_mut(v.0, vlen) };
                 let corners = Self::corners(&g, p0, n);
-                dealer.each(1 + 3 * b, self.kin, 4, |ck| {
+                phases[1 + 3 * b].each(self.kin, 4, |ck| {
                     self.transform_in(isa, &padded[ck * plane..(ck + 1) * plane], g.wp, &corners, ck, n, vs);
                 });
                 barrier.wait();
                 let blen = b_len(self.kin, n);
-                dealer.each(2 + 3 * b, T, 1, |tp| {
+                phases[2 + 3 * b].each(T, 1, |tp| {
                     let vt = unsafe { std::slice::from_raw_parts(v.0.add(tp * blen), blen) };
                     // SAFETY: M's matrix tp (cout x n) is this thread's alone in this phase.
                     unsafe {
@@ -377,7 +378,7 @@ impl WinogradConv {
                 barrier.wait();
                 let ms = unsafe { std::slice::from_raw_parts(m.0, mlen) };
                 let lanes = Self::out_lanes(&g, p0, n);
-                dealer.each(3 + 3 * b, self.cout, 4, |co| {
+                phases[3 + 3 * b].each(self.cout, 4, |co| {
                     let plane = unsafe { o.0.add(co * g.ph * g.pw) };
                     self.transform_out(isa, ms, g.pw, &lanes, co, n, plane);
                 });
@@ -385,28 +386,6 @@ impl WinogradConv {
             }
         };
         vo_threads::run(threads, &work);
-    }
-}
-
-/// Hands out each phase's items in chunks to whichever thread asks next: a thread whose core
-/// another process is using takes fewer (static halves waited for the slower one at every
-/// barrier). Every item is computed the same way by whoever takes it.
-struct Dealer(Vec<std::sync::atomic::AtomicUsize>);
-
-impl Dealer {
-    fn new(phases: usize) -> Self {
-        Self((0..phases).map(|_| Default::default()).collect())
-    }
-
-    /// Calls `f(i)` for the items `0..n` of `phase` this thread takes, `chunk` at a time.
-    fn each(&self, phase: usize, n: usize, chunk: usize, mut f: impl FnMut(usize)) {
-        loop {
-            let i0 = self.0[phase].fetch_add(chunk, std::sync::atomic::Ordering::Relaxed);
-            if i0 >= n {
-                return;
-            }
-            (i0..(i0 + chunk).min(n)).for_each(&mut f);
-        }
     }
 }
 
