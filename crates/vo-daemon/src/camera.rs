@@ -46,9 +46,10 @@ impl Camera {
     /// The camera folder as recorded in the stream's identity: resolved, or absolute while it
     /// does not exist yet.
     pub fn dir_identity(&self) -> std::io::Result<std::path::PathBuf> {
-        match std::fs::canonicalize(&self.dir) {
-            Err(e) if self.may_appear && e.kind() == std::io::ErrorKind::NotFound => std::path::absolute(&self.dir),
-            r => r,
+        if self.may_appear {
+            resolved_or_absolute(&self.dir)
+        } else {
+            std::fs::canonicalize(&self.dir)
         }
     }
 
@@ -81,5 +82,13 @@ impl Camera {
             Ok(_) => Err(format!("camera directory {} is not a directory", self.dir.display())),
             Err(e) => Err(format!("camera directory {}: {e}", self.dir.display())),
         }
+    }
+}
+
+/// `dir` resolved (links followed), or made absolute while it does not exist yet.
+pub fn resolved_or_absolute(dir: &Path) -> std::io::Result<PathBuf> {
+    match std::fs::canonicalize(dir) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => std::path::absolute(dir),
+        r => r,
     }
 }

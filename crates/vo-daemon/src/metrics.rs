@@ -124,12 +124,12 @@ impl Metrics {
         }
     }
 
-    pub fn error(&self, camera: &str, kind: Option<ErrorKind>) {
-        let kind = kind.map_or("unknown", ErrorKind::name).to_owned();
+    /// `kind`: an [`ErrorKind::name`] (or `unknown` from a stage that did not say).
+    pub fn error(&self, camera: &str, kind: &str) {
         self.errors
             .get_or_create(&ErrorLabels {
                 camera: camera.to_owned(),
-                kind,
+                kind: kind.to_owned(),
             })
             .inc();
     }
@@ -254,7 +254,7 @@ mod tests {
         };
         m.pose("front", &p);
         m.pose("front", &p);
-        m.error("front", Some(ErrorKind::Unreadable));
+        m.error("front", ErrorKind::Unreadable.name());
         m.swap(Stage::Cnn, "done");
         let text = m.text();
         assert!(text.contains(r#"deepvo_frames_total{camera="front"} 2"#), "{text}");

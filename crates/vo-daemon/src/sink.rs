@@ -185,14 +185,15 @@ impl CameraSink {
             hdr.error()
         );
         self.errors += 1;
-        self.metrics.error(&self.cam.name, hdr.error_kind());
+        let kind = hdr.error_kind().map_or("unknown", ErrorKind::name);
+        self.metrics.error(&self.cam.name, kind);
         self.event(&EventRecord {
             camera: self.cam.name.clone(),
             frame: hdr.frame,
             file: hdr.name(),
             what: Event::Error {
                 error: hdr.error(),
-                kind: hdr.error_kind().map_or("unknown", ErrorKind::name).to_owned(),
+                kind: kind.to_owned(),
             },
         })?;
         self.journal(hdr, false, None)

@@ -489,7 +489,6 @@ impl Supervisor<'_> {
             .map(|s| {
                 let files = vo_io::dataset::count_images(&s.cam.dir).map_or(0, |n| n as u64);
                 let lag = files.saturating_sub(s.poses + s.errors);
-                self.metrics.backlog(&s.cam.name, lag);
                 let stalled = s.last_pose.map_or(self.started.elapsed(), |t| t.elapsed());
                 CameraStatus {
                     name: s.cam.name.clone(),
@@ -548,6 +547,9 @@ impl Supervisor<'_> {
 
     fn write_status(&self, sinks: &[CameraSink], stages: &[Running]) {
         let st = self.status(sinks, stages);
+        for c in &st.cameras {
+            self.metrics.backlog(&c.name, c.lag_files);
+        }
         if let Err(e) = self.dir.write_status(&st) {
             tracing::warn!("cannot write the status file: {e:#}");
         }

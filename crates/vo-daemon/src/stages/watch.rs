@@ -87,10 +87,7 @@ pub struct Watcher {
 impl Watcher {
     /// A folder that does not exist yet is watched as empty until it appears.
     pub fn new(dir: &Path, settle: Duration, retry: Duration, resume_after: Option<String>) -> std::io::Result<Self> {
-        let root = match std::fs::canonicalize(dir) {
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => std::path::absolute(dir)?,
-            r => r?,
-        };
+        let root = crate::camera::resolved_or_absolute(dir)?;
         Ok(Self {
             dir: dir.to_owned(),
             root,
