@@ -35,7 +35,7 @@ pub struct ImportOptions {
 pub fn drop_batchnorm_counters(tensors: &mut TensorMap) -> usize {
     let names: Vec<String> = tensors
         .names()
-        .filter(|n| n.ends_with(".num_batches_tracked"))
+        .filter(|n| vo_io::tensors::is_batchnorm_counter(n))
         .map(str::to_owned)
         .collect();
     for n in &names {

@@ -107,6 +107,12 @@ impl TensorMap {
 }
 
 /// Reads a `.safetensors` file; f16 and bf16 are converted to f32, other dtypes refused.
+/// BatchNorm's int64 step counter (`*.num_batches_tracked`): it plays no part at inference, and
+/// PyTorch state dicts carry it; readers skip it.
+pub fn is_batchnorm_counter(name: &str) -> bool {
+    name.ends_with("num_batches_tracked")
+}
+
 pub fn read_safetensors(path: &Path) -> Result<TensorMap> {
     read_safetensors_where(path, |_| true)
 }
@@ -246,8 +252,7 @@ impl Index {
             .map_err(|e| Error::dataset(path, format!("safetensors header is not valid JSON: {e}")))?;
         let mut entries = Vec::with_capacity(header.len());
         for (name, info) in &header {
-            // BatchNorm's int64 step counter plays no part at inference; PyTorch exports carry it.
-            if name == "__metadata__" || name.ends_with("num_batches_tracked") {
+            if name == "__metadata__" || is_batchnorm_counter(name) {
                 continue;
             }
             entries.push(Self::entry(path, name, info, data_len)?);

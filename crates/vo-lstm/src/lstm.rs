@@ -258,12 +258,10 @@ impl<W: Weight> PoseLstm<W> {
         steps: usize,
         state: &mut LstmState,
         threads: usize,
-        mut each: impl FnMut(usize, &LstmState, [f32; 6]),
+        each: impl FnMut(usize, &LstmState, [f32; 6]),
     ) -> Result<()> {
         let tracks = vec![0; steps];
-        self.interleaved_each(features, &tracks, std::slice::from_mut(state), threads, |t, st, v| {
-            each(t, st, v)
-        })
+        self.interleaved_each(features, &tracks, std::slice::from_mut(state), threads, each)
     }
 
     /// Steps of several streams at once (several cameras' frames): step `t` continues stream
