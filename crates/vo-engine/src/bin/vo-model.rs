@@ -116,7 +116,16 @@ fn main() -> Result<()> {
             preset,
             mean,
             std,
-        } => import(&pth, &out, height, width, preset, mean, std)?,
+        } => {
+            let opts = ImportOptions {
+                height,
+                width,
+                preset,
+                mean: mean.unwrap_or(DEEPVO_PYTORCH_MEAN),
+                std: std.unwrap_or(DEEPVO_PYTORCH_STD),
+            };
+            import(&pth, &out, &opts)?
+        }
         Cmd::Info { dir } => {
             let m = DeepVo::load(&dir)?;
             println!("{}", serde_json::to_string_pretty(&m.config)?);
@@ -133,28 +142,19 @@ fn main() -> Result<()> {
     Ok(())
 }
 
-fn import(
-    pth: &std::path::Path,
-    out: &std::path::Path,
-    height: usize,
-    width: usize,
-    preset: Option<Preset>,
-    mean: Option<[f32; 3]>,
-    std: Option<[f32; 3]>,
-) -> Result<()> {
+fn import(pth: &std::path::Path, out: &std::path::Path, opts: &ImportOptions) -> Result<()> {
     let bytes = std::fs::read(pth).with_context(|| format!("cannot read {}", pth.display()))?;
     let mut ck = vo_torch::parse(&bytes, pth).with_context(|| format!("{}", pth.display()))?;
     drop_batchnorm_counters(&mut ck.tensors);
     drop(bytes);
-    let opts = ImportOptions {
-        height,
-        width,
-        preset,
-        mean: mean.unwrap_or(DEEPVO_PYTORCH_MEAN),
-        std: std.unwrap_or(DEEPVO_PYTORCH_STD),
-    };
-    let mut cfg = config_for(&ck.tensors, &opts)
-        .with_context(|| format!("{}: not a DeepVO model at {width} x {height}", pth.display()))?;
+    let mut cfg = config_for(&ck.tensors, opts).with_context(|| {
+        format!(
+            "{}: not a DeepVO model at {} x {}",
+            pth.display(),
+            opts.width,
+            opts.height
+        )
+    })?;
     cfg.notes.insert("imported_from".into(), pth.display().to_string());
     ModelDir::write(out, &cfg, &ck.tensors, StoreAs::F32)?;
     println!(
