@@ -67,6 +67,9 @@ pub struct CameraSink {
     pub stage_ms: [Recent; 3],
     pub last_pose: Option<std::time::Instant>,
     metrics: Arc<Metrics>,
+    view: Option<Arc<vo_view::Viewer>>,
+    /// The view failed once (reported once; the trajectory never waits for it).
+    view_failed: bool,
 }
 
 fn with_file<T>(path: &std::path::Path, r: std::io::Result<T>) -> Result<T> {
@@ -74,7 +77,12 @@ fn with_file<T>(path: &std::path::Path, r: std::io::Result<T>) -> Result<T> {
 }
 
 impl CameraSink {
-    pub fn open(cam: &Camera, resumed: &Resumed, metrics: Arc<Metrics>) -> Result<Self> {
+    pub fn open(
+        cam: &Camera,
+        resumed: &Resumed,
+        metrics: Arc<Metrics>,
+        view: Option<Arc<vo_view::Viewer>>,
+    ) -> Result<Self> {
         let open = |p: &std::path::Path| {
             crate::runtime::open_append(p).with_context(|| format!("cannot open {}", p.display()))
         };
@@ -96,6 +104,8 @@ impl CameraSink {
             stage_ms: Default::default(),
             last_pose: None,
             metrics,
+            view,
+            view_failed: false,
             cam: cam.clone(),
         })
     }
@@ -132,7 +142,8 @@ impl CameraSink {
 
     /// Writes one pose: its event, its journal entry (with the row), its row.
     pub fn pose(&mut self, hdr: &FrameHeader, msg: &PoseMsg) -> Result<()> {
-        let pose = self.cam.axes.from_camera(&Se3::from_kitti_row(&msg.absolute));
+        let camera_pose = Se3::from_kitti_row(&msg.absolute);
+        let pose = self.cam.axes.from_camera(&camera_pose);
         let row = match self.cam.format {
             PoseFormat::Kitti => format_kitti_row(&pose),
             PoseFormat::Tum => format_tum_row(&TumPose::from_se3(hdr.capture_ns as f64 * 1e-9, &pose)),
@@ -157,6 +168,12 @@ impl CameraSink {
         }
         self.last_pose = Some(std::time::Instant::now());
         self.metrics.pose(&self.cam.name, &p);
+        let times = [
+            ("decode", p.decode_ms),
+            ("cnn", p.cnn_ms),
+            ("lstm", p.lstm_ms),
+            ("latency", p.latency_ms),
+        ];
         self.event(&EventRecord {
             camera: self.cam.name.clone(),
             frame: hdr.frame,
@@ -172,7 +189,27 @@ impl CameraSink {
             let _ = std::fs::remove_file(self.cam.state.frame_copy(p));
             let _ = std::fs::remove_file(self.cam.state.lstm_snapshot(p));
         }
+        self.view(hdr, &camera_pose, &times);
         Ok(())
+    }
+
+    /// The pose, the frame and its timings in rerun, after the row is durable.
+    fn view(&mut self, hdr: &FrameHeader, pose: &Se3, times: &[(&str, f64)]) {
+        let Some(v) = &self.view else { return };
+        let at = vo_view::At {
+            frame: hdr.frame,
+            capture_ns: Some(hdr.capture_ns),
+        };
+        let name = &self.cam.name;
+        let logged = v.pose(name, at, pose).and_then(|()| {
+            v.frame(name, at, &self.cam.dir.join(hdr.name()));
+            times.iter().try_for_each(|(what, ms)| v.timing(name, at, what, *ms))
+        });
+        if let Err(e) = logged
+            && !std::mem::replace(&mut self.view_failed, true)
+        {
+            tracing::warn!("{name}: rerun view: {e} (poses go on being written; reported once)");
+        }
     }
 
     /// Records a file that could not be used.

@@ -43,6 +43,8 @@ pub struct RunOptions {
     pub impls: Impls,
     /// Where to serve `/metrics`, if anywhere.
     pub metrics: Option<std::net::SocketAddr>,
+    /// Where to log the rerun view, if anywhere.
+    pub view: Option<vo_view::ViewTarget>,
 }
 
 /// More stage crashes than this within [`RESTART_WINDOW`] and the daemon gives up.
@@ -84,6 +86,7 @@ struct Supervisor<'a> {
     /// Swaps applied to the generation starting now, confirmed once their stage is ready.
     unconfirmed: Vec<(SwapOutcome, Impls)>,
     metrics: Arc<Metrics>,
+    view: Option<Arc<vo_view::Viewer>>,
 }
 
 /// Runs the daemon until the stream ends; see the module doc.
@@ -122,6 +125,14 @@ pub fn run(opt: &RunOptions) -> Result<()> {
     if let Some(addr) = opt.metrics {
         crate::metrics::serve(addr, metrics.clone())?;
     }
+    let view = match &opt.view {
+        Some(t) => Some(Arc::new(vo_view::Viewer::open(
+            t,
+            "vo-daemon",
+            Some(vo_view::FramePolicy::DropWhenBusy),
+        )?)),
+        None => None,
+    };
     let mut sup = Supervisor {
         opt,
         config,
@@ -133,9 +144,17 @@ pub fn run(opt: &RunOptions) -> Result<()> {
         swaps: Vec::new(),
         unconfirmed: Vec::new(),
         metrics,
+        view,
     };
     let res = sup.generations();
     sup.final_status();
+    if let Some(v) = sup.view.take().and_then(Arc::into_inner) {
+        let target = v.target().to_string();
+        match v.finish() {
+            Ok(skipped) => tracing::info!("rerun view in {target} ({skipped} frames without a thumbnail)"),
+            Err(e) => tracing::warn!("rerun view {target}: {e}"),
+        }
+    }
     res
 }
 
@@ -295,7 +314,7 @@ impl Supervisor<'_> {
         let mut sinks = Vec::new();
         for cam in &self.opt.cameras {
             let r: Resumed = crate::resume::prepare(cam, &self.config)?;
-            sinks.push(CameraSink::open(cam, &r, self.metrics.clone())?);
+            sinks.push(CameraSink::open(cam, &r, self.metrics.clone(), self.view.clone())?);
         }
         let _ = std::fs::remove_file(self.dir.stop_file());
         self.impls.recheck().map_err(anyhow::Error::msg)?;

@@ -169,6 +169,9 @@ struct RunArgs {
     /// binds 127.0.0.1 (loopback); give an address to expose it.
     #[arg(long, value_name = "[ADDR:]PORT", value_parser = vo_daemon::metrics::parse_addr)]
     metrics: Option<std::net::SocketAddr>,
+    /// Per frame in rerun: camera pose, trajectory, frame thumbnail, stage times, latency.
+    #[command(flatten)]
+    view: vo_view::ViewArgs,
 }
 
 fn main() {
@@ -242,6 +245,7 @@ fn run(cli: Cli) -> Result<()> {
                 max_batch: a.max_batch,
                 impls,
                 metrics: a.metrics,
+                view: a.view.target()?,
             })
         }
         Cmd::Swap {

@@ -39,6 +39,11 @@ struct Args {
     /// LSTM implementation.
     #[arg(long, default_value_t = LstmImpl::default(), long_help = LstmImpl::help())]
     lstm_impl: LstmImpl,
+    #[command(flatten)]
+    view: vo_view::ViewArgs,
+    /// Ground truth (KITTI rows) to show beside the estimate in the rerun view.
+    #[arg(long, value_name = "POSES.txt")]
+    view_gt: Option<PathBuf>,
 }
 
 fn main() {
@@ -59,6 +64,18 @@ fn run(args: Args) -> Result<()> {
         bail!("{}: no PNG or JPEG images", args.images.display());
     }
     let model = DeepVo::load(&args.model)?;
+    // Opened first: a bad address fails before the run, not after it.
+    let viewer = match args.view.target()? {
+        Some(t) => Some(vo_view::Viewer::open(&t, "vo-infer", Some(vo_view::FramePolicy::Wait))?),
+        None if args.view_gt.is_some() => bail!("--view-gt needs --rerun or --rerun-connect"),
+        None => None,
+    };
+    let gt = args
+        .view_gt
+        .as_deref()
+        .map(vo_io::poses::read_kitti)
+        .transpose()?
+        .map(|k| k.poses);
     let bar = if std::io::stderr().is_terminal() {
         indicatif::ProgressBar::new(images.len() as u64).with_style(
             indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} frames  {per_sec}  eta {eta}")
@@ -91,5 +108,24 @@ fn run(args: Args) -> Result<()> {
         out.profile.per_pair(),
         args.out.display()
     );
+    if let Some(v) = viewer {
+        view(v, &images, &out.poses, gt.as_deref())?;
+    }
+    Ok(())
+}
+
+/// The trajectory and the frames, frame by frame, as the run saw them.
+fn view(viewer: vo_view::Viewer, images: &[PathBuf], poses: &[vo_io::Se3], gt: Option<&[vo_io::Se3]>) -> Result<()> {
+    if let Some(g) = gt {
+        viewer.reference("estimate", g)?;
+    }
+    for (i, (path, pose)) in images.iter().zip(poses).enumerate() {
+        let at = vo_view::At::frame(i as u64);
+        viewer.pose("estimate", at, pose)?;
+        viewer.frame("estimate", at, path);
+    }
+    let target = viewer.target().to_string();
+    viewer.finish()?;
+    tracing::info!("{} poses logged to rerun: {target}", poses.len());
     Ok(())
 }

@@ -44,6 +44,9 @@ enum Cmd {
         /// acosf (the default, which equals the devkit and published tables digit for digit).
         #[arg(long)]
         precise: bool,
+        /// The estimate (as evaluated, aligned if asked) next to the ground truth in rerun.
+        #[command(flatten)]
+        view: vo_view::ViewArgs,
     },
     /// Absolute pose error (translation, metres), as evo_ape.
     Ape {
@@ -136,7 +139,14 @@ fn run(cli: Cli) -> Result<()> {
             json,
             plot: plot_dir,
             precise,
-        } => cmd_kitti(&gt, &est, mode, arithmetic(precise), json, plot_dir.as_deref()),
+            view,
+        } => {
+            let viewer = view
+                .target()?
+                .map(|t| vo_view::Viewer::open(&t, "vo-eval", None))
+                .transpose()?;
+            cmd_kitti(&gt, &est, mode, arithmetic(precise), json, plot_dir.as_deref(), viewer)
+        }
         Cmd::Ape { pair: args } => {
             let (pair, mode, json) = (args.load()?, args.align, args.json);
             let a = ape(&pair.gt, &pair.est, mode)?;
@@ -240,8 +250,12 @@ fn cmd_kitti(
     arith: kitti::Arithmetic,
     json: bool,
     plot_dir: Option<&Path>,
+    viewer: Option<vo_view::Viewer>,
 ) -> Result<()> {
     let (r, ate, g, e) = evaluate_files(gt, est, mode, arith)?;
+    if let Some(v) = viewer {
+        log_view(v, est, &g, &e)?;
+    }
     let mut written = Vec::new();
     if let Some(dir) = plot_dir {
         let name = est
@@ -290,6 +304,21 @@ fn cmd_kitti(
             println!("  wrote {}", p.display());
         }
     }
+    Ok(())
+}
+
+/// Ground truth as one static line, the estimate frame by frame (so the timeline plays it).
+fn log_view(viewer: vo_view::Viewer, est: &Path, g: &[vo_io::Se3], e: &[vo_io::Se3]) -> Result<()> {
+    let stream = est
+        .file_stem()
+        .map_or_else(|| "estimate".into(), |s| s.to_string_lossy().into_owned());
+    viewer.reference(&stream, g)?;
+    for (i, p) in e.iter().enumerate() {
+        viewer.pose(&stream, vo_view::At::frame(i as u64), p)?;
+    }
+    let target = viewer.target().to_string();
+    viewer.finish()?;
+    tracing::info!("{} poses and the ground truth logged to rerun: {target}", e.len());
     Ok(())
 }
 
