@@ -5,7 +5,7 @@ use super::gemm::{Activation, MR, NR, Tile};
 use std::arch::x86_64::*;
 
 #[target_feature(enable = "avx2,fma")]
-fn activate(v: __m256, act: Activation) -> __m256 {
+pub(super) fn activate(v: __m256, act: Activation) -> __m256 {
     match act {
         Activation::None => v,
         Activation::Relu => _mm256_max_ps(v, _mm256_setzero_ps()),

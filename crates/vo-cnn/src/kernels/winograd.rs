@@ -5,7 +5,8 @@
 //! - [`output16`]: 36 rows `m` → `Aᵀ m A` + bias, activation, written to the output plane at
 //!   `out[off[l] + i · pw + j]` where valid.
 //!
-//! AVX-512 gathers the patches and scatters the results; the portable version is the oracle.
+//! AVX-512 gathers the patches and scatters the results; AVX2 loads and transposes tiles
+//! side by side (gathers the others); the portable version is the oracle.
 
 // The transforms index rows and columns of small matrices by position; iterators would hide
 // the transposition.
@@ -67,7 +68,20 @@ pub unsafe fn input16(isa: Isa, plane: &[f32], wp: usize, base: &[u32; NR], dst:
         // SAFETY: AVX-512 is present (the ISA was detected); the caller bounds everything.
         return unsafe { avx512::input16(plane.as_ptr(), wp, base, dst, stride) };
     }
-    let _ = isa;
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::Avx2Fma {
+        // SAFETY: AVX2 is present; as above.
+        return unsafe { avx2::input16(plane, wp, base, dst, stride) };
+    }
+    // SAFETY: the caller's contract.
+    unsafe { portable_input16(plane, wp, base, dst, stride) }
+}
+
+/// [`input16`] in plain Rust: the oracle of the others.
+///
+/// # Safety
+/// As [`input16`].
+unsafe fn portable_input16(plane: &[f32], wp: usize, base: &[u32; NR], dst: *mut f32, stride: usize) {
     let mut rows = [[[0.0f32; NR]; 6]; 6]; // rows[i][c] = (Bᵀ d)[i] of column c
     for c in 0..6 {
         let col: [[f32; NR]; 6] = std::array::from_fn(|r| {
@@ -109,7 +123,28 @@ pub unsafe fn output16(
         // SAFETY: as above.
         return unsafe { avx512::output16(m, stride, bias, act, pw, lanes, out) };
     }
-    let _ = isa;
+    #[cfg(target_arch = "x86_64")]
+    if isa == Isa::Avx2Fma {
+        // SAFETY: AVX2 is present; as above.
+        return unsafe { avx2::output16(m, stride, bias, act, pw, lanes, out) };
+    }
+    // SAFETY: the caller's contract.
+    unsafe { portable_output16(m, stride, bias, act, pw, lanes, out) }
+}
+
+/// [`output16`] in plain Rust: the oracle of the others.
+///
+/// # Safety
+/// As [`output16`].
+unsafe fn portable_output16(
+    m: *const f32,
+    stride: usize,
+    bias: f32,
+    act: Activation,
+    pw: usize,
+    lanes: &[OutLane; NR],
+    out: *mut f32,
+) {
     // SAFETY: the caller's contract.
     let m: [[f32; NR]; 36] = std::array::from_fn(|t| unsafe { *(m.add(t * stride) as *const [f32; NR]) });
     let mut rows = [[[0.0f32; NR]; 4]; 6]; // rows[j][i] = (Aᵀ m)[i] of column j
@@ -128,6 +163,200 @@ pub unsafe fn output16(
                 // SAFETY: the caller's contract.
                 unsafe { *out.add(lane.off as usize + i * pw + j) = act.apply(yv[l] + bias) };
             }
+        }
+    }
+}
+
+/// AVX2 + FMA: 16 lanes as two halves of 8. Tiles side by side in a row (the common case)
+/// are loaded as rows and transposed in registers instead of gathered; the output of such
+/// tiles is transposed back and stored. The same arithmetic as the AVX-512 version.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{Activation, NR, OutLane};
+    use std::arch::x86_64::*;
+
+    #[inline(always)]
+    fn bt6(d: [__m256; 6]) -> [__m256; 6] {
+        // SAFETY (all intrinsics here): only called from AVX2 + FMA functions.
+        unsafe {
+            let s = _mm256_set1_ps;
+            let a = _mm256_fnmadd_ps(s(0.25), d[2], d[4]);
+            let b = _mm256_fnmadd_ps(s(0.5), d[1], _mm256_mul_ps(s(2.0), d[3]));
+            let c = _mm256_fnmadd_ps(s(4.0), d[2], d[4]);
+            let e = _mm256_fnmadd_ps(s(2.0), d[1], _mm256_mul_ps(s(0.5), d[3]));
+            [
+                _mm256_add_ps(_mm256_fnmadd_ps(s(4.25), d[2], d[0]), d[4]),
+                _mm256_add_ps(a, b),
+                _mm256_sub_ps(a, b),
+                _mm256_add_ps(c, e),
+                _mm256_sub_ps(c, e),
+                _mm256_add_ps(_mm256_fnmadd_ps(s(4.25), d[3], d[1]), d[5]),
+            ]
+        }
+    }
+
+    #[inline(always)]
+    fn at6(m: [__m256; 6]) -> [__m256; 4] {
+        // SAFETY: as above.
+        unsafe {
+            let s = _mm256_set1_ps;
+            let (s12, d12) = (_mm256_add_ps(m[1], m[2]), _mm256_sub_ps(m[1], m[2]));
+            let (s34, d34) = (_mm256_add_ps(m[3], m[4]), _mm256_sub_ps(m[3], m[4]));
+            [
+                _mm256_add_ps(_mm256_add_ps(m[0], s12), s34),
+                _mm256_fmadd_ps(s(2.0), d12, _mm256_mul_ps(s(0.5), d34)),
+                _mm256_fmadd_ps(s(4.0), s12, _mm256_mul_ps(s(0.25), s34)),
+                _mm256_add_ps(_mm256_fmadd_ps(s(8.0), d12, _mm256_mul_ps(s(0.125), d34)), m[5]),
+            ]
+        }
+    }
+
+    /// A 4 x 4 transpose in each 128-bit half: element k of half h of result j is element j
+    /// of half h of `v[k]`.
+    #[inline(always)]
+    fn transpose4(v: [__m256; 4]) -> [__m256; 4] {
+        // SAFETY: as above.
+        unsafe {
+            let t0 = _mm256_unpacklo_ps(v[0], v[1]);
+            let t1 = _mm256_unpackhi_ps(v[0], v[1]);
+            let t2 = _mm256_unpacklo_ps(v[2], v[3]);
+            let t3 = _mm256_unpackhi_ps(v[2], v[3]);
+            [
+                _mm256_shuffle_ps::<0x44>(t0, t2),
+                _mm256_shuffle_ps::<0xEE>(t0, t2),
+                _mm256_shuffle_ps::<0x44>(t1, t3),
+                _mm256_shuffle_ps::<0xEE>(t1, t3),
+            ]
+        }
+    }
+
+    /// Floats `a..a + 4` and `b..b + 4` of `p` as one vector.
+    ///
+    /// # Safety
+    /// Both inside `p`'s allocation.
+    #[inline(always)]
+    unsafe fn load2(p: *const f32, a: usize, b: usize) -> __m256 {
+        // SAFETY: the caller's contract.
+        unsafe { _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(_mm_loadu_ps(p.add(a))), _mm_loadu_ps(p.add(b))) }
+    }
+
+    /// Columns 0..6 of a patch row of 8 tiles side by side: lane l of result c is `p[4 l + c]`.
+    ///
+    /// # Safety
+    /// `p` valid for 36 floats.
+    #[inline(always)]
+    unsafe fn row_side(p: *const f32) -> [__m256; 6] {
+        // SAFETY: chunks up to p[32..36].
+        let v = unsafe { [load2(p, 0, 16), load2(p, 4, 20), load2(p, 8, 24), load2(p, 12, 28)] };
+        let [c0, c1, c2, c3] = transpose4(v);
+        // SAFETY: as above.
+        let w = [v[1], v[2], v[3], unsafe { load2(p, 16, 32) }];
+        let [c4, c5, _, _] = transpose4(w);
+        [c0, c1, c2, c3, c4, c5]
+    }
+
+    /// # Safety
+    /// AVX2 + FMA; as [`super::input16`].
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn input16(plane: &[f32], wp: usize, base: &[u32; NR], dst: *mut f32, stride: usize) {
+        let side = (1..NR).all(|l| base[l] == base[0] + 4 * l as u32) && base[0] as usize + 5 * wp + 68 <= plane.len();
+        for half in 0..2 {
+            let lanes = &base[8 * half..8 * half + 8];
+            // SAFETY: 8 u32 lanes.
+            let idx = unsafe { _mm256_loadu_si256(lanes.as_ptr().cast()) };
+            let mut d = [[_mm256_setzero_ps(); 6]; 6]; // d[r][c]
+            for (r, row) in d.iter_mut().enumerate() {
+                *row = if side {
+                    // SAFETY: checked above: the 16 tiles' rows lie inside the plane.
+                    unsafe { row_side(plane.as_ptr().add(lanes[0] as usize + r * wp)) }
+                } else {
+                    std::array::from_fn(|c| {
+                        let at = _mm256_add_epi32(idx, _mm256_set1_epi32((r * wp + c) as i32));
+                        // SAFETY: the caller bounds every lane's patch.
+                        unsafe { _mm256_i32gather_ps::<4>(plane.as_ptr(), at) }
+                    })
+                };
+            }
+            let mut rows = [[_mm256_setzero_ps(); 6]; 6];
+            for c in 0..6 {
+                let t = bt6([d[0][c], d[1][c], d[2][c], d[3][c], d[4][c], d[5][c]]);
+                for i in 0..6 {
+                    rows[i][c] = t[i];
+                }
+            }
+            for (i, row) in rows.iter().enumerate() {
+                for (j, x) in bt6(*row).iter().enumerate() {
+                    // SAFETY: the caller's contract.
+                    unsafe { _mm256_storeu_ps(dst.add((i * 6 + j) * stride + 8 * half), *x) };
+                }
+            }
+        }
+    }
+
+    /// # Safety
+    /// AVX2 + FMA; as [`super::output16`].
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn output16(
+        m: *const f32,
+        stride: usize,
+        bias: f32,
+        act: Activation,
+        pw: usize,
+        lanes: &[OutLane; NR],
+        out: *mut f32,
+    ) {
+        let side_by_side = lanes.iter().all(|l| l.rows == 4 && l.cols == 4)
+            && (1..NR).all(|l| lanes[l].off == lanes[0].off + (4 * l) as u32);
+        let b = _mm256_set1_ps(bias);
+        for half in 0..2 {
+            let mut at = [[_mm256_setzero_ps(); 4]; 6];
+            for (j, col) in at.iter_mut().enumerate() {
+                // SAFETY: the caller's contract.
+                *col = at6(std::array::from_fn(|i| unsafe {
+                    _mm256_loadu_ps(m.add((i * 6 + j) * stride + 8 * half))
+                }));
+            }
+            for i in 0..4 {
+                let mut y = at6(std::array::from_fn(|j| at[j][i]));
+                for v in y.iter_mut() {
+                    *v = crate::kernels::avx2::activate(_mm256_add_ps(*v, b), act);
+                }
+                if side_by_side {
+                    // SAFETY: the 32 outputs of row i of these 8 tiles are inside the plane.
+                    unsafe { store_interleaved(&y, out.add(lanes[8 * half].off as usize + i * pw)) };
+                    continue;
+                }
+                let mut v = [[0.0f32; 8]; 4];
+                for (j, yv) in y.iter().enumerate() {
+                    // SAFETY: 8 floats.
+                    unsafe { _mm256_storeu_ps(v[j].as_mut_ptr(), *yv) };
+                }
+                for (l, lane) in lanes[8 * half..8 * half + 8].iter().enumerate() {
+                    if i < lane.rows as usize {
+                        for (j, vj) in v.iter().enumerate().take(lane.cols as usize) {
+                            // SAFETY: the caller bounds every lane's valid outputs.
+                            unsafe { *out.add(lane.off as usize + i * pw + j) = vj[l] };
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// `dst[4 l + j] = y[j][l]` for 8 lanes l and j < 4, as four full stores.
+    ///
+    /// # Safety
+    /// AVX2; `dst` valid for 32 floats.
+    #[inline(always)]
+    unsafe fn store_interleaved(y: &[__m256; 4], dst: *mut f32) {
+        // Half h of t[k] is lane k + 4 h's four outputs.
+        let t = transpose4(*y);
+        // SAFETY: as the contract; the permutes only need AVX.
+        unsafe {
+            _mm256_storeu_ps(dst, _mm256_permute2f128_ps::<0x20>(t[0], t[1]));
+            _mm256_storeu_ps(dst.add(8), _mm256_permute2f128_ps::<0x20>(t[2], t[3]));
+            _mm256_storeu_ps(dst.add(16), _mm256_permute2f128_ps::<0x31>(t[0], t[1]));
+            _mm256_storeu_ps(dst.add(24), _mm256_permute2f128_ps::<0x31>(t[2], t[3]));
         }
     }
 }
@@ -317,43 +546,45 @@ mod tests {
     use super::*;
 
     #[test]
-    fn avx512_transforms_equal_the_portable_ones_to_rounding() {
-        if !Isa::Avx512.available() {
-            return;
+    fn simd_transforms_equal_the_portable_ones_to_rounding() {
+        for isa in [Isa::Avx2Fma, Isa::Avx512].into_iter().filter(|i| i.available()) {
+            let wp = 80;
+            let plane: Vec<f32> = (0..wp * 12).map(|i| ((i * 37) % 101) as f32 / 50.0 - 1.0).collect();
+            let apart: [u32; NR] = std::array::from_fn(|l| ((l % 6) * 4 + (l / 6) * 4 * wp) as u32);
+            let side: [u32; NR] = std::array::from_fn(|l| (3 + 4 * l + wp) as u32);
+            for base in [apart, side] {
+                let (mut a, mut b) = ([[0.0f32; NR]; 36], [[0.0f32; NR]; 36]);
+                // SAFETY: every patch lies inside the 12 x 80 plane; a and b hold 36 rows of 16.
+                unsafe {
+                    input16(Isa::Generic, &plane, wp, &base, a.as_mut_ptr().cast(), NR);
+                    input16(isa, &plane, wp, &base, b.as_mut_ptr().cast(), NR);
+                }
+                let worst = a
+                    .iter()
+                    .flatten()
+                    .zip(b.iter().flatten())
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f32::max);
+                assert!(worst < 1e-5, "{isa:?} input: {worst}");
+                let apart: [OutLane; NR] = std::array::from_fn(|l| OutLane {
+                    off: (l * 16) as u32,
+                    rows: 4 - (l % 3) as u8,
+                    cols: 4 - (l % 2) as u8,
+                });
+                let side_by_side: [OutLane; NR] = std::array::from_fn(|l| OutLane {
+                    off: (4 * l + 3) as u32,
+                    rows: 4,
+                    cols: 4,
+                });
+                check_output(isa, &a, &apart, 4);
+                check_output(isa, &a, &side_by_side, 69);
+            }
         }
-        let wp = 30;
-        let plane: Vec<f32> = (0..wp * 12).map(|i| ((i * 37) % 101) as f32 / 50.0 - 1.0).collect();
-        let base: [u32; NR] = std::array::from_fn(|l| ((l % 6) * 4 + (l / 6) * 4 * wp) as u32);
-        let (mut a, mut b) = ([[0.0f32; NR]; 36], [[0.0f32; NR]; 36]);
-        // SAFETY: every patch lies inside the 12 x 30 plane; a and b hold 36 rows of 16.
-        unsafe {
-            input16(Isa::Generic, &plane, wp, &base, a.as_mut_ptr().cast(), NR);
-            input16(Isa::Avx512, &plane, wp, &base, b.as_mut_ptr().cast(), NR);
-        }
-        let worst = a
-            .iter()
-            .flatten()
-            .zip(b.iter().flatten())
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f32::max);
-        assert!(worst < 1e-5, "{worst}");
-        let apart: [OutLane; NR] = std::array::from_fn(|l| OutLane {
-            off: (l * 16) as u32,
-            rows: 4 - (l % 3) as u8,
-            cols: 4 - (l % 2) as u8,
-        });
-        let side_by_side: [OutLane; NR] = std::array::from_fn(|l| OutLane {
-            off: (4 * l + 3) as u32,
-            rows: 4,
-            cols: 4,
-        });
-        check_output(&a, &apart, 4);
-        check_output(&a, &side_by_side, 69);
     }
 
-    /// Both ISAs' output transforms agree and write the same positions: partial tiles apart
+    /// `isa`'s output transform agrees with the portable one and writes the same positions: partial tiles apart
     /// (scattered), 16 whole tiles side by side (interleaved and stored).
-    fn check_output(a: &[[f32; NR]; 36], lanes: &[OutLane; NR], pw: usize) {
+    fn check_output(isa: Isa, a: &[[f32; NR]; 36], lanes: &[OutLane; NR], pw: usize) {
         let len = 16 * 16 + 64 + 4 * pw;
         let (mut o1, mut o2) = (vec![7.0f32; len], vec![7.0f32; len]);
         // SAFETY: each lane writes 4 x 4 at its offset with row stride pw, inside len.
@@ -369,7 +600,7 @@ mod tests {
                 o1.as_mut_ptr(),
             );
             output16(
-                Isa::Avx512,
+                isa,
                 a.as_ptr().cast(),
                 NR,
                 0.5,
