@@ -36,7 +36,7 @@ unsafe impl Sync for Out {}
 impl PhasedConv {
     /// The phased form of `c`, if it is stride 2 with few taps and `isa` runs the kernel.
     pub fn new(c: &Conv2d, isa: Isa) -> Option<Self> {
-        if isa != Isa::Avx512 || c.stride != 2 || c.cin * c.kernel * c.kernel > MAX_TAPS {
+        if !matches!(isa, Isa::Avx512 | Isa::Avx2Fma) || c.stride != 2 || c.cin * c.kernel * c.kernel > MAX_TAPS {
             return None;
         }
         let k = c.kernel;
@@ -111,7 +111,10 @@ impl PhasedConv {
         scratch: &mut PhasedScratch,
         threads: usize,
     ) {
-        assert_eq!(isa, Isa::Avx512, "the phased kernel is AVX-512");
+        assert!(
+            matches!(isa, Isa::Avx512 | Isa::Avx2Fma) && isa.available(),
+            "the phased kernel is AVX-512 or AVX2"
+        );
         let (oh, ow) = self.out_hw(h, w);
         assert_eq!(input.len(), self.cin * h * w, "conv input length");
         assert_eq!(out.len(), self.cout * oh * ow, "conv output length");
@@ -153,12 +156,15 @@ impl PhasedConv {
                     ow,
                 };
                 // SAFETY: row y of channels co0..co0 + cos is this item's alone; the planes
-                // were sized by `plane_hw` for this output; the CPU has AVX-512 (asserted).
+                // were sized by `plane_hw` for this output; the CPU has the ISA (asserted).
                 let rows: [*mut f32; CO] =
                     std::array::from_fn(|c| unsafe { o.0.add(((co0 + c.min(cos - 1)) * oh + y) * ow) });
                 #[cfg(target_arch = "x86_64")]
                 unsafe {
-                    phased::row_avx512(&row, rows)
+                    match isa {
+                        Isa::Avx512 => phased::row_avx512(&row, rows),
+                        _ => phased::row_avx2(&row, rows),
+                    }
                 };
                 #[cfg(not(target_arch = "x86_64"))]
                 let _ = (row, rows);
@@ -177,10 +183,19 @@ mod tests {
     /// activation, 1-3 threads (the same bits on each), one scratch throughout.
     #[test]
     fn matches_direct_convolution_for_odd_shapes() {
-        if !Isa::Avx512.available() {
-            eprintln!("phased conv: this CPU has no AVX-512, nothing to test");
-            return;
+        let isas: Vec<Isa> = [Isa::Avx512, Isa::Avx2Fma]
+            .into_iter()
+            .filter(|i| i.available())
+            .collect();
+        if isas.is_empty() {
+            eprintln!("phased conv: this CPU has neither AVX-512 nor AVX2, nothing to test");
         }
+        for isa in isas {
+            check_odd_shapes(isa);
+        }
+    }
+
+    fn check_odd_shapes(isa: Isa) {
         let mut rng = SplitMix64::new(13);
         let cases = [
             (6, 64, 7, 3, 37, 45, Activation::Relu),
@@ -195,16 +210,16 @@ mod tests {
             let c = random_conv(&mut rng, cin, cout, k, 2, p, act);
             let x = random(&mut rng, cin * h * w, 1.0);
             let want = naive(&c, &x, h, w);
-            let pc = PhasedConv::new(&c, Isa::Avx512).unwrap();
+            let pc = PhasedConv::new(&c, isa).unwrap();
             assert_eq!(pc.out_hw(h, w), c.out_hw(h, w));
             let mut first: Option<Vec<f32>> = None;
             for threads in [1, 2, 3] {
                 let mut out = vec![f32::NAN; want.len()];
-                pc.forward(Isa::Avx512, &x, h, w, &mut out, &mut scratch, threads);
+                pc.forward(isa, &x, h, w, &mut out, &mut scratch, threads);
                 let worst = worst(&out, &want);
                 assert!(
                     worst < 1e-5,
-                    "{cin}->{cout} k{k} p{p} {h}x{w} {threads} threads: {worst}"
+                    "{isa:?} {cin}->{cout} k{k} p{p} {h}x{w} {threads} threads: {worst}"
                 );
                 match &first {
                     None => first = Some(out),
