@@ -167,6 +167,51 @@ unsafe fn portable_output16(
     }
 }
 
+/// `bt6` and `at6` on one ISA's vectors: the same operations in the same order for AVX2 and
+/// AVX-512, so the two give the same bits.
+#[cfg(target_arch = "x86_64")]
+macro_rules! simd_transforms {
+    ($v:ty, $set1:ident, $add:ident, $sub:ident, $mul:ident, $fmadd:ident, $fnmadd:ident) => {
+        #[inline(always)]
+        fn bt6(d: [$v; 6]) -> [$v; 6] {
+            // SAFETY (all intrinsics here): only called from functions with the ISA enabled.
+            unsafe {
+                let s = $set1;
+                let a = $fnmadd(s(0.25), d[2], d[4]);
+                let b = $fnmadd(s(0.5), d[1], $mul(s(2.0), d[3]));
+                let c = $fnmadd(s(4.0), d[2], d[4]);
+                let e = $fnmadd(s(2.0), d[1], $mul(s(0.5), d[3]));
+                [
+                    $add($fnmadd(s(4.25), d[2], d[0]), d[4]),
+                    $add(a, b),
+                    $sub(a, b),
+                    $add(c, e),
+                    $sub(c, e),
+                    $add($fnmadd(s(4.25), d[3], d[1]), d[5]),
+                ]
+            }
+        }
+
+        #[inline(always)]
+        fn at6(m: [$v; 6]) -> [$v; 4] {
+            // SAFETY: as above.
+            unsafe {
+                let s = $set1;
+                let (s12, d12) = ($add(m[1], m[2]), $sub(m[1], m[2]));
+                let (s34, d34) = ($add(m[3], m[4]), $sub(m[3], m[4]));
+                [
+                    $add($add(m[0], s12), s34),
+                    $fmadd(s(2.0), d12, $mul(s(0.5), d34)),
+                    $fmadd(s(4.0), s12, $mul(s(0.25), s34)),
+                    $add($fmadd(s(8.0), d12, $mul(s(0.125), d34)), m[5]),
+                ]
+            }
+        }
+    };
+}
+#[cfg(target_arch = "x86_64")]
+use simd_transforms;
+
 /// AVX2 + FMA: 16 lanes as two halves of 8. Tiles side by side in a row (the common case)
 /// are loaded as rows and transposed in registers instead of gathered; the output of such
 /// tiles is transposed back and stored. The same arithmetic as the AVX-512 version.
@@ -175,41 +220,15 @@ mod avx2 {
     use super::{Activation, NR, OutLane};
     use std::arch::x86_64::*;
 
-    #[inline(always)]
-    fn bt6(d: [__m256; 6]) -> [__m256; 6] {
-        // SAFETY (all intrinsics here): only called from AVX2 + FMA functions.
-        unsafe {
-            let s = _mm256_set1_ps;
-            let a = _mm256_fnmadd_ps(s(0.25), d[2], d[4]);
-            let b = _mm256_fnmadd_ps(s(0.5), d[1], _mm256_mul_ps(s(2.0), d[3]));
-            let c = _mm256_fnmadd_ps(s(4.0), d[2], d[4]);
-            let e = _mm256_fnmadd_ps(s(2.0), d[1], _mm256_mul_ps(s(0.5), d[3]));
-            [
-                _mm256_add_ps(_mm256_fnmadd_ps(s(4.25), d[2], d[0]), d[4]),
-                _mm256_add_ps(a, b),
-                _mm256_sub_ps(a, b),
-                _mm256_add_ps(c, e),
-                _mm256_sub_ps(c, e),
-                _mm256_add_ps(_mm256_fnmadd_ps(s(4.25), d[3], d[1]), d[5]),
-            ]
-        }
-    }
-
-    #[inline(always)]
-    fn at6(m: [__m256; 6]) -> [__m256; 4] {
-        // SAFETY: as above.
-        unsafe {
-            let s = _mm256_set1_ps;
-            let (s12, d12) = (_mm256_add_ps(m[1], m[2]), _mm256_sub_ps(m[1], m[2]));
-            let (s34, d34) = (_mm256_add_ps(m[3], m[4]), _mm256_sub_ps(m[3], m[4]));
-            [
-                _mm256_add_ps(_mm256_add_ps(m[0], s12), s34),
-                _mm256_fmadd_ps(s(2.0), d12, _mm256_mul_ps(s(0.5), d34)),
-                _mm256_fmadd_ps(s(4.0), s12, _mm256_mul_ps(s(0.25), s34)),
-                _mm256_add_ps(_mm256_fmadd_ps(s(8.0), d12, _mm256_mul_ps(s(0.125), d34)), m[5]),
-            ]
-        }
-    }
+    super::simd_transforms!(
+        __m256,
+        _mm256_set1_ps,
+        _mm256_add_ps,
+        _mm256_sub_ps,
+        _mm256_mul_ps,
+        _mm256_fmadd_ps,
+        _mm256_fnmadd_ps
+    );
 
     /// A 4 x 4 transpose in each 128-bit half: element k of half h of result j is element j
     /// of half h of `v[k]`.
@@ -366,41 +385,15 @@ mod avx512 {
     use super::{Activation, NR, OutLane};
     use std::arch::x86_64::*;
 
-    #[inline(always)]
-    fn bt6(d: [__m512; 6]) -> [__m512; 6] {
-        // SAFETY (all intrinsics here): only called from AVX-512 functions.
-        unsafe {
-            let s = _mm512_set1_ps;
-            let a = _mm512_fnmadd_ps(s(0.25), d[2], d[4]);
-            let b = _mm512_fnmadd_ps(s(0.5), d[1], _mm512_mul_ps(s(2.0), d[3]));
-            let c = _mm512_fnmadd_ps(s(4.0), d[2], d[4]);
-            let e = _mm512_fnmadd_ps(s(2.0), d[1], _mm512_mul_ps(s(0.5), d[3]));
-            [
-                _mm512_add_ps(_mm512_fnmadd_ps(s(4.25), d[2], d[0]), d[4]),
-                _mm512_add_ps(a, b),
-                _mm512_sub_ps(a, b),
-                _mm512_add_ps(c, e),
-                _mm512_sub_ps(c, e),
-                _mm512_add_ps(_mm512_fnmadd_ps(s(4.25), d[3], d[1]), d[5]),
-            ]
-        }
-    }
-
-    #[inline(always)]
-    fn at6(m: [__m512; 6]) -> [__m512; 4] {
-        // SAFETY: as above.
-        unsafe {
-            let s = _mm512_set1_ps;
-            let (s12, d12) = (_mm512_add_ps(m[1], m[2]), _mm512_sub_ps(m[1], m[2]));
-            let (s34, d34) = (_mm512_add_ps(m[3], m[4]), _mm512_sub_ps(m[3], m[4]));
-            [
-                _mm512_add_ps(_mm512_add_ps(m[0], s12), s34),
-                _mm512_fmadd_ps(s(2.0), d12, _mm512_mul_ps(s(0.5), d34)),
-                _mm512_fmadd_ps(s(4.0), s12, _mm512_mul_ps(s(0.25), s34)),
-                _mm512_add_ps(_mm512_fmadd_ps(s(8.0), d12, _mm512_mul_ps(s(0.125), d34)), m[5]),
-            ]
-        }
-    }
+    super::simd_transforms!(
+        __m512,
+        _mm512_set1_ps,
+        _mm512_add_ps,
+        _mm512_sub_ps,
+        _mm512_mul_ps,
+        _mm512_fmadd_ps,
+        _mm512_fnmadd_ps
+    );
 
     /// # Safety
     /// AVX-512F; the patches in bounds.
