@@ -25,7 +25,10 @@ impl Thumbnails {
         let (tx, rx) = sync_channel::<Job>(1);
         let thread = std::thread::Builder::new()
             .name("rerun-frames".into())
-            .spawn(move || run(&rec, &rx))
+            .spawn(move || {
+                lowest_priority();
+                run(&rec, &rx)
+            })
             .expect("spawning the thumbnail thread");
         Self {
             tx: Some(tx),
@@ -59,6 +62,18 @@ impl Thumbnails {
 impl Drop for Thumbnails {
     fn drop(&mut self) {
         self.finish();
+    }
+}
+
+/// The view must not take a core from the pipeline it shows: on Linux a thread's nice value is
+/// its own, so this one runs only on time the stages leave (and drops frames, see
+/// [`FramePolicy::DropWhenBusy`], when there is none).
+fn lowest_priority() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: gettid and setpriority on this thread's id; a failure only leaves the priority.
+    unsafe {
+        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+        libc::setpriority(libc::PRIO_PROCESS, tid, 19);
     }
 }
 
