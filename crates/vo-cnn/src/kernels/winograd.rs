@@ -541,13 +541,18 @@ mod tests {
     #[test]
     fn simd_transforms_equal_the_portable_ones_to_rounding() {
         for isa in [Isa::Avx2Fma, Isa::Avx512].into_iter().filter(|i| i.available()) {
+            // 16 rows: the lowest tiles apart start at row 8 and reach row 13.
             let wp = 80;
-            let plane: Vec<f32> = (0..wp * 12).map(|i| ((i * 37) % 101) as f32 / 50.0 - 1.0).collect();
+            let plane: Vec<f32> = (0..wp * 16).map(|i| ((i * 37) % 101) as f32 / 50.0 - 1.0).collect();
             let apart: [u32; NR] = std::array::from_fn(|l| ((l % 6) * 4 + (l / 6) * 4 * wp) as u32);
             let side: [u32; NR] = std::array::from_fn(|l| (3 + 4 * l + wp) as u32);
             for base in [apart, side] {
+                assert!(
+                    base.iter().all(|&b| b as usize + 5 * wp + 5 < plane.len()),
+                    "patches inside the plane"
+                );
                 let (mut a, mut b) = ([[0.0f32; NR]; 36], [[0.0f32; NR]; 36]);
-                // SAFETY: every patch lies inside the 12 x 80 plane; a and b hold 36 rows of 16.
+                // SAFETY: every patch lies inside the 16 x 80 plane; a and b hold 36 rows of 16.
                 unsafe {
                     input16(Isa::Generic, &plane, wp, &base, a.as_mut_ptr().cast(), NR);
                     input16(isa, &plane, wp, &base, b.as_mut_ptr().cast(), NR);
