@@ -1,5 +1,3 @@
-use std::path::PathBuf;
-
 /// rerun's own errors are kept as their text, so the type is the same in a build without rerun.
 #[derive(Debug, thiserror::Error)]
 pub enum ViewError {
@@ -15,10 +13,6 @@ pub enum ViewError {
     Log { entity: String, message: String },
     #[error("cannot flush the rerun recording: {0}")]
     Flush(String),
-    #[error("cannot read the frame {path}: {source}")]
-    Image {
-        path: PathBuf,
-        #[source]
-        source: image::ImageError,
-    },
+    #[error("no thumbnail: {0}")]
+    Image(#[source] vo_io::Error),
 }

@@ -89,16 +89,11 @@ fn run(rec: &RecordingStream, rx: &Receiver<Job>) {
 }
 
 fn thumbnail(path: &Path) -> Result<(Vec<u8>, u32, u32), ViewError> {
-    let err = |source| ViewError::Image {
-        path: path.to_owned(),
-        source,
-    };
-    let img = image::ImageReader::open(path)
-        .map_err(|e| err(image::ImageError::IoError(e)))?
-        .with_guessed_format()
-        .map_err(|e| err(image::ImageError::IoError(e)))?
-        .decode()
-        .map_err(err)?;
+    let bytes = std::fs::read(path).map_err(|e| ViewError::Image(vo_io::Error::io(path, e)))?;
+    // The same gate as the pipeline's decoder: PNG or JPEG only, within the bomb limits.
+    let img = vo_io::frame::DecodeLimits::default()
+        .decode(path, &bytes)
+        .map_err(ViewError::Image)?;
     let w = img.width().clamp(1, MAX_WIDTH);
     let h = ((img.height() as u64 * w as u64) / img.width().max(1) as u64).max(1) as u32;
     let small = img.thumbnail_exact(w, h).into_rgb8();

@@ -25,6 +25,42 @@ impl Default for DecodeLimits {
     }
 }
 
+impl DecodeLimits {
+    /// A PNG or JPEG file's bytes decoded within these limits (anything else, or more than
+    /// they allow, is an error naming the file): the one gate every decoder of camera files uses.
+    pub fn decode(&self, path: &Path, bytes: &[u8]) -> Result<DynamicImage> {
+        let decode_err = |msg: String| Error::Decode {
+            path: path.to_owned(),
+            msg,
+        };
+        let mut reader = ImageReader::new(Cursor::new(bytes))
+            .with_guessed_format()
+            .map_err(|e| decode_err(e.to_string()))?;
+        match reader.format() {
+            Some(image::ImageFormat::Png | image::ImageFormat::Jpeg) => {}
+            Some(f) => return Err(decode_err(format!("{f:?} images are not supported (PNG or JPEG)"))),
+            None => {
+                let head: String = bytes.iter().take(8).map(|b| format!("{b:02x}")).collect();
+                return Err(decode_err(format!("not a PNG or JPEG file (starts with bytes {head})")));
+            }
+        }
+        let mut limits = image::Limits::default();
+        limits.max_image_width = Some(self.max_width);
+        limits.max_image_height = Some(self.max_height);
+        limits.max_alloc = Some(self.max_bytes);
+        reader.limits(limits);
+        reader.decode().map_err(|e| match e {
+            image::ImageError::Limits(l) => decode_err(format!(
+                "refused: image exceeds the decode limits ({} x {} px, {} MiB): {l}",
+                self.max_width,
+                self.max_height,
+                self.max_bytes >> 20
+            )),
+            other => decode_err(other.to_string()),
+        })
+    }
+}
+
 /// What was in the file, for logs and event records.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct DecodedFrame {
@@ -88,7 +124,7 @@ impl FrameDecoder {
         if bytes.is_empty() {
             return Err(Error::Empty { path: path.to_owned() });
         }
-        let img = self.decode_image(path, bytes)?;
+        let img = self.limits.decode(path, bytes)?;
         let (w, h) = (img.width() as usize, img.height() as usize);
         let info = |channels: u8, bit_depth: u8| DecodedFrame {
             width: w as u32,
@@ -135,38 +171,6 @@ impl FrameDecoder {
                 Ok(info(3, 16))
             }
         }
-    }
-
-    fn decode_image(&self, path: &Path, bytes: &[u8]) -> Result<DynamicImage> {
-        let decode_err = |msg: String| Error::Decode {
-            path: path.to_owned(),
-            msg,
-        };
-        let mut reader = ImageReader::new(Cursor::new(bytes))
-            .with_guessed_format()
-            .map_err(|e| decode_err(e.to_string()))?;
-        match reader.format() {
-            Some(image::ImageFormat::Png | image::ImageFormat::Jpeg) => {}
-            Some(f) => return Err(decode_err(format!("{f:?} images are not supported (PNG or JPEG)"))),
-            None => {
-                let head: String = bytes.iter().take(8).map(|b| format!("{b:02x}")).collect();
-                return Err(decode_err(format!("not a PNG or JPEG file (starts with bytes {head})")));
-            }
-        }
-        let mut limits = image::Limits::default();
-        limits.max_image_width = Some(self.limits.max_width);
-        limits.max_image_height = Some(self.limits.max_height);
-        limits.max_alloc = Some(self.limits.max_bytes);
-        reader.limits(limits);
-        reader.decode().map_err(|e| match e {
-            image::ImageError::Limits(l) => decode_err(format!(
-                "refused: image exceeds the decode limits ({} x {} px, {} MiB): {l}",
-                self.limits.max_width,
-                self.limits.max_height,
-                self.limits.max_bytes >> 20
-            )),
-            other => decode_err(other.to_string()),
-        })
     }
 
     /// Separable resample from an interleaved buffer with `stride` samples per pixel, of which
