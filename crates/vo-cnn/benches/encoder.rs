@@ -61,6 +61,17 @@ fn main() {
     println!("{cpu}; fast kernels: {}", fast.isa().name());
     let mut rng = SplitMix64::new(2);
     let input: Vec<f32> = (0..enc.input_len()).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+    // `VO_BENCH_PROFILE=N`: only N runs of `fast` on the first thread count (for `perf`).
+    if let Some(n) = std::env::var("VO_BENCH_PROFILE")
+        .ok()
+        .and_then(|n| n.parse::<usize>().ok())
+    {
+        let mut out = vec![0.0; fast.feature_len()];
+        for _ in 0..n {
+            fast.encode(&input, &mut out, threads[0]).unwrap();
+        }
+        return;
+    }
     if std::env::var_os("VO_BENCH_APART").is_some() {
         pairs_apart(&enc, &input, 20);
     }

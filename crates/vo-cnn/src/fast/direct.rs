@@ -1,10 +1,11 @@
-//! A convolution as packed GEMMs: the weights packed once at load, each block of output
-//! pixels' im2col written straight into the packed panel layout, one KC block at a time, so
-//! nothing is re-packed per tile and a block's columns stay in L2.
+//! A convolution as packed GEMMs: the weights packed once at load, the input split once into
+//! its padded stride phases, each block of output pixels' im2col copied from them straight
+//! into the packed panel layout, one KC block at a time, so nothing is re-packed per tile and
+//! a block's columns stay in L2.
 
 use crate::conv::Conv2d;
 use crate::kernels::gemm::{KC, b_len, gemm_block, k_blocks};
-use crate::kernels::im2col::{self, PanelPixels};
+use crate::kernels::im2col::{PanelRuns, Phases, phase_plane};
 use crate::kernels::{Activation, Epilogue, Isa, MR, NR, PackedA};
 
 /// Output pixels per block (whole panels): its B block (KC x NB) is 96 KB.
@@ -18,10 +19,11 @@ pub struct DirectConv {
     act: Activation,
 }
 
-/// Per-thread buffers: one packed B block each.
+/// Per-thread buffers (one packed B block each) and the input's phase planes.
 #[derive(Default)]
 pub struct DirectScratch {
     bufs: Vec<crate::kernels::AlignedBuf>,
+    planes: crate::kernels::AlignedBuf,
 }
 
 struct SendPtr(*mut f32);
@@ -56,28 +58,16 @@ impl DirectConv {
         self.a.bytes()
     }
 
-    /// Packs block `kb` of B for the block's panels (`px`) into `dst` (`kc x nb`, panels).
-    #[allow(clippy::too_many_arguments)]
-    fn pack(
-        &self,
-        isa: Isa,
-        input: &[f32],
-        h: usize,
-        w: usize,
-        kb: (usize, usize),
-        px: &[PanelPixels],
-        dst: &mut [f32],
-    ) {
+    /// Packs block `kb` of B for the block's panels (`px`) into `dst` (`kc x nb`, panels),
+    /// from the phase planes `planes` shaped `ph`.
+    fn pack(ph: &Phases, planes: &[f32], kb: (usize, usize), px: &[PanelRuns], dst: &mut [f32]) {
         let (k0, kc) = kb;
-        let k = self.geom.kernel;
         for kk in 0..kc {
-            let r = k0 + kk;
-            let (ci, ky, kx) = (r / (k * k), (r / k) % k, r % k);
-            let plane = &input[ci * h * w..(ci + 1) * h * w];
+            let src = &planes[ph.row_base(k0 + kk)..];
             for (pl, p) in px.iter().enumerate() {
                 let at = (pl * kc + kk) * NR;
                 let row: &mut [f32; NR] = (&mut dst[at..at + NR]).try_into().expect("16 floats");
-                im2col::gather_row(isa, plane, h, w, p, ky, kx, row);
+                p.copy(src, row);
             }
         }
     }
@@ -87,7 +77,7 @@ impl DirectConv {
     fn block(
         &self,
         isa: Isa,
-        (input, h, w, ow, n): (&[f32], usize, usize, usize, usize),
+        (ph, planes, ow, n): (&Phases, &[f32], usize, usize),
         b: usize,
         panels: std::ops::Range<usize>,
         buf: &mut [f32],
@@ -95,12 +85,11 @@ impl DirectConv {
         epi: Epilogue<'_>,
     ) {
         let (p0, nb) = (b * NB, NB.min(n - b * NB));
-        let (s, pad) = (self.geom.stride, self.geom.padding);
-        let px: Vec<PanelPixels> = (0..nb.div_ceil(NR))
-            .map(|q| PanelPixels::new(p0 + q * NR, n, ow, s, pad))
+        let px: Vec<PanelRuns> = (0..nb.div_ceil(NR))
+            .map(|q| PanelRuns::new(p0 + q * NR, n, ow, ph.cols))
             .collect();
         for (bi, kb) in k_blocks(self.a.k).enumerate() {
-            self.pack(isa, input, h, w, kb, &px, buf);
+            Self::pack(ph, planes, kb, &px, buf);
             // SAFETY: rows of `panels` x columns p0..p0 + nb of the `cout x n` output belong
             // to this call alone.
             unsafe {
@@ -116,6 +105,33 @@ impl DirectConv {
                     epi,
                 );
             }
+        }
+    }
+
+    /// Splits `input` into the phase planes `ph` (this thread's share `t` of `threads`).
+    fn split(
+        &self,
+        input: &[f32],
+        (h, w): (usize, usize),
+        ph: &Phases,
+        planes: &SendPtr,
+        (t, threads): (usize, usize),
+    ) {
+        let (s, count) = (ph.stride, self.geom.cin * ph.per_channel());
+        for i in (count * t / threads)..(count * (t + 1) / threads) {
+            let (ci, py, px) = (i / (s * s), (i / s) % s, i % s);
+            // SAFETY: plane i is this thread's alone until the callers' barrier.
+            let plane = unsafe { std::slice::from_raw_parts_mut(planes.0.add(i * ph.plane_len()), ph.plane_len()) };
+            phase_plane(
+                &input[ci * h * w..(ci + 1) * h * w],
+                h,
+                w,
+                s,
+                self.geom.padding,
+                (py, px),
+                ph.cols,
+                plane,
+            );
         }
     }
 
@@ -139,6 +155,11 @@ impl DirectConv {
         scratch.bufs.resize_with(threads.max(scratch.bufs.len()), || {
             crate::kernels::AlignedBuf::zeroed(b_len(KC, NB))
         });
+        let ph = Phases::new(self.geom.stride, self.geom.kernel, (oh, ow));
+        let count = self.geom.cin * ph.per_channel() * ph.plane_len();
+        scratch.planes.resize(count);
+        let planes = SendPtr(scratch.planes.as_mut_ptr());
+        let barrier = vo_threads::Barrier::new(threads);
         let blocks = n.div_ceil(NB);
         let epi = Epilogue::BiasAct(&self.bias, self.act);
         let ptr = SendPtr(out.as_mut_ptr());
@@ -159,11 +180,16 @@ impl DirectConv {
         vo_threads::run(threads, &|t| {
             // SAFETY: buffer t is thread t's alone.
             let buf = unsafe { std::slice::from_raw_parts_mut(bufs[t].0, buf_len) };
+            self.split(input, (h, w), &ph, &planes, (t, threads));
+            barrier.wait();
+            // SAFETY: written before the barrier, only read after it.
+            let planes = unsafe { std::slice::from_raw_parts(planes.0, count) };
+            let geo = (&ph, planes, ow, n);
             if by_rows {
                 let rows = (t * per).min(panels)..((t + 1) * per).min(panels);
                 if !rows.is_empty() {
                     for b in 0..blocks {
-                        self.block(isa, (input, h, w, ow, n), b, rows.clone(), buf, ptr, epi);
+                        self.block(isa, geo, b, rows.clone(), buf, ptr, epi);
                     }
                 }
                 return;
@@ -171,7 +197,7 @@ impl DirectConv {
             // Blocks from a shared counter: a thread that shares its core with another
             // process takes fewer; each block is computed the same way by anyone.
             items.each(blocks, 1, |b| {
-                self.block(isa, (input, h, w, ow, n), b, 0..panels, buf, ptr, epi);
+                self.block(isa, geo, b, 0..panels, buf, ptr, epi);
             });
         });
     }

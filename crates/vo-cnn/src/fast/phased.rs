@@ -78,25 +78,9 @@ impl PhasedConv {
     /// Plane `i` = (ci, py, px) of the split: `plane[r][c] = input[ci][2r + py - pad][2c + px
     /// - pad]`, zero outside.
     fn split_plane(&self, input: &[f32], h: usize, w: usize, i: usize, pw: usize, plane: &mut [f32]) {
-        let pad = self.padding;
         let (ci, py, px) = (i / 4, (i / 2) % 2, i % 2);
         let src = &input[ci * h * w..(ci + 1) * h * w];
-        // Columns c whose 2c + px - pad lies in 0..w: c0..c1.
-        let c0 = pad.saturating_sub(px).div_ceil(2);
-        let c1 = (w + pad - px).div_ceil(2).min(pw);
-        for (r, row) in plane.chunks_exact_mut(pw).enumerate() {
-            let Some(iy) = (2 * r + py).checked_sub(pad).filter(|iy| *iy < h) else {
-                row.fill(0.0);
-                continue;
-            };
-            let line = &src[iy * w..(iy + 1) * w];
-            let line = &line[(2 * c0 + px - pad).min(w)..];
-            row[..c0].fill(0.0);
-            for (o, v) in row[c0..c1].iter_mut().zip(line.iter().step_by(2)) {
-                *o = *v;
-            }
-            row[c1..].fill(0.0);
-        }
+        crate::kernels::im2col::phase_plane(src, h, w, 2, self.padding, (py, px), pw, plane);
     }
 
     /// `input`: `cin x h x w`; `out`: `cout x oh x ow`.

@@ -1,107 +1,139 @@
-//! im2col straight into the packed B layout of [`super::gemm`]: for one row of the column
-//! matrix (input channel, ky, kx), the values of 16 output pixels (one panel), zero where the
-//! kernel reaches into the padding. AVX-512 gathers the 16 values with a bounds mask; the
-//! portable version is the oracle.
+//! im2col straight into the packed B layout of [`super::gemm`], from the input split into its
+//! stride phases ([`phase_plane`]): there the tap (ky, kx) of output pixel (oy, ox) is plane
+//! (ky % s, kx % s) at (oy + ky / s, ox + kx / s), with the padding already in the planes, so
+//! the pixels of one output row are consecutive floats and a panel's row of the column matrix
+//! is one to three plain copies ([`PanelRuns`]) — no per-lane index or bounds test.
 
-// Lanes are addressed by position (the same l in three arrays).
-#![allow(clippy::needless_range_loop)]
+use super::NR;
 
-use super::{Isa, NR};
-
-/// The output pixels of one panel: each lane's top-left input position (`oy · s − pad`,
-/// `ox · s − pad`), or a lane with no pixel.
-#[derive(Clone, Copy, Debug)]
-pub struct PanelPixels {
-    pub iy: [i32; NR],
-    pub ix: [i32; NR],
-    /// Lanes holding a pixel (the last panel of a layer may be partial).
-    pub valid: u16,
-}
-
-impl PanelPixels {
-    /// Pixels `p0..p0 + 16` (those below `n`) of an output `ow` wide.
-    pub fn new(p0: usize, n: usize, ow: usize, stride: usize, pad: usize) -> Self {
-        let mut valid = 0u16;
-        let (mut iy, mut ix) = ([0i32; NR], [0i32; NR]);
-        for l in 0..NR {
-            let p = p0 + l;
-            if p < n {
-                valid |= 1 << l;
-                iy[l] = ((p / ow) * stride) as i32 - pad as i32;
-                ix[l] = ((p % ow) * stride) as i32 - pad as i32;
-            }
-        }
-        Self { iy, ix, valid }
-    }
-}
-
-/// `dst[l] = plane[(iy[l] + ky) · w + ix[l] + kx]`, or 0 outside the `h x w` plane.
+/// Plane (py, px) of one channel `src` (`h x w`) split by stride `s`:
+/// `plane[r][c] = src[s·r + py − pad][s·c + px − pad]`, zero outside; `plane` has rows of
+/// `cols` floats.
 #[allow(clippy::too_many_arguments)]
-pub fn gather_row(
-    isa: Isa,
-    plane: &[f32],
+pub fn phase_plane(
+    src: &[f32],
     h: usize,
     w: usize,
-    px: &PanelPixels,
-    ky: usize,
-    kx: usize,
-    dst: &mut [f32; NR],
+    s: usize,
+    pad: usize,
+    (py, px): (usize, usize),
+    cols: usize,
+    plane: &mut [f32],
 ) {
-    assert!(plane.len() >= h * w);
-    #[cfg(target_arch = "x86_64")]
-    if isa == Isa::Avx512 {
-        // SAFETY: AVX-512 is present; every lane read is masked to inside the plane.
-        return unsafe { avx512::gather_row(plane.as_ptr(), h, w, px, ky, kx, dst) };
-    }
-    let _ = isa;
-    for l in 0..NR {
-        let (y, x) = (px.iy[l] + ky as i32, px.ix[l] + kx as i32);
-        let inside = px.valid & (1 << l) != 0 && y >= 0 && x >= 0 && (y as usize) < h && (x as usize) < w;
-        dst[l] = if inside {
-            plane[y as usize * w + x as usize]
-        } else {
-            0.0
+    assert!(src.len() >= h * w && s > 0 && cols > 0);
+    // Columns c whose s·c + px − pad lies in 0..w: c0..c1.
+    let c0 = pad.saturating_sub(px).div_ceil(s).min(cols);
+    let c1 = (w + pad).saturating_sub(px).div_ceil(s).clamp(c0, cols);
+    for (r, row) in plane.chunks_exact_mut(cols).enumerate() {
+        let Some(iy) = (s * r + py).checked_sub(pad).filter(|iy| *iy < h) else {
+            row.fill(0.0);
+            continue;
         };
+        let line = &src[iy * w..(iy + 1) * w];
+        row[..c0].fill(0.0);
+        let first = (s * c0 + px).saturating_sub(pad).min(w);
+        for (o, v) in row[c0..c1].iter_mut().zip(line[first..].iter().step_by(s)) {
+            *o = *v;
+        }
+        row[c1..].fill(0.0);
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-mod avx512 {
-    use super::{NR, PanelPixels};
-    use std::arch::x86_64::*;
+/// The shape of the phase planes a layer's im2col reads: every tap of every output pixel
+/// lies inside them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Phases {
+    pub stride: usize,
+    pub kernel: usize,
+    pub rows: usize,
+    pub cols: usize,
+}
 
-    /// # Safety
-    /// AVX-512F; `plane` holds `h · w` floats.
-    #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn gather_row(
-        plane: *const f32,
-        h: usize,
-        w: usize,
-        px: &PanelPixels,
-        ky: usize,
-        kx: usize,
-        dst: &mut [f32; NR],
-    ) {
-        // SAFETY: 16 i32 lanes each.
-        let (iy, ix) = unsafe {
-            (
-                _mm512_loadu_si512(px.iy.as_ptr().cast()),
-                _mm512_loadu_si512(px.ix.as_ptr().cast()),
-            )
-        };
-        let y = _mm512_add_epi32(iy, _mm512_set1_epi32(ky as i32));
-        let x = _mm512_add_epi32(ix, _mm512_set1_epi32(kx as i32));
-        let zero = _mm512_setzero_si512();
-        let inside = px.valid
-            & _mm512_cmpge_epi32_mask(y, zero)
-            & _mm512_cmplt_epi32_mask(y, _mm512_set1_epi32(h as i32))
-            & _mm512_cmpge_epi32_mask(x, zero)
-            & _mm512_cmplt_epi32_mask(x, _mm512_set1_epi32(w as i32));
-        let idx = _mm512_add_epi32(_mm512_mullo_epi32(y, _mm512_set1_epi32(w as i32)), x);
-        // SAFETY: only lanes inside the plane are read.
-        let v = unsafe { _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), inside, idx, plane) };
-        // SAFETY: dst is 16 floats.
-        unsafe { _mm512_storeu_ps(dst.as_mut_ptr(), v) };
+impl Phases {
+    pub fn new(stride: usize, kernel: usize, (oh, ow): (usize, usize)) -> Self {
+        let reach = (kernel - 1) / stride;
+        Self {
+            stride,
+            kernel,
+            rows: oh + reach,
+            cols: ow + reach,
+        }
+    }
+
+    /// Planes per input channel.
+    pub fn per_channel(&self) -> usize {
+        self.stride * self.stride
+    }
+
+    pub fn plane_len(&self) -> usize {
+        self.rows * self.cols
+    }
+
+    /// Where the column-matrix row `r` = (ci, ky, kx) starts: its pixel (oy, ox) is at this
+    /// plus `oy · cols + ox`.
+    pub fn row_base(&self, r: usize) -> usize {
+        let (s, k) = (self.stride, self.kernel);
+        let (ci, ky, kx) = (r / (k * k), (r / k) % k, r % k);
+        ((ci * s + ky % s) * s + kx % s) * self.plane_len() + (ky / s) * self.cols + kx / s
+    }
+}
+
+/// One run of consecutive pixels of a panel: lanes `lane..lane + len` read `len` consecutive
+/// floats from `off` past a row's base.
+#[derive(Clone, Copy, Debug, Default)]
+struct Run {
+    lane: u8,
+    len: u8,
+    off: u32,
+}
+
+/// The output pixels of one panel as runs within output rows.
+#[derive(Clone, Copy, Debug)]
+pub struct PanelRuns {
+    runs: [Run; NR],
+    count: usize,
+    /// Lanes holding a pixel (the last panel of a layer may be partial).
+    valid: usize,
+}
+
+impl PanelRuns {
+    /// Pixels `p0..p0 + 16` (those below `n`) of an output `ow` wide, read from planes of
+    /// `cols` columns.
+    pub fn new(p0: usize, n: usize, ow: usize, cols: usize) -> Self {
+        let valid = n.saturating_sub(p0).min(NR);
+        let mut runs = [Run::default(); NR];
+        let mut count = 0;
+        let mut lane = 0;
+        while lane < valid {
+            let p = p0 + lane;
+            let (oy, ox) = (p / ow, p % ow);
+            let len = (ow - ox).min(valid - lane);
+            let off = (oy * cols + ox) as u32;
+            runs[count] = Run {
+                lane: lane as u8,
+                len: len as u8,
+                off,
+            };
+            count += 1;
+            lane += len;
+        }
+        Self { runs, count, valid }
+    }
+
+    /// `dst[l]` = pixel l of this panel in `src` (a row's planes from its base), 0 past the
+    /// valid lanes.
+    #[inline]
+    pub fn copy(&self, src: &[f32], dst: &mut [f32; NR]) {
+        if self.count == 1 && self.valid == NR {
+            let off = self.runs[0].off as usize;
+            dst.copy_from_slice(&src[off..off + NR]);
+            return;
+        }
+        for r in &self.runs[..self.count] {
+            let (lane, len, off) = (r.lane as usize, r.len as usize, r.off as usize);
+            dst[lane..lane + len].copy_from_slice(&src[off..off + len]);
+        }
+        dst[self.valid..].fill(0.0);
     }
 }
 
@@ -109,19 +141,51 @@ mod avx512 {
 mod tests {
     use super::*;
 
+    /// Every row of every panel against the definition: input (oy·s + ky − pad, ox·s + kx −
+    /// pad), zero outside, for strides 1-3, paddings and widths under and over a panel.
     #[test]
-    fn the_gather_equals_the_portable_rows_at_every_border() {
-        let (h, w) = (7, 11);
-        let plane: Vec<f32> = (0..h * w).map(|i| i as f32 + 1.0).collect();
-        for (stride, pad, ow) in [(2, 3, 6), (1, 1, 11), (2, 1, 6)] {
-            let n = 35;
-            for p0 in [0, 16, 32] {
-                let px = PanelPixels::new(p0, n, ow, stride, pad);
-                for (ky, kx) in [(0, 0), (2, 5), (6, 6), (1, 0)] {
-                    let (mut a, mut b) = ([9.0; NR], [9.0; NR]);
-                    gather_row(Isa::Generic, &plane, h, w, &px, ky, kx, &mut a);
-                    gather_row(Isa::detected(), &plane, h, w, &px, ky, kx, &mut b);
-                    assert_eq!(a, b, "stride {stride} pad {pad} p0 {p0} ky {ky} kx {kx}");
+    fn panel_rows_equal_the_definition() {
+        for (s, k, pad, h, w) in [
+            (2, 3, 1, 7, 11),
+            (1, 3, 1, 5, 4),
+            (2, 5, 2, 9, 40),
+            (3, 3, 0, 10, 8),
+            (1, 1, 0, 3, 3),
+        ] {
+            let cin = 2;
+            let input: Vec<f32> = (0..cin * h * w).map(|i| i as f32 + 1.0).collect();
+            let (oh, ow) = ((h + 2 * pad - k) / s + 1, (w + 2 * pad - k) / s + 1);
+            let ph = Phases::new(s, k, (oh, ow));
+            let mut planes = vec![f32::NAN; cin * ph.per_channel() * ph.plane_len()];
+            for (i, plane) in planes.chunks_exact_mut(ph.plane_len()).enumerate() {
+                let (ci, py, px) = (i / (s * s), (i / s) % s, i % s);
+                phase_plane(&input[ci * h * w..], h, w, s, pad, (py, px), ph.cols, plane);
+            }
+            let n = oh * ow;
+            for p0 in (0..n).step_by(NR) {
+                let runs = PanelRuns::new(p0, n, ow, ph.cols);
+                for r in 0..cin * k * k {
+                    let (ci, ky, kx) = (r / (k * k), (r / k) % k, r % k);
+                    let mut got = [9.0; NR];
+                    runs.copy(&planes[ph.row_base(r)..], &mut got);
+                    for (l, g) in got.iter().enumerate() {
+                        let p = p0 + l;
+                        let want = if p >= n {
+                            0.0
+                        } else {
+                            let (y, x) = (
+                                ((p / ow) * s + ky) as isize - pad as isize,
+                                ((p % ow) * s + kx) as isize - pad as isize,
+                            );
+                            let inside = y >= 0 && x >= 0 && (y as usize) < h && (x as usize) < w;
+                            if inside {
+                                input[ci * h * w + y as usize * w + x as usize]
+                            } else {
+                                0.0
+                            }
+                        };
+                        assert_eq!(*g, want, "s{s} k{k} pad{pad} {h}x{w} p0 {p0} row {r} lane {l}");
+                    }
                 }
             }
         }
