@@ -213,7 +213,8 @@ macro_rules! simd_transforms {
 use simd_transforms;
 
 /// AVX2 + FMA: 16 lanes as two halves of 8. Tiles side by side in a row (the common case)
-/// are loaded as rows and transposed in registers instead of gathered; the output of such
+/// are loaded as rows and transposed in registers instead of gathered (tiles anywhere too,
+/// with a few more loads); the output of such
 /// tiles is transposed back and stored. The same arithmetic as the AVX-512 version.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
@@ -274,11 +275,34 @@ mod avx2 {
         [c0, c1, c2, c3, c4, c5]
     }
 
+    /// Columns 0..6 of row `off` of the patches of 8 tiles anywhere: lane l of result c is
+    /// `p[lanes[l] + off + c]` (each tile's 8 floats loaded as two halves, transposed).
+    ///
+    /// # Safety
+    /// `p[lanes[l] + off .. + 8]` inside `p`'s allocation for every l.
+    #[inline(always)]
+    unsafe fn row_corners(p: *const f32, lanes: &[u32], off: usize) -> [__m256; 6] {
+        let at = |l: usize| lanes[l] as usize + off;
+        // SAFETY (both): the caller's contract.
+        let lo: [__m256; 4] = std::array::from_fn(|k| unsafe { load2(p, at(k), at(k + 4)) });
+        let hi: [__m256; 4] = std::array::from_fn(|k| unsafe { load2(p, at(k) + 4, at(k + 4) + 4) });
+        let [c0, c1, c2, c3] = transpose4(lo);
+        let [c4, c5, _, _] = transpose4(hi);
+        [c0, c1, c2, c3, c4, c5]
+    }
+
     /// # Safety
     /// AVX2 + FMA; as [`super::input16`].
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn input16(plane: &[f32], wp: usize, base: &[u32; NR], dst: *mut f32, stride: usize) {
         let side = (1..NR).all(|l| base[l] == base[0] + 4 * l as u32) && base[0] as usize + 5 * wp + 68 <= plane.len();
+        // Tiles anywhere are loaded row by row as well where 8 floats of every patch row lie
+        // inside the plane (all but a patch in the plane's last columns of its last row);
+        // only those are gathered.
+        let loadable = base
+            .iter()
+            .max()
+            .is_some_and(|&b| b as usize + 5 * wp + 8 <= plane.len());
         for half in 0..2 {
             let lanes = &base[8 * half..8 * half + 8];
             // SAFETY: 8 u32 lanes.
@@ -288,6 +312,9 @@ mod avx2 {
                 *row = if side {
                     // SAFETY: checked above: the 16 tiles' rows lie inside the plane.
                     unsafe { row_side(plane.as_ptr().add(lanes[0] as usize + r * wp)) }
+                } else if loadable {
+                    // SAFETY: checked above: 8 floats of each patch row lie inside the plane.
+                    unsafe { row_corners(plane.as_ptr(), lanes, r * wp) }
                 } else {
                     std::array::from_fn(|c| {
                         let at = _mm256_add_epi32(idx, _mm256_set1_epi32((r * wp + c) as i32));
@@ -546,7 +573,10 @@ mod tests {
             let plane: Vec<f32> = (0..wp * 16).map(|i| ((i * 37) % 101) as f32 / 50.0 - 1.0).collect();
             let apart: [u32; NR] = std::array::from_fn(|l| ((l % 6) * 4 + (l / 6) * 4 * wp) as u32);
             let side: [u32; NR] = std::array::from_fn(|l| (3 + 4 * l + wp) as u32);
-            for base in [apart, side] {
+            // The last lane's patch ends a float before the plane does: gathered.
+            let mut at_end = apart;
+            at_end[NR - 1] = (plane.len() - 5 * wp - 6) as u32;
+            for base in [apart, side, at_end] {
                 assert!(
                     base.iter().all(|&b| b as usize + 5 * wp + 5 < plane.len()),
                     "patches inside the plane"
