@@ -27,11 +27,16 @@ impl Layer {
     /// phased direct kernel for a stride-2 layer with few input channels, else packed GEMMs.
     ///
     /// Winograd's weights are 4x the direct ones (36 transform positions for 9 taps); with
-    /// few tiles they are read for little work, and packed GEMMs win (conv5_1 at 608 x 184:
-    /// 10 tiles, 4.3 ms direct vs 4.6 Winograd on 1 thread, 2.7 vs 3.1 on 2, and 28 MB less).
+    /// few tiles they are read for little work, and packed GEMMs win where the FMAs are fast
+    /// (conv5_1 at 608 x 184, 10 tiles, AVX-512 Xeon: 4.3 ms direct vs 4.6 Winograd on 1
+    /// thread, 2.7 vs 3.1 on 2) but not on AVX2, whose FMAs are half as wide (Zen 3: 7.2-7.5
+    /// vs 5.9-6.1 ms, 3.8 vs 2.9-3.2 on 2), so the threshold depends on the ISA.
     fn of(c: &crate::Conv2d, isa: Isa, (h, w): (usize, usize)) -> Self {
-        const MIN_TILES: usize = 16;
-        if let Some(wg) = WinogradConv::new(c).filter(|wg| wg.tiles(h, w) >= MIN_TILES) {
+        let min_tiles = match isa {
+            Isa::Avx512 => 16,
+            _ => 8,
+        };
+        if let Some(wg) = WinogradConv::new(c).filter(|wg| wg.tiles(h, w) >= min_tiles) {
             return Layer::Winograd(wg);
         }
         match PhasedConv::new(c, isa) {
