@@ -61,7 +61,8 @@ pub struct OutLane {
 ///
 /// # Safety
 /// `plane[base[l] + r · wp + c]` must be in bounds for r, c < 6; `dst + t · stride` valid for
-/// 16 floats for t < 36.
+/// 16 floats for t < 36. AVX-512 writes an aligned `dst` with streaming stores: a thread
+/// calls [`fence`] before others read what it wrote.
 pub unsafe fn input16(isa: Isa, plane: &[f32], wp: usize, base: &[u32; NR], dst: *mut f32, stride: usize) {
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx512 {
@@ -75,6 +76,16 @@ pub unsafe fn input16(isa: Isa, plane: &[f32], wp: usize, base: &[u32; NR], dst:
     }
     // SAFETY: the caller's contract.
     unsafe { portable_input16(plane, wp, base, dst, stride) }
+}
+
+/// Orders the streaming stores of [`input16`] before what follows (a barrier's release does
+/// not order them).
+pub fn fence() {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE is baseline on x86_64.
+    unsafe {
+        std::arch::x86_64::_mm_sfence()
+    };
 }
 
 /// [`input16`] in plain Rust: the oracle of the others.
@@ -440,11 +451,22 @@ mod avx512 {
                 rows[i][c] = t[i];
             }
         }
+        // V is written once and read by the GEMMs after a barrier, megabytes later: streaming
+        // stores skip reading each line before it is overwritten (conv2 on 2 threads 9.0 ->
+        // 7.6-7.9 ms on an AVX-512 Xeon). They need whole aligned vectors.
+        let stream = (dst as usize) % 64 == 0 && stride % NR == 0;
         for (i, row) in rows.iter().enumerate() {
             let t = bt6(*row);
             for (j, x) in t.iter().enumerate() {
-                // SAFETY: the caller's contract.
-                unsafe { _mm512_storeu_ps(dst.add((i * 6 + j) * stride), *x) };
+                let at = dst.wrapping_add((i * 6 + j) * stride);
+                // SAFETY: the caller's contract; `stream` checked the alignment.
+                unsafe {
+                    if stream {
+                        _mm512_stream_ps(at, *x)
+                    } else {
+                        _mm512_storeu_ps(at, *x)
+                    }
+                }
             }
         }
     }
