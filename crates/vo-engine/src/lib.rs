@@ -11,6 +11,7 @@
 //!
 //! No IPC and no processes: those are vo-daemon's.
 
+pub mod apart;
 pub mod error;
 pub mod impls;
 pub mod import;

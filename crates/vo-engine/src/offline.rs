@@ -138,10 +138,23 @@ impl Chunk {
     }
 }
 
-/// The chunk's pairs through the CNN into `feats`, one pair per encoder at a time, each
-/// encoder on one thread.
-fn encode_chunk(encoders: &[Mutex<Box<dyn PairEncoder>>], chunk: &Chunk, feats: &mut [f32]) -> Result<()> {
+/// The chunk's pairs through the CNN into `feats`: apart, one pair per encoder at a time,
+/// each encoder on one thread, or (where that is slower on this CPU, [`crate::apart`]) one
+/// pair at a time on all `threads`.
+fn encode_chunk(
+    encoders: &[Mutex<Box<dyn PairEncoder>>],
+    (apart, threads): (bool, usize),
+    chunk: &Chunk,
+    feats: &mut [f32],
+) -> Result<()> {
     let fl = feats.len() / chunk.pairs();
+    if !apart {
+        let mut e = encoders[0].lock().expect("encoder");
+        for (i, f) in feats.chunks_exact_mut(fl).enumerate() {
+            e.encode(chunk.pair(i), f, threads)?;
+        }
+        return Ok(());
+    }
     let pairs: Vec<&[f32]> = (0..chunk.pairs()).map(|i| chunk.pair(i)).collect();
     Ok(vo_cnn::encode_apart(
         encoders,
@@ -165,6 +178,7 @@ pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<In
         encoders.push(encoders[0].fork());
     }
     let encoders: Vec<Mutex<Box<dyn PairEncoder>>> = encoders.into_iter().map(Mutex::new).collect();
+    let apart = encoders.len() > 1 && n > 2 && crate::apart::measure(&encoders, threads, 2)?.faster();
     let lstm = run.lstm.build(lstm)?;
     let mut state = lstm.zero_state();
     let mut out = Inferred::default();
@@ -207,7 +221,7 @@ pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<In
             let steps = chunk.pairs();
             if steps == CHUNK || (k + 1 == n && steps > 0) {
                 let t0 = Instant::now();
-                encode_chunk(&encoders, &chunk, &mut feats[..steps * fl])?;
+                encode_chunk(&encoders, (apart, threads), &chunk, &mut feats[..steps * fl])?;
                 p.cnn += t0.elapsed();
                 p.pairs += steps;
                 let t0 = Instant::now();

@@ -4,9 +4,10 @@
 //! does not break the pairing: the next good frame pairs with the last good one.
 //!
 //! When a second frame is already waiting behind the one taken (a backlog), the two pairs are
-//! computed at once, one per core, each encoder on one thread (they share the weights): two
-//! cores do two pairs apart faster than one pair together, and a core taken for a while by the
-//! LSTM stage then delays one pair, not both. The features are the same bits either way.
+//! computed at once, one per core, each encoder on one thread (they share the weights), where
+//! that is faster on this CPU than one pair at a time on both (timed at start,
+//! [`vo_engine::apart`]): a core taken for a while by the LSTM stage then delays one pair, not
+//! both. The features are the same bits either way.
 
 use super::{CONNECT_TIMEOUT, pass_on, send_marker};
 use crate::contract::{FrameHeader, Kind, Link, Names, Stage};
@@ -53,9 +54,24 @@ pub fn run(node: &Node, names: &Names, args: &CnnArgs) -> Result<()> {
     while encoders.len() < args.threads.clamp(1, 2) {
         encoders.push(encoders[0].fork());
     }
+    let name = encoders[0].name();
+    let mut encoders: Vec<_> = encoders.into_iter().map(Mutex::new).collect();
+    if encoders.len() > 1 {
+        let a = vo_engine::apart::measure(&encoders, args.threads, 2)?;
+        tracing::info!(
+            "cnn: two pairs apart {:.1} ms per pair, one at a time on {} threads {:.1}: {}",
+            a.apart_ms,
+            args.threads,
+            a.together_ms,
+            if a.faster() { "apart" } else { "one at a time" }
+        );
+        if !a.faster() {
+            encoders.truncate(1);
+        }
+    }
     let mut s = Cnn {
-        name: encoders[0].name(),
-        encoders: encoders.into_iter().map(Mutex::new).collect(),
+        name,
+        encoders,
         threads: args.threads,
         shape: [c as u32, h as u32, w as u32, 0],
         out,
