@@ -1,9 +1,9 @@
 //! A stride-2 convolution with few input channels computed directly on the input's four
 //! stride phases ([`crate::kernels::phased`]): no im2col. conv1 (6 input channels, 7 x 7) is
-//! the layer it is for; AVX-512 only (elsewhere the packed GEMM takes the layer).
+//! the layer it is for; AVX-512 and AVX2 (elsewhere the packed GEMM takes the layer).
 
 use crate::conv::Conv2d;
-use crate::kernels::phased::{self, CO, PX};
+use crate::kernels::phased::{self, CO, CO_WIDE, PX};
 use crate::kernels::{Activation, Isa};
 
 /// At most this many multiply-adds per output: beyond it the GEMM's reuse of each gathered
@@ -15,8 +15,11 @@ pub struct PhasedConv {
     cout: usize,
     k: usize,
     padding: usize,
-    /// `[co block][ci][ky][kx][CO]`: a block's weights contiguous (9 KiB for conv1).
-    weights: Vec<f32>,
+    /// `[co block][ci][ky][kx][block]`: a block's weights contiguous (conv1: 9 KiB for the
+    /// 8 channels of an AVX2 block, 74 KiB for the 64 of an AVX-512 one).
+    weights: crate::kernels::AlignedBuf,
+    /// Output channels per block: [`CO_WIDE`] for the AVX-512 kernel, [`CO`] for AVX2's.
+    block: usize,
     cout_padded: usize,
     bias: Vec<f32>,
     act: Activation,
@@ -40,12 +43,13 @@ impl PhasedConv {
             return None;
         }
         let k = c.kernel;
-        let cout_padded = c.cout.div_ceil(CO) * CO;
+        let block = if isa == Isa::Avx512 { CO_WIDE } else { CO };
+        let cout_padded = c.cout.div_ceil(block) * block;
         let taps = c.cin * k * k;
-        let mut weights = vec![0.0; taps * cout_padded];
+        let mut weights = crate::kernels::AlignedBuf::zeroed(taps * cout_padded);
         for co in 0..c.cout {
             for t in 0..taps {
-                weights[((co / CO) * taps + t) * CO + co % CO] = c.weight[co * taps + t];
+                weights[((co / block) * taps + t) * block + co % block] = c.weight[co * taps + t];
             }
         }
         Some(Self {
@@ -54,6 +58,7 @@ impl PhasedConv {
             k,
             padding: c.padding,
             weights,
+            block,
             cout_padded,
             bias: c.bias.clone(),
             act: c.activation,
@@ -99,6 +104,11 @@ impl PhasedConv {
             matches!(isa, Isa::Avx512 | Isa::Avx2Fma) && isa.available(),
             "the phased kernel is AVX-512 or AVX2"
         );
+        assert_eq!(
+            self.block,
+            if isa == Isa::Avx512 { CO_WIDE } else { CO },
+            "weights laid out for another ISA's kernel"
+        );
         let (oh, ow) = self.out_hw(h, w);
         assert_eq!(input.len(), self.cin * h * w, "conv input length");
         assert_eq!(out.len(), self.cout * oh * ow, "conv output length");
@@ -107,7 +117,7 @@ impl PhasedConv {
         let count = self.cin * 4;
         let split = Out(scratch.planes.as_mut_ptr());
         let split = &split;
-        let blocks = self.cout_padded / CO;
+        let blocks = self.cout_padded / self.block;
         let items = vo_threads::Items::new();
         let o = Out(out.as_mut_ptr());
         let o = &o;
@@ -121,38 +131,46 @@ impl PhasedConv {
             barrier.wait();
             // SAFETY: written before the barrier, only read after it.
             let planes = unsafe { std::slice::from_raw_parts(split.0, count * ph * pw) };
+            let mut buf = match isa {
+                Isa::Avx512 => vec![0.0; phased::channels_buf_len(ow)],
+                _ => Vec::new(),
+            };
             items.each(oh * blocks, 1, |item| {
                 let (y, b) = (item / blocks, item % blocks);
-                let co0 = b * CO;
-                let cos = CO.min(self.cout - co0);
+                let (co0, taps) = (b * self.block, self.cin * self.k * self.k);
+                let cos = self.block.min(self.cout - co0);
                 let row = phased::Row {
                     planes,
                     ph,
                     pw,
                     cin: self.cin,
                     k: self.k,
-                    weights: &self.weights
-                        [b * CO * self.cin * self.k * self.k..(b + 1) * CO * self.cin * self.k * self.k],
-                    bias: std::array::from_fn(|c| if c < cos { self.bias[co0 + c] } else { 0.0 }),
+                    weights: &self.weights[co0 * taps..(co0 + self.block) * taps],
+                    bias: std::array::from_fn(|c| if c < cos.min(CO) { self.bias[co0 + c] } else { 0.0 }),
                     cos,
                     act: self.act,
                     y,
                     ow,
                 };
-                // SAFETY: row y of channels co0..co0 + cos is this item's alone; the planes
-                // were sized by `plane_hw` for this output; the CPU has the ISA (asserted).
-                let rows: [*mut f32; CO] =
-                    std::array::from_fn(|c| unsafe { o.0.add(((co0 + c.min(cos - 1)) * oh + y) * ow) });
                 #[cfg(target_arch = "x86_64")]
-                unsafe {
-                    match isa {
-                        Isa::Avx512 => phased::row_avx512(&row, rows),
-                        _ => phased::row_avx2(&row, rows),
-                    }
-                };
+                if isa == Isa::Avx512 {
+                    let bias = std::array::from_fn(|c| if c < cos { self.bias[co0 + c] } else { 0.0 });
+                    // SAFETY: the planes are as the kernel needs (`plane_hw`); the block's
+                    // weights start on a cache line (blocks of CO_WIDE x taps floats in an
+                    // aligned buffer); row y of the block's `cos` channels is this item's.
+                    unsafe {
+                        phased::row_channels_avx512(&row, &bias, o.0.add((co0 * oh + y) * ow), oh * ow, &mut buf)
+                    };
+                } else {
+                    let rows: [*mut f32; CO] =
+                        std::array::from_fn(|c| unsafe { o.0.add(((co0 + c.min(cos - 1)) * oh + y) * ow) });
+                    // SAFETY: as above, for the AVX2 kernel's 8-channel block.
+                    unsafe { phased::row_avx2(&row, rows) };
+                }
                 #[cfg(not(target_arch = "x86_64"))]
-                let _ = (row, rows);
+                let _ = row;
             });
+            phased::fence();
         });
     }
 }

@@ -454,7 +454,7 @@ mod avx512 {
         // V is written once and read by the GEMMs after a barrier, megabytes later: streaming
         // stores skip reading each line before it is overwritten (conv2 on 2 threads 9.0 ->
         // 7.6-7.9 ms on an AVX-512 Xeon). They need whole aligned vectors.
-        let stream = (dst as usize) % 64 == 0 && stride % NR == 0;
+        let stream = (dst as usize).is_multiple_of(64) && stride.is_multiple_of(NR);
         for (i, row) in rows.iter().enumerate() {
             let t = bt6(*row);
             for (j, x) in t.iter().enumerate() {
