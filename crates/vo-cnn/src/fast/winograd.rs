@@ -199,10 +199,7 @@ impl WinogradConv {
                         d.fill(0.0);
                         continue;
                     }
-                    let row = &src[iy * w + px..(iy + 1) * w];
-                    for (o, pair) in d[..cols].iter_mut().zip(row.chunks(2)) {
-                        *o = pair[0];
-                    }
+                    crate::kernels::im2col::strided_copy(&src[iy * w + px..(iy + 1) * w], 2, &mut d[..cols]);
                     d[cols..].fill(0.0);
                 }
             }

@@ -32,10 +32,32 @@ pub fn phase_plane(
         let line = &src[iy * w..(iy + 1) * w];
         row[..c0].fill(0.0);
         let first = (s * c0 + px).saturating_sub(pad).min(w);
-        for (o, v) in row[c0..c1].iter_mut().zip(line[first..].iter().step_by(s)) {
-            *o = *v;
-        }
+        strided_copy(&line[first..], s, &mut row[c0..c1]);
         row[c1..].fill(0.0);
+    }
+}
+
+/// `dst[i] = src[s · i]` for every `i` of `dst` (`src` long enough, the last element may be
+/// its last). Stride 2, the common case, as pairs: the compiler vectorises that loop (a
+/// `step_by` one stays scalar).
+pub fn strided_copy(src: &[f32], s: usize, dst: &mut [f32]) {
+    match s {
+        1 => dst.copy_from_slice(&src[..dst.len()]),
+        2 => {
+            // The pairs that lie wholly inside src; a last element without its partner after.
+            let pairs = dst.len().min(src.len() / 2);
+            for (d, p) in dst[..pairs].iter_mut().zip(src.chunks_exact(2)) {
+                *d = p[0];
+            }
+            for (i, d) in dst.iter_mut().enumerate().skip(pairs) {
+                *d = src[2 * i];
+            }
+        }
+        _ => {
+            for (d, v) in dst.iter_mut().zip(src.iter().step_by(s)) {
+                *d = *v;
+            }
+        }
     }
 }
 
@@ -140,6 +162,23 @@ impl PanelRuns {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every stride, `src` of odd and even length, `dst` reaching `src`'s last element or not.
+    #[test]
+    fn strided_copy_takes_every_s_th() {
+        let src: Vec<f32> = (0..23).map(|i| i as f32).collect();
+        for s in 1..4 {
+            for len in [0usize, 1, 5, 23] {
+                // n taken: the last, s · (n - 1), inside src.
+                for n in (0..=len.div_ceil(s)).filter(|&n| n == 0 || s * (n - 1) < len) {
+                    let mut dst = vec![-1.0; n];
+                    strided_copy(&src[..len], s, &mut dst);
+                    let want: Vec<f32> = (0..n).map(|i| src[s * i]).collect();
+                    assert_eq!(dst, want, "stride {s}, {len} floats, {n} taken");
+                }
+            }
+        }
+    }
 
     /// Every row of every panel against the definition: input (oy·s + ky − pad, ox·s + kx −
     /// pad), zero outside, for strides 1-3, paddings and widths under and over a panel.
