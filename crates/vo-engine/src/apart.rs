@@ -20,6 +20,19 @@ impl Apart {
     }
 }
 
+/// Whether `encoders` (two or more) should take waiting pairs apart: [`measure`], two rounds,
+/// logged.
+pub fn choose(encoders: &[Mutex<Box<dyn PairEncoder>>], threads: usize) -> Result<bool> {
+    let a = measure(encoders, threads, 2)?;
+    tracing::info!(
+        "two pairs apart {:.1} ms per pair, one at a time on {threads} threads {:.1}: {}",
+        a.apart_ms,
+        a.together_ms,
+        if a.faster() { "apart" } else { "one at a time" }
+    );
+    Ok(a.faster())
+}
+
 /// Times two synthetic pairs apart on `encoders` (forks of one another, one thread each) and
 /// one after the other on `encoders[0]` with `threads` threads, `rounds` times. Both ways must
 /// give the same bits, which is checked.

@@ -178,18 +178,7 @@ pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<In
         encoders.push(encoders[0].fork());
     }
     let encoders: Vec<Mutex<Box<dyn PairEncoder>>> = encoders.into_iter().map(Mutex::new).collect();
-    let apart = if encoders.len() > 1 && n > 2 {
-        let a = crate::apart::measure(&encoders, threads, 2)?;
-        tracing::info!(
-            "two pairs apart {:.1} ms per pair, one at a time on {threads} threads {:.1}: {}",
-            a.apart_ms,
-            a.together_ms,
-            if a.faster() { "apart" } else { "one at a time" }
-        );
-        a.faster()
-    } else {
-        false
-    };
+    let apart = encoders.len() > 1 && n > 2 && crate::apart::choose(&encoders, threads)?;
     let lstm = run.lstm.build(lstm)?;
     let mut state = lstm.zero_state();
     let mut out = Inferred::default();

@@ -25,15 +25,16 @@ pub struct PhasedConv {
     act: Activation,
 }
 
-/// The phase planes of one call.
+/// The phase planes of one call, and each thread's row buffer of the AVX-512 kernel.
 #[derive(Default)]
 pub struct PhasedScratch {
     planes: crate::kernels::AlignedBuf,
+    rows: crate::kernels::AlignedBuf,
 }
 
 struct Out(*mut f32);
 // SAFETY: each work item writes its own rows of its own output channels; each thread its own
-// planes of the split, before a barrier.
+// planes of the split, before a barrier, and its own row buffer.
 unsafe impl Sync for Out {}
 
 impl PhasedConv {
@@ -117,6 +118,14 @@ impl PhasedConv {
         let count = self.cin * 4;
         let split = Out(scratch.planes.as_mut_ptr());
         let split = &split;
+        let row_len = if isa == Isa::Avx512 {
+            phased::channels_buf_len(ow)
+        } else {
+            0
+        };
+        scratch.rows.resize(threads * row_len);
+        let rows_buf = Out(scratch.rows.as_mut_ptr());
+        let rows_buf = &rows_buf;
         let blocks = self.cout_padded / self.block;
         let items = vo_threads::Items::new();
         let o = Out(out.as_mut_ptr());
@@ -131,10 +140,8 @@ impl PhasedConv {
             barrier.wait();
             // SAFETY: written before the barrier, only read after it.
             let planes = unsafe { std::slice::from_raw_parts(split.0, count * ph * pw) };
-            let mut buf = match isa {
-                Isa::Avx512 => vec![0.0; phased::channels_buf_len(ow)],
-                _ => Vec::new(),
-            };
+            // SAFETY: row buffer t is thread t's alone.
+            let buf = unsafe { std::slice::from_raw_parts_mut(rows_buf.0.add(t * row_len), row_len) };
             items.each(oh * blocks, 1, |item| {
                 let (y, b) = (item / blocks, item % blocks);
                 let (co0, taps) = (b * self.block, self.cin * self.k * self.k);
@@ -158,9 +165,7 @@ impl PhasedConv {
                     // SAFETY: the planes are as the kernel needs (`plane_hw`); the block's
                     // weights start on a cache line (blocks of CO_WIDE x taps floats in an
                     // aligned buffer); row y of the block's `cos` channels is this item's.
-                    unsafe {
-                        phased::row_channels_avx512(&row, &bias, o.0.add((co0 * oh + y) * ow), oh * ow, &mut buf)
-                    };
+                    unsafe { phased::row_channels_avx512(&row, &bias, o.0.add((co0 * oh + y) * ow), oh * ow, buf) };
                 } else {
                     let rows: [*mut f32; CO] =
                         std::array::from_fn(|c| unsafe { o.0.add(((co0 + c.min(cos - 1)) * oh + y) * ow) });
@@ -170,7 +175,7 @@ impl PhasedConv {
                 #[cfg(not(target_arch = "x86_64"))]
                 let _ = row;
             });
-            phased::fence();
+            crate::kernels::fence();
         });
     }
 }

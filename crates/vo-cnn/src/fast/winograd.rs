@@ -354,7 +354,7 @@ impl WinogradConv {
                 phases[1 + 3 * b].each(self.kin, 4, |ck| {
                     self.transform_in(isa, &padded[ck * plane..(ck + 1) * plane], g.wp, &corners, ck, n, vs);
                 });
-                winograd::fence();
+                crate::kernels::fence();
                 barrier.wait();
                 let blen = b_len(self.kin, n);
                 phases[2 + 3 * b].each(T, 1, |tp| {

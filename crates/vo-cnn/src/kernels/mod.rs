@@ -15,6 +15,16 @@ pub mod phased;
 pub mod winograd;
 
 pub use aligned::AlignedBuf;
+
+/// Orders a thread's streaming stores (the Winograd input transform's, conv1's output) before
+/// what follows: a barrier's release does not order them.
+pub fn fence() {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE is baseline on x86_64.
+    unsafe {
+        std::arch::x86_64::_mm_sfence()
+    };
+}
 pub use gemm::{Activation, Epilogue, MR, NR, PackedA, gemm, pack_b_rows};
 
 /// Instruction sets the micro-kernels are written for.

@@ -52,7 +52,7 @@ pub const CO_WIDE: usize = 64;
 /// PX) + (k - 1) / 2` and `ph > y + (k - 1) / 2`; `r.weights` holds `cin · k · k · CO_WIDE`
 /// floats starting on a 64-byte boundary; `out` is channel 0 of the block's plane at row
 /// `r.y`, the planes `plane_out` floats apart, valid for `r.cos` of them; `buf` holds
-/// [`channels_buf_len`]`(r.ow)` floats. The caller fences ([`fence`]) before others read the
+/// [`channels_buf_len`]`(r.ow)` floats. The caller fences ([`super::fence`]) before others read the
 /// output.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
@@ -120,15 +120,6 @@ pub unsafe fn row_channels_avx512(
             }
         }
     }
-}
-
-/// Orders [`row_channels_avx512`]'s streaming stores before what follows.
-pub fn fence() {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: SSE is baseline on x86_64.
-    unsafe {
-        _mm_sfence()
-    };
 }
 
 /// Floats of [`row_channels_avx512`]'s row buffer for `ow` output pixels.

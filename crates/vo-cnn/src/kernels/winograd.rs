@@ -62,7 +62,7 @@ pub struct OutLane {
 /// # Safety
 /// `plane[base[l] + r · wp + c]` must be in bounds for r, c < 6; `dst + t · stride` valid for
 /// 16 floats for t < 36. AVX-512 writes an aligned `dst` with streaming stores: a thread
-/// calls [`fence`] before others read what it wrote.
+/// calls [`super::fence`] before others read what it wrote.
 pub unsafe fn input16(isa: Isa, plane: &[f32], wp: usize, base: &[u32; NR], dst: *mut f32, stride: usize) {
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx512 {
@@ -76,16 +76,6 @@ pub unsafe fn input16(isa: Isa, plane: &[f32], wp: usize, base: &[u32; NR], dst:
     }
     // SAFETY: the caller's contract.
     unsafe { portable_input16(plane, wp, base, dst, stride) }
-}
-
-/// Orders the streaming stores of [`input16`] before what follows (a barrier's release does
-/// not order them).
-pub fn fence() {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: SSE is baseline on x86_64.
-    unsafe {
-        std::arch::x86_64::_mm_sfence()
-    };
 }
 
 /// [`input16`] in plain Rust: the oracle of the others.

@@ -56,18 +56,8 @@ pub fn run(node: &Node, names: &Names, args: &CnnArgs) -> Result<()> {
     }
     let name = encoders[0].name();
     let mut encoders: Vec<_> = encoders.into_iter().map(Mutex::new).collect();
-    if encoders.len() > 1 {
-        let a = vo_engine::apart::measure(&encoders, args.threads, 2)?;
-        tracing::info!(
-            "cnn: two pairs apart {:.1} ms per pair, one at a time on {} threads {:.1}: {}",
-            a.apart_ms,
-            args.threads,
-            a.together_ms,
-            if a.faster() { "apart" } else { "one at a time" }
-        );
-        if !a.faster() {
-            encoders.truncate(1);
-        }
+    if encoders.len() > 1 && !vo_engine::apart::choose(&encoders, args.threads)? {
+        encoders.truncate(1);
     }
     let mut s = Cnn {
         name,
