@@ -2,8 +2,8 @@
 //! run: `cargo bench -p vo-lstm --bench lstm_step -- [SIZES] [THREADS]`, e.g.
 //! `-- 608x184,1280x384 1,2` (the defaults). Hidden 1000, two layers, conv6 features of the
 //! paper's CNN at each frame size. Prints ms per step and the weight bytes read per second, for
-//! one frame at a time and batches of 4 (the LSTM stage's queued frames; onnxruntime gets the
-//! same 4 frames as one sequence), and each ratio to onnxruntime.
+//! one frame at a time, batches of 4 (the LSTM stage's queued frames) and of 16 (`vo-infer`'s
+//! chunks); onnxruntime gets the same frames as one sequence. Each ratio to onnxruntime.
 
 use std::path::Path;
 use std::process::Command;
@@ -26,9 +26,9 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Median ms per step over batches of `k` frames, and GB/s of weights read (the first layer's
-/// input matrix once per batch, the rest once per step).
-fn time(m: &dyn PoseRegressor, first: usize, k: usize, threads: usize) -> (f64, f64) {
+/// Median ms per step over batches of `k` frames, and GB/s of weights read (`inputs`, the
+/// layers' input matrices, once per batch; the recurrent ones once per step).
+fn time(m: &dyn PoseRegressor, inputs: usize, k: usize, threads: usize) -> (f64, f64) {
     let x: Vec<f32> = (0..k * m.input_len()).map(|i| (i as f32 * 0.01).sin()).collect();
     let mut st = m.zero_state();
     m.seq(&x, k, &mut st, threads).unwrap();
@@ -41,7 +41,7 @@ fn time(m: &dyn PoseRegressor, first: usize, k: usize, threads: usize) -> (f64, 
             })
             .collect(),
     );
-    let bytes = first + k * (m.weight_bytes() - first);
+    let bytes = inputs + k * (m.weight_bytes() - inputs);
     (ms, bytes as f64 / (ms * k as f64) / 1e6)
 }
 
@@ -92,11 +92,13 @@ fn main() {
         let f16m = f32m.to_weights::<f16>().unwrap();
         let impls: [&dyn PoseRegressor; 2] = [&f32m, &f16m];
         for &th in &threads {
-            for k in [1, 4] {
+            for k in [1, 4, 16] {
                 let peer = py.as_deref().and_then(|p| ort(p, &dir, th, k));
                 for m in impls {
-                    let first = m.weight_bytes() * input / (input + 3 * HIDDEN);
-                    let (ms, gbs) = time(m, first, k, th);
+                    // Per layer 4H x (input + H) weights: W_ih of both layers is input + H of the
+                    // input + 3H columns.
+                    let inputs = m.weight_bytes() * (input + HIDDEN) / (input + 3 * HIDDEN);
+                    let (ms, gbs) = time(m, inputs, k, th);
                     let (o, r) = peer.map_or(("-".into(), "-".into()), |o| {
                         (format!("{o:.2}"), format!("{:.2}", ms / o))
                     });

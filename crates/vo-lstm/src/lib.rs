@@ -3,7 +3,7 @@
 //!
 //! - [`PoseLstm::step`]: one feature in, one 6-vector out, state in an explicit, serialisable
 //!   [`LstmState`] so a stage can persist it or hand it to its successor.
-//! - [`PoseLstm::seq`]: T steps whose input projection is one pass over the weights.
+//! - [`PoseLstm::seq`]: T steps, each layer's input projection one pass over its weights.
 //! - [`PoseLstm::to_weights`]: the same network with f16 matrices ([`Weight`]); a stage holds
 //!   either as a [`PoseRegressor`].
 //!

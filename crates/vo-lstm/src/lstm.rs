@@ -248,10 +248,10 @@ impl<W: Weight> PoseLstm<W> {
         Ok(out)
     }
 
-    /// [`PoseLstm::seq`], calling `each(t, state after step t, output t)` after every step (a
-    /// stage saves the state of every frame). The first layer's input projection, nearly all
-    /// of the weights, is computed for all steps in one pass over the weights; the recurrence
-    /// then runs step by step.
+    /// [`PoseLstm::seq`], calling `each(t, state after step t, output t)` for every step in
+    /// order (a stage saves the state of every frame). Each layer's input projection, nearly
+    /// all of its weights, is computed for all steps in one pass over the weights; its
+    /// recurrence then runs step by step.
     pub fn seq_each(
         &self,
         features: &[f32],
@@ -265,10 +265,10 @@ impl<W: Weight> PoseLstm<W> {
     }
 
     /// Steps of several streams at once (several cameras' frames): step `t` continues stream
-    /// `tracks[t]`, whose state is `states[tracks[t]]`. The first layer's input projection of
-    /// every step is one pass over the weights, as in [`PoseLstm::seq_each`]; each stream's
-    /// numbers are those of its own steps alone, bit for bit (a column of the projection does
-    /// not depend on the others).
+    /// `tracks[t]`, whose state is `states[tracks[t]]`. Each layer's input projection of every
+    /// step is one pass over the weights, as in [`PoseLstm::seq_each`]; each stream's numbers
+    /// are those of its own steps alone, bit for bit (a column of the projection does not
+    /// depend on the others).
     pub fn interleaved_each(
         &self,
         features: &[f32],
@@ -292,25 +292,38 @@ impl<W: Weight> PoseLstm<W> {
             self.check_state(st)?;
         }
         let hs = self.hidden();
-        let first = &self.layers[0];
-        let mut wx_first = vec![0.0f32; steps * 4 * hs];
-        matvecs(&first.w_ih, 4 * hs, inp, features, steps, &mut wx_first, threads);
-        let mut wx = vec![0.0f32; 4 * hs];
+        // Layer by layer over all the steps: each layer's input projection is one pass over
+        // its input matrix for every step (the layer below has already run them all), then its
+        // recurrence runs step by step. Per step the same operations as one step alone.
+        let mut below: std::borrow::Cow<[f32]> = features.into();
+        let mut wx = vec![0.0f32; steps * 4 * hs];
         let mut gates = vec![0.0f32; 4 * hs];
-        let mut x: Vec<f32> = Vec::new();
-        for (t, &track) in tracks.iter().enumerate() {
-            let state = &mut states[track];
-            for (l, layer) in self.layers.iter().enumerate() {
-                let wx: &[f32] = if l == 0 {
-                    &wx_first[t * 4 * hs..(t + 1) * 4 * hs]
-                } else {
-                    matvec(&layer.w_ih, 4 * hs, layer.input, &x, &mut wx, threads);
-                    &wx
-                };
-                layer.cell(wx, &mut state.h[l], &mut state.c[l], &mut gates, threads);
-                x.clone_from(&state.h[l]);
+        // Every step's (h, c) of every layer, for the state handed to `each`.
+        let mut seen: Vec<Vec<f32>> = Vec::with_capacity(self.layers.len());
+        for (l, layer) in self.layers.iter().enumerate() {
+            matvecs(&layer.w_ih, 4 * hs, layer.input, &below, steps, &mut wx, threads);
+            let mut hc = vec![0.0f32; steps * 2 * hs];
+            for (t, &track) in tracks.iter().enumerate() {
+                let st = &mut states[track];
+                let (h, c) = (&mut st.h[l], &mut st.c[l]);
+                layer.cell(&wx[t * 4 * hs..(t + 1) * 4 * hs], h, c, &mut gates, threads);
+                hc[t * 2 * hs..(t * 2 + 1) * hs].copy_from_slice(h);
+                hc[(t * 2 + 1) * hs..(t + 1) * 2 * hs].copy_from_slice(c);
             }
-            each(t, state, self.head(&x));
+            below = hc
+                .chunks_exact(2 * hs)
+                .flat_map(|p| p[..hs].to_vec())
+                .collect::<Vec<_>>()
+                .into();
+            seen.push(hc);
+        }
+        let mut at = self.zero_state();
+        for (t, top) in below.chunks_exact(hs).enumerate() {
+            for (l, hc) in seen.iter().enumerate() {
+                at.h[l].copy_from_slice(&hc[t * 2 * hs..(t * 2 + 1) * hs]);
+                at.c[l].copy_from_slice(&hc[(t * 2 + 1) * hs..(t + 1) * 2 * hs]);
+            }
+            each(t, &at, self.head(top));
         }
         Ok(())
     }

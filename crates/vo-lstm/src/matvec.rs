@@ -7,7 +7,7 @@
 //! [`matvec`] per vector bit for bit: the LSTM stage may batch queued frames without changing a
 //! digit of the trajectory.
 
-use crate::weights::Weight;
+use crate::weights::{Vectors, Weight};
 
 /// `y[r] = Σ_c a[r * cols + c] · x[c]`.
 pub fn matvec<W: Weight>(a: &[W], rows: usize, cols: usize, x: &[f32], y: &mut [f32], threads: usize) {
@@ -34,6 +34,8 @@ pub fn matvecs<W: Weight>(a: &[W], rows: usize, cols: usize, xs: &[f32], k: usiz
     unsafe impl Sync for Out {}
     let out = Out(ys.as_mut_ptr());
     let out = &out;
+    let xs = Vectors::new(xs, k, cols);
+    let xs = &xs;
     let items = vo_threads::Items::new();
     vo_threads::run(threads, &|_| {
         let mut part = Vec::new();
@@ -41,7 +43,7 @@ pub fn matvecs<W: Weight>(a: &[W], rows: usize, cols: usize, xs: &[f32], k: usiz
             let r0 = b * block;
             let n = block.min(rows - r0);
             part.resize(k * n, 0.0);
-            W::rows_dot(&a[r0 * cols..(r0 + n) * cols], n, cols, xs, k, &mut part);
+            W::rows_dot(&a[r0 * cols..(r0 + n) * cols], n, xs, &mut part);
             for j in 0..k {
                 // SAFETY: rows r0..r0 + n of vector j lie inside `ys` and are this block's.
                 unsafe { std::ptr::copy_nonoverlapping(part[j * n..].as_ptr(), out.0.add(j * rows + r0), n) };

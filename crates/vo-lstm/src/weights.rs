@@ -3,6 +3,7 @@
 //! over stored rows are each format's own (`dot/`).
 
 use crate::dot;
+pub(crate) use crate::dot::Vectors;
 
 /// A stored weight format; `f32` is the trained one, the others are converted from it.
 pub trait Weight: Copy + Send + Sync + std::fmt::Debug + 'static + sealed::Sealed {
@@ -14,10 +15,11 @@ pub trait Weight: Copy + Send + Sync + std::fmt::Debug + 'static + sealed::Seale
 
     fn to_f32(self) -> f32;
 
-    /// `out[j * rows + r] = block[r, ..] · xs[j]` for `k` vectors, on this thread. Every output
-    /// must come from the same operations whatever `rows` and `k` are, so that a batch of
-    /// frames equals the frames one at a time, bit for bit.
-    fn rows_dot(block: &[Self], rows: usize, cols: usize, xs: &[f32], k: usize, out: &mut [f32]);
+    /// `out[j * rows + r] = block[r, ..] · xs[j]` for the `k` vectors, on this thread. Every
+    /// output must come from the same operations whatever `rows` and `k` are, so that a batch
+    /// of frames equals the frames one at a time, bit for bit.
+    #[doc(hidden)]
+    fn rows_dot(block: &[Self], rows: usize, xs: &Vectors<'_>, out: &mut [f32]);
 }
 
 mod sealed {
@@ -37,8 +39,8 @@ impl Weight for f32 {
         self
     }
 
-    fn rows_dot(block: &[Self], rows: usize, cols: usize, xs: &[f32], k: usize, out: &mut [f32]) {
-        dot::f32::rows_dot(block, rows, cols, xs, k, out)
+    fn rows_dot(block: &[Self], rows: usize, xs: &Vectors<'_>, out: &mut [f32]) {
+        dot::f32::rows_dot(block, rows, xs, out)
     }
 }
 
@@ -54,7 +56,7 @@ impl Weight for half::f16 {
         half::f16::to_f32(self)
     }
 
-    fn rows_dot(block: &[Self], rows: usize, cols: usize, xs: &[f32], k: usize, out: &mut [f32]) {
-        dot::f16::rows_dot(block, rows, cols, xs, k, out)
+    fn rows_dot(block: &[Self], rows: usize, xs: &Vectors<'_>, out: &mut [f32]) {
+        dot::f16::rows_dot(block, rows, xs, out)
     }
 }

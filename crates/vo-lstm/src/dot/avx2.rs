@@ -16,22 +16,25 @@ pub const PANEL: usize = 16;
 /// Bytes of vectors that stay in a 1-2 MiB L2 while the rows stream past.
 pub const L2_VECTORS: usize = 512 << 10;
 
+/// The fixed horizontal sum of an accumulator (the AVX-512 kernel sums its halves with it too,
+/// which keeps its bits those of this kernel).
+#[target_feature(enable = "avx2,fma")]
+pub(super) fn hsum(v: std::arch::x86_64::__m256) -> f32 {
+    use std::arch::x86_64::*;
+    let s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+    let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
+    let s = _mm_add_ss(s, _mm_shuffle_ps(s, s, 1));
+    _mm_cvtss_f32(s)
+}
+
 macro_rules! kernel {
     ($format:ident, $ty:ty, $load:path, $widen:path) => {
         pub mod $format {
-            use super::{KC, L2_VECTORS, PANEL};
+            use super::{KC, L2_VECTORS, PANEL, hsum};
             use std::arch::x86_64::*;
 
             pub fn available() -> bool {
                 is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") && is_x86_feature_detected!("f16c")
-            }
-
-            #[target_feature(enable = "avx2,fma")]
-            fn hsum(v: __m256) -> f32 {
-                let s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
-                let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
-                let s = _mm_add_ss(s, _mm_shuffle_ps(s, s, 1));
-                _mm_cvtss_f32(s)
             }
 
             /// Rows `r..r + R` against vectors `j..j + K` over columns `c0..c1` (multiples

@@ -2,10 +2,17 @@
 //! rows per step, which is what bounds the step. F16C + FMA where the CPU has them (every
 //! AVX2 x86 CPU so far), else a portable loop.
 
+use super::Vectors;
 use half::f16;
 
 /// `out[j * rows + r] = block[r, ..] · xs[j]` on this thread.
-pub fn rows_dot(block: &[f16], rows: usize, cols: usize, xs: &[f32], k: usize, out: &mut [f32]) {
+pub fn rows_dot(block: &[f16], rows: usize, v: &Vectors<'_>, out: &mut [f32]) {
+    let (cols, xs, k) = (v.cols, v.plain, v.k);
+    #[cfg(target_arch = "x86_64")]
+    if v.paired() {
+        // SAFETY: `v` is paired only where AVX-512F, AVX2, FMA and F16C are present.
+        return unsafe { super::avx512::f16::rows_dot(block, rows, v, out) };
+    }
     #[cfg(target_arch = "x86_64")]
     if super::avx2::f16::available() {
         // SAFETY: F16C, AVX2 and FMA are present; the kernel checks the slice lengths.
@@ -51,7 +58,7 @@ mod tests {
             .collect();
         let x: Vec<f32> = (0..k * c).map(|i| (i as f32 * 0.29).cos()).collect();
         let (mut y, mut z) = (vec![0.0; k * r], vec![0.0; k * r]);
-        rows_dot(&a, r, c, &x, k, &mut y);
+        rows_dot(&a, r, &Vectors::new(&x, k, c), &mut y);
         portable(&a, r, c, &x, k, &mut z);
         for (p, q) in y.iter().zip(&z) {
             assert!((p - q).abs() < 1e-5, "{p} vs {q}");

@@ -1,12 +1,20 @@
-//! f32 rows: the AVX2 kernel where the CPU has it (faer's general GEMM path read the weights
-//! at ≈ 2/3 of its rate), else faer's product, one vector at a time.
+//! f32 rows: the AVX-512 kernel for batches and the AVX2 kernel (equal bits) where the CPU has
+//! them (faer's general GEMM path read the weights at ≈ 2/3 of their rate), else faer's product,
+//! one vector at a time.
 
+use super::Vectors;
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 
-/// `out[j * rows + r] = block[r, ..] · xs[j]` on this thread: the AVX2 kernel ([`super::avx2`])
-/// where the CPU has it, else faer's, one vector at a time.
-pub fn rows_dot(block: &[f32], rows: usize, cols: usize, xs: &[f32], k: usize, out: &mut [f32]) {
+/// `out[j * rows + r] = block[r, ..] · xs[j]` on this thread: the SIMD kernels
+/// where the CPU has them, else faer's, one vector at a time.
+pub fn rows_dot(block: &[f32], rows: usize, v: &Vectors<'_>, out: &mut [f32]) {
+    let (cols, xs, k) = (v.cols, v.plain, v.k);
+    #[cfg(target_arch = "x86_64")]
+    if v.paired() {
+        // SAFETY: `v` is paired only where AVX-512F, AVX2, FMA and F16C are present.
+        return unsafe { super::avx512::f32::rows_dot(block, rows, v, out) };
+    }
     #[cfg(target_arch = "x86_64")]
     if super::avx2::f32::available() {
         // SAFETY: AVX2, FMA and F16C are present; the kernel checks the slice lengths.
@@ -40,7 +48,7 @@ mod tests {
         let a: Vec<f32> = (0..r * c).map(|i| ((i * 7919) % 97) as f32 / 97.0 - 0.5).collect();
         let x: Vec<f32> = (0..c).map(|i| (i as f32 * 0.37).sin()).collect();
         let (mut y, mut z) = (vec![0.0; r], vec![0.0; r]);
-        rows_dot(&a, r, c, &x, 1, &mut y);
+        rows_dot(&a, r, &Vectors::new(&x, 1, c), &mut y);
         rows_dot_faer(&a, r, c, &x, &mut z);
         for (p, q) in y.iter().zip(&z) {
             assert!((p - q).abs() < 1e-5, "{p} vs {q}");
