@@ -81,6 +81,7 @@ pub struct FrameDecoder {
     scratch: Vec<f32>,
 }
 
+#[derive(Clone, Copy)]
 enum Pixels<'a> {
     U8(&'a [u8]),
     U16(&'a [u16]),
@@ -174,7 +175,9 @@ impl FrameDecoder {
     }
 
     /// Separable resample from an interleaved buffer with `stride` samples per pixel, of which
-    /// the first `colours` are used (1 = grey, replicated to RGB).
+    /// the first `colours` are used (1 = grey, replicated to RGB). Output rows one at a time
+    /// from a ring of horizontally resampled input rows (each computed once), so the scratch is
+    /// a few rows, not a frame: a decoding thread beside the CNN keeps out of its caches.
     fn resample(&mut self, px: Pixels<'_>, w: usize, h: usize, stride: usize, colours: usize, out: &mut [f32]) {
         let FrameSize { width: ow, height: oh } = self.size;
         let fresh = match &self.weights {
@@ -185,43 +188,37 @@ impl FrameDecoder {
             self.weights = Some((AxisWeights::new(w, ow), AxisWeights::new(h, oh)));
         }
         let (wx, wy) = self.weights.as_ref().expect("weights just set");
-        self.scratch.resize(colours * h * ow, 0.0);
-        let tmp = &mut self.scratch;
+        // A window has at most `wy.stride` consecutive rows: slot `y % slots` holds row y.
+        let slots = wy.stride;
+        self.scratch.resize(slots * colours * ow + ow, 0.0);
+        let (ring, line) = self.scratch.split_at_mut(slots * colours * ow);
+        let mut held = vec![usize::MAX; slots];
         let scale = match px {
             Pixels::U8(_) => 1.0 / 255.0,
             Pixels::U16(_) => 1.0 / 65535.0,
         };
-        for c in 0..colours {
-            for y in 0..h {
-                let row = &mut tmp[(c * h + y) * ow..(c * h + y + 1) * ow];
-                let base = y * w * stride + c;
-                for (ox, dst) in row.iter_mut().enumerate() {
-                    let (lo, ws) = wx.row(ox);
-                    let mut acc = 0.0f32;
-                    match px {
-                        Pixels::U8(d) => {
-                            for (j, wj) in ws.iter().enumerate() {
-                                acc += wj * d[base + (lo + j) * stride] as f32;
-                            }
-                        }
-                        Pixels::U16(d) => {
-                            for (j, wj) in ws.iter().enumerate() {
-                                acc += wj * d[base + (lo + j) * stride] as f32;
-                            }
-                        }
+        let plane = ow * oh;
+        for oy in 0..oh {
+            let (lo, ws) = wy.row(oy);
+            for y in lo..lo + ws.len() {
+                let slot = y % slots;
+                if held[slot] != y {
+                    let dst = &mut ring[slot * colours * ow..(slot + 1) * colours * ow];
+                    let row = y * w * stride..(y + 1) * w * stride;
+                    match (px, colours) {
+                        (Pixels::U8(d), 1) => horizontal::<u8, 1>(&d[row], stride, wx, scale, dst),
+                        (Pixels::U8(d), _) => horizontal::<u8, 3>(&d[row], stride, wx, scale, dst),
+                        (Pixels::U16(d), 1) => horizontal::<u16, 1>(&d[row], stride, wx, scale, dst),
+                        (Pixels::U16(d), _) => horizontal::<u16, 3>(&d[row], stride, wx, scale, dst),
                     }
-                    *dst = acc * scale;
+                    held[slot] = y;
                 }
             }
-        }
-        let plane = ow * oh;
-        let mut line = vec![0.0f32; ow];
-        for c in 0..colours {
-            for oy in 0..oh {
-                let (lo, ws) = wy.row(oy);
+            for c in 0..colours {
                 line.iter_mut().for_each(|v| *v = 0.0);
                 for (j, wj) in ws.iter().enumerate() {
-                    let src = &tmp[(c * h + lo + j) * ow..(c * h + lo + j + 1) * ow];
+                    let slot = (lo + j) % slots;
+                    let src = &ring[(slot * colours + c) * ow..(slot * colours + c + 1) * ow];
                     for (l, s) in line.iter_mut().zip(src) {
                         *l += wj * s;
                     }
@@ -230,11 +227,37 @@ impl FrameDecoder {
                 for &oc in targets {
                     let (m, inv_s) = (self.norm.mean[oc], 1.0 / self.norm.std[oc]);
                     let dst = &mut out[oc * plane + oy * ow..oc * plane + (oy + 1) * ow];
-                    for (d, l) in dst.iter_mut().zip(&line) {
+                    for (d, l) in dst.iter_mut().zip(line.iter()) {
                         *d = (l - m) * inv_s;
                     }
                 }
             }
+        }
+    }
+}
+
+/// One input row of [`FrameDecoder::resample`] resampled horizontally into `dst[c * ow + ox]`:
+/// all `C` colours of a pixel per tap (the sample type and colour count fixed at compile time),
+/// each sum in tap order.
+fn horizontal<T: Copy + Into<f32>, const C: usize>(
+    row: &[T],
+    stride: usize,
+    wx: &AxisWeights,
+    scale: f32,
+    dst: &mut [f32],
+) {
+    let ow = wx.dst;
+    for ox in 0..ow {
+        let (lo, ws) = wx.row(ox);
+        let mut acc = [0.0f32; C];
+        for (j, wj) in ws.iter().enumerate() {
+            let p = &row[(lo + j) * stride..(lo + j) * stride + C];
+            for c in 0..C {
+                acc[c] += wj * p[c].into();
+            }
+        }
+        for c in 0..C {
+            dst[c * ow + ox] = acc[c] * scale;
         }
     }
 }
