@@ -2,13 +2,14 @@
 //! pipeline's output is compared with byte for byte).
 //!
 //! A recorded sequence allows what a live stream does not. Frames are taken in chunks of
-//! [`CHUNK`] pairs: the next frames are decoded by a thread of their own while the network
-//! runs; the chunk's pairs go through the CNN one per thread (an encoder per thread, sharing
-//! the weights: two cores compute two pairs apart faster than one pair together, which waits
-//! at every barrier for the slower core); and the LSTM takes the chunk's features at once, so
-//! its first layer's input weights (nearly all of its bytes) are read once per chunk instead of
-//! once per frame. The numbers are those of the frame-by-frame [`Stream`](crate::Stream): the
-//! encoders give the same bits on any thread count, and a batch of LSTM steps equals the steps
+//! [`CHUNK`] pairs: frames are decoded ahead by a thread of their own while the network runs;
+//! pairs go through the CNN as soon as they are decoded, one per thread where that is faster
+//! (an encoder per thread, sharing the weights: two cores compute two pairs apart faster than
+//! one pair together on some CPUs, [`crate::apart`]); and the LSTM takes the chunk's features
+//! at once, so each layer's input weights (nearly all of its bytes) are read once per chunk
+//! instead of once per frame. The numbers are those of the frame-by-frame
+//! [`Stream`](crate::Stream): the encoders give the same bits on any thread count, and a batch
+//! of LSTM steps equals the steps
 //! one at a time (`vo_lstm::PoseRegressor::seq_each`).
 
 use crate::stream::next_pose;
@@ -138,24 +139,25 @@ impl Chunk {
     }
 }
 
-/// The chunk's pairs through the CNN into `feats`: apart, one pair per encoder at a time,
-/// each encoder on one thread, or (where that is slower on this CPU, [`crate::apart`]) one
-/// pair at a time on all `threads`.
-fn encode_chunk(
+/// Pairs `range` of the chunk through the CNN into `feats` (theirs): apart, one pair per
+/// encoder at a time, each encoder on one thread, or (where that is slower on this CPU,
+/// [`crate::apart`]) one pair at a time on all `threads`.
+fn encode_pairs(
     encoders: &[Mutex<Box<dyn PairEncoder>>],
     (apart, threads): (bool, usize),
     chunk: &Chunk,
+    range: std::ops::Range<usize>,
     feats: &mut [f32],
 ) -> Result<()> {
-    let fl = feats.len() / chunk.pairs();
+    let fl = feats.len() / range.len();
     if !apart {
         let mut e = encoders[0].lock().expect("encoder");
-        for (i, f) in feats.chunks_exact_mut(fl).enumerate() {
+        for (i, f) in range.zip(feats.chunks_exact_mut(fl)) {
             e.encode(chunk.pair(i), f, threads)?;
         }
         return Ok(());
     }
-    let pairs: Vec<&[f32]> = (0..chunk.pairs()).map(|i| chunk.pair(i)).collect();
+    let pairs: Vec<&[f32]> = range.map(|i| chunk.pair(i)).collect();
     Ok(vo_cnn::encode_apart(
         encoders,
         &pairs,
@@ -199,6 +201,8 @@ pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<In
             .spawn_scoped(s, move || decode_ahead(dec, run.images, tx, free))
             .map_err(|e| Error::Thread(e.to_string()))?;
         let p = &mut out.profile;
+        let group = if apart { encoders.len() } else { 1 };
+        let mut encoded = 0;
         for k in 0..n {
             let t0 = Instant::now();
             let frame = rx
@@ -218,12 +222,19 @@ pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<In
                 out.poses.push(pose);
                 progress();
             }
-            let steps = chunk.pairs();
-            if steps == CHUNK || (k + 1 == n && steps > 0) {
+            // Pairs go through the CNN as soon as there are enough to keep every encoder
+            // busy, not when the chunk is full: decoding the first chunk is not waited for.
+            let (steps, last) = (chunk.pairs(), k + 1 == n);
+            let full = steps == CHUNK || (last && steps > 0);
+            if steps - encoded >= group || (full && steps > encoded) {
                 let t0 = Instant::now();
-                encode_chunk(&encoders, (apart, threads), &chunk, &mut feats[..steps * fl])?;
+                let feats = &mut feats[encoded * fl..steps * fl];
+                encode_pairs(&encoders, (apart, threads), &chunk, encoded..steps, feats)?;
                 p.cnn += t0.elapsed();
-                p.pairs += steps;
+                p.pairs += steps - encoded;
+                encoded = steps;
+            }
+            if full {
                 let t0 = Instant::now();
                 lstm.seq_each(&feats[..steps * fl], steps, &mut state, threads, &mut |_, _, v| {
                     pose = next_pose(&pose, &v);
@@ -233,6 +244,7 @@ pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<In
                 })?;
                 p.lstm += t0.elapsed();
                 chunk.roll();
+                encoded = 0;
             }
         }
         Ok(())
