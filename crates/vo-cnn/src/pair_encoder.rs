@@ -26,24 +26,32 @@ pub trait PairEncoder: Send {
     }
 }
 
-/// Encodes `pairs[i]` into `features[i]`, the pairs apart: encoder `t` (one thread each; forks
-/// of one another) takes pairs `t`, `t + n`, ... The features are the bits each pair gets
-/// alone; the first error is returned.
+/// Encodes `pairs[i]` into `features[i]`, the pairs apart: each encoder (one thread each;
+/// forks of one another) takes the next pair nobody has taken, so a core that another thread
+/// or process shares does fewer instead of keeping the other waiting. The features are the
+/// bits each pair gets alone; the first error is returned.
 pub fn encode_apart(
     encoders: &[std::sync::Mutex<Box<dyn PairEncoder>>],
     pairs: &[&[f32]],
     features: Vec<&mut [f32]>,
 ) -> Result<()> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
     assert_eq!(pairs.len(), features.len(), "a feature per pair");
     let outs: Vec<std::sync::Mutex<&mut [f32]>> = features.into_iter().map(std::sync::Mutex::new).collect();
     let failed = std::sync::Mutex::new(None);
+    let next = AtomicUsize::new(0);
     let workers = encoders.len().min(pairs.len());
     vo_threads::run(workers, &|t| {
         let mut enc = encoders[t].lock().expect("encoder");
-        for i in (t..pairs.len()).step_by(workers) {
+        loop {
+            let i = next.fetch_add(1, Ordering::Relaxed);
+            if i >= pairs.len() {
+                return;
+            }
             let mut out = outs[i].lock().expect("feature");
             if let Err(e) = enc.encode(pairs[i], &mut out, 1) {
                 failed.lock().expect("error").get_or_insert(e);
+                next.store(pairs.len(), Ordering::Relaxed);
                 return;
             }
         }

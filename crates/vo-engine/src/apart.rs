@@ -20,10 +20,10 @@ impl Apart {
     }
 }
 
-/// Whether `encoders` (two or more) should take waiting pairs apart: [`measure`], two rounds,
+/// Whether `encoders` (two or more) should take waiting pairs apart: [`measure`], three rounds
 /// logged.
 pub fn choose(encoders: &[Mutex<Box<dyn PairEncoder>>], threads: usize) -> Result<bool> {
-    let a = measure(encoders, threads, 2)?;
+    let a = measure(encoders, threads, 3)?;
     tracing::info!(
         "two pairs apart {:.1} ms per pair, one at a time on {threads} threads {:.1}: {}",
         a.apart_ms,

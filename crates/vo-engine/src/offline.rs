@@ -2,8 +2,9 @@
 //! pipeline's output is compared with byte for byte).
 //!
 //! A recorded sequence allows what a live stream does not. Frames are taken in chunks of
-//! [`CHUNK`] pairs: frames are decoded ahead by a thread of their own while the network runs;
-//! pairs go through the CNN as soon as they are decoded, one per thread where that is faster
+//! [`CHUNK`] pairs (the first shorter, to start soon): frames are decoded ahead by a thread of
+//! their own while the network runs; the chunk's pairs go through the CNN one per thread
+//! (taking the next free pair) where that is faster
 //! (an encoder per thread, sharing the weights: two cores compute two pairs apart faster than
 //! one pair together on some CPUs, [`crate::apart`]); and the LSTM takes the chunk's features
 //! at once, so each layer's input weights (nearly all of its bytes) are read once per chunk
@@ -25,6 +26,9 @@ use vo_io::poses::format_kitti_row;
 
 /// Pairs whose features the LSTM takes in one call.
 pub const CHUNK: usize = 16;
+
+/// Pairs of the first chunk.
+const FIRST: usize = 4;
 
 /// Frames decoded ahead of the network: a whole chunk, decoded while the last one computes.
 const AHEAD: usize = CHUNK;
@@ -190,7 +194,8 @@ pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<In
         frame_len,
         held: 0,
     };
-    let mut feats = vec![0.0f32; CHUNK * fl];
+    // The first chunk's features wait for the second's: the LSTM takes them in one batch.
+    let (mut feats, mut pending) = (vec![0.0f32; (FIRST + CHUNK) * fl], 0);
     out.profile.setup = t_setup.elapsed();
     let t_frames = Instant::now();
     std::thread::scope(|s| -> Result<()> {
@@ -201,8 +206,6 @@ pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<In
             .spawn_scoped(s, move || decode_ahead(dec, run.images, tx, free))
             .map_err(|e| Error::Thread(e.to_string()))?;
         let p = &mut out.profile;
-        let group = if apart { encoders.len() } else { 1 };
-        let mut encoded = 0;
         for k in 0..n {
             let t0 = Instant::now();
             let frame = rx
@@ -222,29 +225,29 @@ pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<In
                 out.poses.push(pose);
                 progress();
             }
-            // Pairs go through the CNN as soon as there are enough to keep every encoder
-            // busy, not when the chunk is full: decoding the first chunk is not waited for.
-            let (steps, last) = (chunk.pairs(), k + 1 == n);
-            let full = steps == CHUNK || (last && steps > 0);
-            if steps - encoded >= group || (full && steps > encoded) {
-                let t0 = Instant::now();
-                let feats = &mut feats[encoded * fl..steps * fl];
-                encode_pairs(&encoders, (apart, threads), &chunk, encoded..steps, feats)?;
-                p.cnn += t0.elapsed();
-                p.pairs += steps - encoded;
-                encoded = steps;
-            }
+            // The first chunk is short: the CNN starts after a few frames are decoded, not
+            // CHUNK + 1 (later chunks are decoded while the one before computes).
+            let (steps, limit) = (chunk.pairs(), if p.pairs == 0 { FIRST } else { CHUNK });
+            let full = steps == limit || (k + 1 == n && steps > 0);
             if full {
                 let t0 = Instant::now();
-                lstm.seq_each(&feats[..steps * fl], steps, &mut state, threads, &mut |_, _, v| {
+                let to = &mut feats[pending * fl..(pending + steps) * fl];
+                encode_pairs(&encoders, (apart, threads), &chunk, 0..steps, to)?;
+                p.cnn += t0.elapsed();
+                p.pairs += steps;
+                chunk.roll();
+                pending += steps;
+            }
+            if pending >= CHUNK || (k + 1 == n && pending > 0) {
+                let t0 = Instant::now();
+                lstm.seq_each(&feats[..pending * fl], pending, &mut state, threads, &mut |_, _, v| {
                     pose = next_pose(&pose, &v);
                     out.relative.push(v);
                     out.poses.push(pose);
                     progress();
                 })?;
+                pending = 0;
                 p.lstm += t0.elapsed();
-                chunk.roll();
-                encoded = 0;
             }
         }
         Ok(())
