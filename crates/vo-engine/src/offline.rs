@@ -25,7 +25,7 @@ use vo_io::frame::FrameDecoder;
 use vo_io::poses::format_kitti_row;
 
 /// Pairs whose features the LSTM takes in one call.
-pub const CHUNK: usize = 16;
+pub const CHUNK: usize = 32;
 
 /// Pairs of the first chunk.
 const FIRST: usize = 4;
