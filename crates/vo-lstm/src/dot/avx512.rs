@@ -23,8 +23,10 @@ pub fn pair(xs: &[f32], k: usize, cols: usize) -> Vec<f32> {
     out
 }
 
-/// Columns of a block of rows kept in L1 while every pair passes over them (6 f32 rows: 24 KiB).
-const KC1: usize = 1024;
+/// Columns of a block of rows kept in L1 while every pair passes over them: 6 f32 rows (12 KiB)
+/// beside the 3 pairs a block reads (12 KiB) in a 32-48 KiB L1 (1024 columns filled it and
+/// both operands came from L2: batch 16, one thread, 5.5-5.8 -> 5.2-5.4 ms per step).
+const KC1: usize = 512;
 /// Rows whose accumulators (pairs x 64 bytes each) stay in L1-L2 across column chunks.
 const PANEL: usize = 64;
 
