@@ -43,14 +43,16 @@ macro_rules! kernel {
             use std::arch::x86_64::*;
 
             /// Rows `r..r + R` against pairs `p..p + P` over columns `c0..c1` (multiples of
-            /// 8), continuing the accumulators `acc[row * pairs + pair]`.
+            /// 8), continuing the accumulators `acc[row * pairs + pair]`; with `FETCH`, the
+            /// rows' next [`KC1`] columns are prefetched meanwhile (the first pass of a
+            /// sub-chunk: batch 4, 2 threads, 5.8-6.1 -> 5.2 ms per step on the Xeon).
             ///
             /// # Safety
             /// AVX-512F, AVX2, FMA, F16C; rows, pairs and columns in bounds.
             #[target_feature(enable = "avx512f,avx2,fma,f16c")]
             #[inline]
             #[allow(clippy::too_many_arguments)]
-            unsafe fn block<const R: usize, const P: usize>(
+            unsafe fn block<const R: usize, const P: usize, const FETCH: bool>(
                 a: &[$ty],
                 cols: usize,
                 (xp, pairs, stride): (&[f32], usize, usize),
@@ -66,6 +68,13 @@ macro_rules! kernel {
                 let mut c = c0;
                 while c < c1 {
                     let av: [__m512; R] = std::array::from_fn(|i| unsafe { $load(ap[i].add(c)) });
+                    if FETCH && c % 16 == 0 {
+                        // The rows' next sub-chunk, from memory while this one computes (a
+                        // hint: it reads nothing, whatever the address).
+                        for p in ap {
+                            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(c + KC1).cast());
+                        }
+                    }
                     for q in 0..P {
                         let xv = unsafe { _mm512_loadu_ps(xq[q].add(2 * c)) };
                         for i in 0..R {
@@ -101,13 +110,20 @@ macro_rules! kernel {
                     let sub = (c, (c + KC1).min(c1));
                     let mut p = 0;
                     // SAFETY (all calls): p + P <= pairs; rows and columns as the caller's.
+                    // The first pass over the sub-chunk fetches the next.
+                    if pairs >= 3 {
+                        unsafe { block::<R, 3, true>(a, cols, xp, (r, 0), sub, acc) };
+                        p = 3;
+                    }
                     while p + 3 <= pairs {
-                        unsafe { block::<R, 3>(a, cols, xp, (r, p), sub, acc) };
+                        unsafe { block::<R, 3, false>(a, cols, xp, (r, p), sub, acc) };
                         p += 3;
                     }
-                    match pairs - p {
-                        2 => unsafe { block::<R, 2>(a, cols, xp, (r, p), sub, acc) },
-                        1 => unsafe { block::<R, 1>(a, cols, xp, (r, p), sub, acc) },
+                    match (pairs - p, p == 0) {
+                        (2, true) => unsafe { block::<R, 2, true>(a, cols, xp, (r, p), sub, acc) },
+                        (2, false) => unsafe { block::<R, 2, false>(a, cols, xp, (r, p), sub, acc) },
+                        (1, true) => unsafe { block::<R, 1, true>(a, cols, xp, (r, p), sub, acc) },
+                        (1, false) => unsafe { block::<R, 1, false>(a, cols, xp, (r, p), sub, acc) },
                         _ => {}
                     }
                 }
