@@ -3,15 +3,14 @@
 //!
 //! A recorded sequence allows what a live stream does not. Frames are taken in chunks of
 //! [`CHUNK`] pairs (the first shorter, to start soon): frames are decoded ahead by a thread of
-//! their own while the network runs; the chunk's pairs go through the CNN one per thread
-//! (taking the next free pair) where that is faster
-//! (an encoder per thread, sharing the weights: two cores compute two pairs apart faster than
-//! one pair together on some CPUs, [`crate::apart`]); and the LSTM takes the chunk's features
-//! at once, so each layer's input weights (nearly all of its bytes) are read once per chunk
-//! instead of once per frame. The numbers are those of the frame-by-frame
-//! [`Stream`](crate::Stream): the encoders give the same bits on any thread count, and a batch
-//! of LSTM steps equals the steps
-//! one at a time (`vo_lstm::PoseRegressor::seq_each`).
+//! their own while the network runs; the chunk's pairs go through the CNN one per thread, each
+//! encoder taking the next free pair (an encoder per thread, sharing the weights: two cores
+//! compute two pairs apart faster than one pair together on some CPUs, [`crate::apart`]); and
+//! the LSTM takes the chunk's features at once, so each layer's input weights (nearly all of
+//! its bytes) are read once per chunk instead of once per frame. The numbers are those of the
+//! frame-by-frame [`Stream`](crate::Stream): the encoders give the same bits on any thread
+//! count, and a batch of LSTM steps equals the steps one at a time
+//! (`vo_lstm::PoseRegressor::seq_each`).
 
 use crate::stream::next_pose;
 use crate::{CnnImpl, DeepVo, Error, LstmImpl, Result};
@@ -24,7 +23,8 @@ use vo_io::Se3;
 use vo_io::frame::FrameDecoder;
 use vo_io::poses::format_kitti_row;
 
-/// Pairs whose features the LSTM takes in one call.
+/// Pairs per chunk: the CNN's, and the LSTM's batch (the first chunk's features join the
+/// second's).
 pub const CHUNK: usize = 32;
 
 /// Pairs of the first chunk.
@@ -143,25 +143,24 @@ impl Chunk {
     }
 }
 
-/// Pairs `range` of the chunk through the CNN into `feats` (theirs): apart, one pair per
-/// encoder at a time, each encoder on one thread, or (where that is slower on this CPU,
-/// [`crate::apart`]) one pair at a time on all `threads`.
-fn encode_pairs(
+/// The chunk's pairs through the CNN into `feats`: apart, one pair per encoder at a time,
+/// each encoder on one thread taking the next free pair, or (where that is slower on this
+/// CPU, [`crate::apart`]) one pair at a time on all `threads`.
+fn encode_chunk(
     encoders: &[Mutex<Box<dyn PairEncoder>>],
     (apart, threads): (bool, usize),
     chunk: &Chunk,
-    range: std::ops::Range<usize>,
     feats: &mut [f32],
 ) -> Result<()> {
-    let fl = feats.len() / range.len();
+    let fl = feats.len() / chunk.pairs();
     if !apart {
         let mut e = encoders[0].lock().expect("encoder");
-        for (i, f) in range.zip(feats.chunks_exact_mut(fl)) {
+        for (i, f) in feats.chunks_exact_mut(fl).enumerate() {
             e.encode(chunk.pair(i), f, threads)?;
         }
         return Ok(());
     }
-    let pairs: Vec<&[f32]> = range.map(|i| chunk.pair(i)).collect();
+    let pairs: Vec<&[f32]> = (0..chunk.pairs()).map(|i| chunk.pair(i)).collect();
     Ok(vo_cnn::encode_apart(
         encoders,
         &pairs,
@@ -232,7 +231,7 @@ pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<In
             if full {
                 let t0 = Instant::now();
                 let to = &mut feats[pending * fl..(pending + steps) * fl];
-                encode_pairs(&encoders, (apart, threads), &chunk, 0..steps, to)?;
+                encode_chunk(&encoders, (apart, threads), &chunk, to)?;
                 p.cnn += t0.elapsed();
                 p.pairs += steps;
                 chunk.roll();

@@ -312,7 +312,7 @@ impl<W: Weight> PoseLstm<W> {
             }
             below = hc
                 .chunks_exact(2 * hs)
-                .flat_map(|p| p[..hs].to_vec())
+                .flat_map(|p| p[..hs].iter().copied())
                 .collect::<Vec<_>>()
                 .into();
             seen.push(hc);
