@@ -11,16 +11,19 @@
 
 /// Pairs of `k` vectors of `cols`, interleaved by eight columns over the first `cols / 8 * 8`
 /// (the tail is read from the plain vectors); an odd last vector is paired with zeros.
-pub fn pair(xs: &[f32], k: usize, cols: usize) -> Vec<f32> {
+pub fn pair(xs: &[f32], k: usize, cols: usize) -> Vec<super::Line> {
     let main = cols / 8 * 8;
-    let mut out = vec![0.0f32; k.div_ceil(2) * 2 * main];
+    // 2 · main floats per pair: whole lines.
+    let mut lines = vec![super::Line::default(); k.div_ceil(2) * 2 * main / 16];
+    // SAFETY: a Line is 16 f32 and nothing else (repr C).
+    let out: &mut [f32] = unsafe { std::slice::from_raw_parts_mut(lines.as_mut_ptr().cast(), lines.len() * 16) };
     for (j, x) in xs.chunks_exact(cols).enumerate().take(k) {
         let base = j / 2 * 2 * main + j % 2 * 8;
         for c in (0..main).step_by(8) {
             out[base + 2 * c..base + 2 * c + 8].copy_from_slice(&x[c..c + 8]);
         }
     }
-    out
+    lines
 }
 
 /// Columns of a block of rows kept in L1 while every pair passes over them: 6 f32 rows (12 KiB)
@@ -137,8 +140,9 @@ macro_rules! kernel {
             pub unsafe fn rows_dot(a: &[$ty], rows: usize, v: &Vectors<'_>, out: &mut [f32]) {
                 let (cols, k) = (v.cols, v.k);
                 let (main, pairs) = (cols / 8 * 8, k.div_ceil(2));
-                assert!(a.len() >= rows * cols && v.paired.len() == pairs * 2 * main && out.len() >= k * rows);
-                let xp = (&v.paired[..], pairs, 2 * main);
+                let paired = v.paired_floats();
+                assert!(a.len() >= rows * cols && paired.len() == pairs * 2 * main && out.len() >= k * rows);
+                let xp = (paired, pairs, 2 * main);
                 let mut acc = vec![_mm512_setzero_ps(); rows * pairs];
                 // Chunks of columns whose vectors stay in L2 while every row passes; panels of
                 // rows whose accumulators stay near. Each weight is read from memory once.

@@ -17,8 +17,14 @@ pub struct Vectors<'a> {
     pub cols: usize,
     /// Pairs interleaved for the AVX-512 kernel ([`avx512::pair`]); empty where that kernel
     /// does not run (no AVX-512, or a single vector, which gains nothing from it).
-    paired: Vec<f32>,
+    paired: Vec<Line>,
 }
+
+/// Sixteen floats on a cache line of their own: the AVX-512 kernel loads the pairs a line at a
+/// time (from a `Vec<f32>`, which starts 16 bytes into a line, 3 loads in 4 would straddle two).
+#[derive(Clone, Copy, Default)]
+#[repr(C, align(64))]
+pub struct Line(pub [f32; 16]);
 
 impl<'a> Vectors<'a> {
     pub fn new(plain: &'a [f32], k: usize, cols: usize) -> Self {
@@ -38,5 +44,12 @@ impl<'a> Vectors<'a> {
     #[cfg(target_arch = "x86_64")]
     fn paired(&self) -> bool {
         !self.paired.is_empty()
+    }
+
+    /// The paired copy as floats.
+    #[cfg(target_arch = "x86_64")]
+    fn paired_floats(&self) -> &[f32] {
+        // SAFETY: a Line is 16 f32 and nothing else (repr C).
+        unsafe { std::slice::from_raw_parts(self.paired.as_ptr().cast(), self.paired.len() * 16) }
     }
 }
