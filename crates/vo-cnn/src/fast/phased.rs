@@ -21,6 +21,7 @@ pub struct PhasedConv {
     /// Output channels per block: [`CO_WIDE`] for the AVX-512 kernel, [`CO`] for AVX2's.
     block: usize,
     cout_padded: usize,
+    /// One per padded channel, zero past `cout`: a block's biases are a slice of it.
     bias: Vec<f32>,
     act: Activation,
 }
@@ -61,7 +62,9 @@ impl PhasedConv {
             weights,
             block,
             cout_padded,
-            bias: c.bias.clone(),
+            bias: (0..cout_padded)
+                .map(|co| c.bias.get(co).copied().unwrap_or(0.0))
+                .collect(),
             act: c.activation,
         })
     }
@@ -153,7 +156,7 @@ impl PhasedConv {
                     cin: self.cin,
                     k: self.k,
                     weights: &self.weights[co0 * taps..(co0 + self.block) * taps],
-                    bias: std::array::from_fn(|c| if c < cos.min(CO) { self.bias[co0 + c] } else { 0.0 }),
+                    bias: &self.bias[co0..co0 + self.block],
                     cos,
                     act: self.act,
                     y,
@@ -161,11 +164,10 @@ impl PhasedConv {
                 };
                 #[cfg(target_arch = "x86_64")]
                 if isa == Isa::Avx512 {
-                    let bias = std::array::from_fn(|c| if c < cos { self.bias[co0 + c] } else { 0.0 });
                     // SAFETY: the planes are as the kernel needs (`plane_hw`); the block's
                     // weights start on a cache line (blocks of CO_WIDE x taps floats in an
                     // aligned buffer); row y of the block's `cos` channels is this item's.
-                    unsafe { phased::row_channels_avx512(&row, &bias, o.0.add((co0 * oh + y) * ow), oh * ow, buf) };
+                    unsafe { phased::row_channels_avx512(&row, o.0.add((co0 * oh + y) * ow), oh * ow, buf) };
                 } else {
                     let rows: [*mut f32; CO] =
                         std::array::from_fn(|c| unsafe { o.0.add(((co0 + c.min(cos - 1)) * oh + y) * ow) });

@@ -24,9 +24,10 @@ pub struct Row<'a> {
     pub pw: usize,
     pub cin: usize,
     pub k: usize,
-    /// This block's weights, `[ci][ky][kx][CO]`.
+    /// This block's weights, `[ci][ky][kx][block]`.
     pub weights: &'a [f32],
-    pub bias: [f32; CO],
+    /// This block's biases, zero past `cos` (as many as the kernel's block has channels).
+    pub bias: &'a [f32],
     /// Output channels of this block that exist (the last block may have fewer).
     pub cos: usize,
     pub act: Activation,
@@ -56,19 +57,14 @@ pub const CO_WIDE: usize = 64;
 /// output.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-pub unsafe fn row_channels_avx512(
-    r: &Row<'_>,
-    bias: &[f32; CO_WIDE],
-    out: *mut f32,
-    plane_out: usize,
-    buf: &mut [f32],
-) {
+pub unsafe fn row_channels_avx512(r: &Row<'_>, out: *mut f32, plane_out: usize, buf: &mut [f32]) {
     const P: usize = 6;
     const CV: usize = CO_WIDE / 16;
     assert!(buf.len() >= channels_buf_len(r.ow), "row buffer too short");
+    assert!(r.bias.len() >= CO_WIDE, "a bias per channel of the block");
     let plane = r.ph * r.pw;
-    // SAFETY: 16 floats each.
-    let bias: [__m512; CV] = std::array::from_fn(|v| unsafe { _mm512_loadu_ps(bias.as_ptr().add(16 * v)) });
+    // SAFETY: 16 floats each, inside the block's CO_WIDE (asserted).
+    let bias: [__m512; CV] = std::array::from_fn(|v| unsafe { _mm512_loadu_ps(r.bias.as_ptr().add(16 * v)) });
     let mut x0 = 0;
     while x0 < r.ow {
         let mut acc = [[_mm512_setzero_ps(); CV]; P];
