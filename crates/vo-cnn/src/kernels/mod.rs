@@ -15,6 +15,7 @@ pub mod phased;
 pub mod winograd;
 
 pub use aligned::AlignedBuf;
+pub use gemm::{Activation, Epilogue, MR, NR, PackedA, gemm, pack_b_rows};
 
 /// Orders a thread's streaming stores (the Winograd input transform's, conv1's output) before
 /// what follows: a barrier's release does not order them.
@@ -25,7 +26,6 @@ pub fn fence() {
         std::arch::x86_64::_mm_sfence()
     };
 }
-pub use gemm::{Activation, Epilogue, MR, NR, PackedA, gemm, pack_b_rows};
 
 /// Instruction sets the micro-kernels are written for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
