@@ -58,22 +58,24 @@ const BLOCK_ROWS: usize = 64;
 /// Below this many weights a matrix-vector product stays on the calling thread.
 const SMALL: usize = 1 << 16;
 
+/// An `r x c` matrix of small distinct values and `k` vectors of `c`, for the kernels' tests.
+#[cfg(test)]
+pub(crate) fn test_data<W: Weight>(r: usize, c: usize, k: usize) -> (Vec<W>, Vec<f32>) {
+    let a = (0..r * c)
+        .map(|i| W::from_f32(((i * 7919) % 97) as f32 / 97.0 - 0.5).unwrap())
+        .collect();
+    let x: Vec<f32> = (0..k * c).map(|i| (i as f32 * 0.37).sin()).collect();
+    (a, x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use half::f16;
 
-    fn data<W: Weight>(r: usize, c: usize, k: usize) -> (Vec<W>, Vec<f32>) {
-        let a = (0..r * c)
-            .map(|i| W::from_f32(((i * 7919) % 97) as f32 / 97.0 - 0.5).unwrap())
-            .collect();
-        let x: Vec<f32> = (0..k * c).map(|i| (i as f32 * 0.37).sin()).collect();
-        (a, x)
-    }
-
     fn matches_naive<W: Weight>() {
         let (r, c) = (37, 53);
-        let (a, x) = data::<W>(r, c, 1);
+        let (a, x) = test_data::<W>(r, c, 1);
         for t in [1, 2, 5] {
             let mut y = vec![0.0; r];
             matvec(&a, r, c, &x, &mut y, t);
@@ -99,7 +101,7 @@ mod tests {
         // than one kernel chunk.
         for (r, c) in [(4003, 37), (37, 53), (6, 8), (1, 1), (9, 17), (21, 9001)] {
             let k = 7;
-            let (a, xs) = data::<W>(r, c, k);
+            let (a, xs) = test_data::<W>(r, c, k);
             let mut alone = vec![0.0; k * r];
             for j in 0..k {
                 matvec(&a, r, c, &xs[j * c..(j + 1) * c], &mut alone[j * r..(j + 1) * r], 1);

@@ -233,10 +233,7 @@ mod tests {
         // odd and even batches.
         for (rows, cols) in [(1, 1), (7, 9), (37, 45), (19, 8200), (5, 8)] {
             for k in [2, 3, 4, 5, 7, 8, 9, 17] {
-                let a: Vec<W> = (0..rows * cols)
-                    .map(|i| W::from_f32(((i * 7919) % 97) as f32 / 97.0 - 0.5).unwrap())
-                    .collect();
-                let xs: Vec<f32> = (0..k * cols).map(|i| (i as f32 * 0.37).sin()).collect();
+                let (a, xs) = crate::matvec::test_data::<W>(rows, cols, k);
                 let v = Vectors::new(&xs, k, cols);
                 let (mut wide, mut narrow) = (vec![0.0; k * rows], vec![0.0; k * rows]);
                 // SAFETY: the caller checked AVX-512F, AVX2, FMA and F16C; `v` was paired.
