@@ -1,5 +1,6 @@
 //! Image file → normalised CHW f32, written into the caller's slice.
 
+use super::horizontal::Horizontal;
 use super::resize::AxisWeights;
 use super::size::{FrameSize, Normalization};
 use crate::{Error, Result};
@@ -77,7 +78,7 @@ pub struct FrameDecoder {
     size: FrameSize,
     norm: Normalization,
     limits: DecodeLimits,
-    weights: Option<(AxisWeights, AxisWeights)>,
+    weights: Option<(AxisWeights, AxisWeights, Horizontal)>,
     scratch: Vec<f32>,
 }
 
@@ -181,13 +182,15 @@ impl FrameDecoder {
     fn resample(&mut self, px: Pixels<'_>, w: usize, h: usize, stride: usize, colours: usize, out: &mut [f32]) {
         let FrameSize { width: ow, height: oh } = self.size;
         let fresh = match &self.weights {
-            Some((wx, wy)) => wx.src != w || wy.src != h,
+            Some((wx, wy, _)) => wx.src != w || wy.src != h,
             None => true,
         };
         if fresh {
-            self.weights = Some((AxisWeights::new(w, ow), AxisWeights::new(h, oh)));
+            let wx = AxisWeights::new(w, ow);
+            let hx = Horizontal::new(&wx);
+            self.weights = Some((wx, AxisWeights::new(h, oh), hx));
         }
-        let (wx, wy) = self.weights.as_ref().expect("weights just set");
+        let (wx, wy, hx) = self.weights.as_mut().expect("weights just set");
         // A window has at most `wy.stride` consecutive rows: slot `y % slots` holds row y.
         let slots = wy.stride;
         self.scratch.resize(slots * colours * ow + ow, 0.0);
@@ -206,10 +209,10 @@ impl FrameDecoder {
                     let dst = &mut ring[slot * colours * ow..(slot + 1) * colours * ow];
                     let row = y * w * stride..(y + 1) * w * stride;
                     match (px, colours) {
-                        (Pixels::U8(d), 1) => horizontal::<u8, 1>(&d[row], stride, wx, scale, dst),
-                        (Pixels::U8(d), _) => horizontal::<u8, 3>(&d[row], stride, wx, scale, dst),
-                        (Pixels::U16(d), 1) => horizontal::<u16, 1>(&d[row], stride, wx, scale, dst),
-                        (Pixels::U16(d), _) => horizontal::<u16, 3>(&d[row], stride, wx, scale, dst),
+                        (Pixels::U8(d), 1) => hx.run::<u8, 1>(&d[row], stride, wx, scale, dst),
+                        (Pixels::U8(d), _) => hx.run::<u8, 3>(&d[row], stride, wx, scale, dst),
+                        (Pixels::U16(d), 1) => hx.run::<u16, 1>(&d[row], stride, wx, scale, dst),
+                        (Pixels::U16(d), _) => hx.run::<u16, 3>(&d[row], stride, wx, scale, dst),
                     }
                     held[slot] = y;
                 }
@@ -232,32 +235,6 @@ impl FrameDecoder {
                     }
                 }
             }
-        }
-    }
-}
-
-/// One input row of [`FrameDecoder::resample`] resampled horizontally into `dst[c * ow + ox]`:
-/// all `C` colours of a pixel per tap (the sample type and colour count fixed at compile time),
-/// each sum in tap order.
-fn horizontal<T: Copy + Into<f32>, const C: usize>(
-    row: &[T],
-    stride: usize,
-    wx: &AxisWeights,
-    scale: f32,
-    dst: &mut [f32],
-) {
-    let ow = wx.dst;
-    for ox in 0..ow {
-        let (lo, ws) = wx.row(ox);
-        let mut acc = [0.0f32; C];
-        for (j, wj) in ws.iter().enumerate() {
-            let p = &row[(lo + j) * stride..(lo + j) * stride + C];
-            for c in 0..C {
-                acc[c] += wj * p[c].into();
-            }
-        }
-        for c in 0..C {
-            dst[c * ow + ox] = acc[c] * scale;
         }
     }
 }

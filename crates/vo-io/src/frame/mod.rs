@@ -4,6 +4,7 @@
 
 mod complete;
 mod decode;
+mod horizontal;
 mod resize;
 mod size;
 
