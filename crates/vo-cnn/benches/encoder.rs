@@ -162,21 +162,36 @@ fn pairs_apart(enc: &Encoder, input: &[f32], pairs: usize) {
         apart.push(t0.elapsed().as_secs_f64() * 1e3 / pairs as f64);
     }
     let forked = [
-        std::sync::Mutex::new(encs[0].fork()),
-        std::sync::Mutex::new(encs[0].fork()),
+        std::sync::Mutex::new(encs[0].fork_fast()),
+        std::sync::Mutex::new(encs[0].fork_fast()),
     ];
     let mut shared = Vec::new();
+    let per_layer = std::sync::Mutex::new(vec![Vec::new(); 9]);
     for _ in 0..3 {
         let t0 = Instant::now();
         vo_threads::run(2, &|t| {
             let mut f = vec![0.0; encs[0].feature_len()];
             let mut e = forked[t].lock().unwrap();
+            let mut mine = vec![Vec::new(); 9];
             for _ in 0..pairs / 2 {
-                e.encode(input, &mut f, 1).unwrap();
+                e.encode_each(input, &mut f, 1, |i, s, _| mine[i].push(s * 1e3))
+                    .unwrap();
             }
+            let mut all = per_layer.lock().unwrap();
+            all.iter_mut().zip(mine).for_each(|(a, m)| a.extend(m));
         });
         shared.push(t0.elapsed().as_secs_f64() * 1e3 / pairs as f64);
     }
+    let per_layer = per_layer.into_inner().unwrap();
+    let layers: Vec<String> = vo_cnn::TABLE_I
+        .iter()
+        .zip(per_layer)
+        .map(|(spec, v)| format!("{} {:.2}", spec.name, median(v)))
+        .collect();
+    println!(
+        "per layer, ms on one thread while the other encodes too: {}",
+        layers.join(", ")
+    );
     println!(
         "two pairs at once as the CNN stage and vo-infer run them (forked encoders sharing the weights, vo_threads): {:.2} ms per pair",
         median(shared)

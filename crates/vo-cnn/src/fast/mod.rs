@@ -187,8 +187,15 @@ impl PairEncoder for FastEncoder {
     }
 
     fn fork(&self) -> Box<dyn PairEncoder> {
+        Box::new(self.fork_fast())
+    }
+}
+
+impl FastEncoder {
+    /// Another encoder on the same weights with its own buffers (benchmarks time its layers).
+    pub fn fork_fast(&self) -> Self {
         let max = self.a.len();
-        Box::new(Self {
+        Self {
             layers: self.layers.clone(),
             height: self.height,
             width: self.width,
@@ -199,6 +206,6 @@ impl PairEncoder for FastEncoder {
             direct: DirectScratch::default(),
             phased: PhasedScratch::default(),
             winograd: WinogradScratch::default(),
-        })
+        }
     }
 }

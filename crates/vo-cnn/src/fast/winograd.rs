@@ -16,7 +16,7 @@
 use super::cook_toom::CookToom;
 use crate::conv::Conv2d;
 use crate::kernels::gemm::{b_index, b_len};
-use crate::kernels::winograd::{self, OutLane};
+use crate::kernels::winograd::{self, OutLane, Patches};
 use crate::kernels::{Activation, AlignedBuf, Epilogue, Isa, NR, PackedA, gemm};
 
 const T: usize = 36;
@@ -231,21 +231,86 @@ impl WinogradConv {
         n: usize,
         v: &mut [f32],
     ) {
-        let panels = n.div_ceil(NR);
-        let blen = b_len(self.kin, n);
-        // Row ck of every panel: b_index(ck, q · NR) = row0 + q · step.
-        let row0 = b_index(self.kin, panels, ck, 0);
-        let step = if panels > 1 {
-            b_index(self.kin, panels, ck, NR) - row0
-        } else {
-            0
-        };
+        let (row0, step, blen) = self.b_rows(ck, n);
         assert!(v.len() >= T * blen);
         for (q, base) in corners.iter().enumerate() {
             let at = row0 + q * step;
             // SAFETY: a tile's patch starts at (4 ty, 4 tx) of the (4 th + 2) x (4 tw + 2)
             // plane; row `at` of each of the 36 packed Bs is inside `v`.
             unsafe { winograd::input16(isa, plane, wp, base, v.as_mut_ptr().add(at), blen) };
+        }
+    }
+
+    /// Row ck of every panel of the block's packed Bs, `b_index(ck, q · NR) = row0 + q ·
+    /// step`, and the length of one packed B.
+    fn b_rows(&self, ck: usize, n: usize) -> (usize, usize, usize) {
+        let panels = n.div_ceil(NR);
+        let row0 = b_index(self.kin, panels, ck, 0);
+        let step = if panels > 1 {
+            b_index(self.kin, panels, ck, NR) - row0
+        } else {
+            0
+        };
+        (row0, step, b_len(self.kin, n))
+    }
+
+    /// Each panel's patches in the unpadded input, per phase `2 py + px` (one for `Plain`),
+    /// for the tiles `p0..p0 + n` (lanes past n repeat the last tile).
+    fn patches(&self, g: &Geom, p0: usize, n: usize) -> Vec<[Patches; 4]> {
+        let (s, rs) = match self.kind {
+            Kind::Plain => (1, g.w),
+            Kind::SpaceToDepth => (2, 2 * g.w),
+        };
+        let phase = |tiles: &[usize; NR], py: usize, px: usize| {
+            // The phase's rows and columns inside the input.
+            let (rows, cols) = ((g.h - py).div_ceil(s) as i32, (g.w - px).div_ceil(s) as i32);
+            let mut at = Patches {
+                rs: rs as i32,
+                cs: s as i32,
+                ..Patches::default()
+            };
+            for (l, &p) in tiles.iter().enumerate() {
+                let (y0, x0) = ((p / g.tw * 4) as i32 - 1, (p % g.tw * 4) as i32 - 1);
+                at.base[l] = y0 * rs as i32 + x0 * s as i32;
+                for k in 0..6 {
+                    at.rows[k] |= u16::from((0..rows).contains(&(y0 + k as i32))) << l;
+                    at.cols[k] |= u16::from((0..cols).contains(&(x0 + k as i32))) << l;
+                }
+            }
+            at
+        };
+        (0..n.div_ceil(NR))
+            .map(|q| {
+                let tiles: [usize; NR] = std::array::from_fn(|l| p0 + (q * NR + l).min(n - 1));
+                std::array::from_fn(|ph| phase(&tiles, ph / 2, ph % 2))
+            })
+            .collect()
+    }
+
+    /// [`Self::transform_in`] from the unpadded input (AVX-512 only).
+    #[cfg(target_arch = "x86_64")]
+    fn transform_in_at(&self, input: &[f32], g: &Geom, patches: &[[Patches; 4]], ck: usize, n: usize, v: &mut [f32]) {
+        let (src, phase) = match self.kind {
+            Kind::Plain => (ck * g.h * g.w, 0),
+            Kind::SpaceToDepth => {
+                let (ci, py, px) = (ck / 4, (ck / 2) % 2, ck % 2);
+                (ci * g.h * g.w + py * g.w + px, 2 * py + px)
+            }
+        };
+        let (row0, step, blen) = self.b_rows(ck, n);
+        assert!(v.len() >= T * blen && input.len() == self.cin * g.h * g.w);
+        for (q, p) in patches.iter().enumerate() {
+            // SAFETY: AVX-512 was detected (the caller's `isa`); the masks select elements of
+            // channel ck's phase inside `input` (see `patches`); rows `row0 + q · step` of
+            // the 36 packed Bs lie inside `v`.
+            unsafe {
+                winograd::input16_at(
+                    input.as_ptr().add(src),
+                    &p[phase],
+                    v.as_mut_ptr().add(row0 + q * step),
+                    blen,
+                )
+            };
         }
     }
 
@@ -304,6 +369,9 @@ impl WinogradConv {
     }
 
     /// `input`: `cin x h x w`; `out`: `cout x oh x ow` ([`WinogradConv::out_hw`]).
+    ///
+    /// With AVX-512 the input transform gathers the patches from `input` itself; the others
+    /// read them from a zero-padded copy (AVX2 loads whole patch rows).
     #[allow(clippy::too_many_arguments)]
     pub fn forward(
         &self,
@@ -315,13 +383,29 @@ impl WinogradConv {
         scratch: &mut WinogradScratch,
         threads: usize,
     ) {
+        let unpadded = cfg!(target_arch = "x86_64") && isa == Isa::Avx512;
+        self.forward_with(isa, unpadded, (input, h, w), out, scratch, threads)
+    }
+
+    /// [`Self::forward`], reading the input unpadded or from a padded copy.
+    fn forward_with(
+        &self,
+        isa: Isa,
+        unpadded: bool,
+        (input, h, w): (&[f32], usize, usize),
+        out: &mut [f32],
+        scratch: &mut WinogradScratch,
+        threads: usize,
+    ) {
         let g = self.geom(h, w);
         assert_eq!(input.len(), self.cin * h * w, "winograd input length");
         assert_eq!(out.len(), self.cout * g.ph * g.pw, "winograd output length");
         let threads = threads.max(1);
         let plane = g.hp * g.wp;
         let block = MAX_BLOCK.min(g.tiles().div_ceil(NR) * NR);
-        scratch.padded.resize(self.kin * plane);
+        if !unpadded {
+            scratch.padded.resize(self.kin * plane);
+        }
         scratch.v.resize(T * b_len(self.kin, block));
         scratch.m.resize(T * self.cout * block + NR);
         let (padded, v, m, o) = (
@@ -341,19 +425,35 @@ impl WinogradConv {
         let work = move |_: usize| {
             // SAFETY (all slices below): each phase's items (channels, transform positions,
             // output channels) go to one thread each, and a barrier separates the phases.
-            phases[0].each(self.kin, 4, |ck| {
-                let dst = unsafe { std::slice::from_raw_parts_mut(padded.0.add(ck * plane), plane) };
-                self.pad_channel(input, &g, ck, dst);
+            let padded = (!unpadded).then(|| {
+                phases[0].each(self.kin, 4, |ck| {
+                    let dst = unsafe { std::slice::from_raw_parts_mut(padded.0.add(ck * plane), plane) };
+                    self.pad_channel(input, &g, ck, dst);
+                });
+                barrier.wait();
+                unsafe { std::slice::from_raw_parts(padded.0, self.kin * plane) }
             });
-            barrier.wait();
-            let padded = unsafe { std::slice::from_raw_parts(padded.0, self.kin * plane) };
             for b in 0..blocks {
                 let (p0, n) = (b * block, block.min(g.tiles() - b * block));
                 let vs = unsafe { std::slice::from_raw_parts_mut(v.0, vlen) };
-                let corners = Self::corners(&g, p0, n);
-                phases[1 + 3 * b].each(self.kin, 4, |ck| {
-                    self.transform_in(isa, &padded[ck * plane..(ck + 1) * plane], g.wp, &corners, ck, n, vs);
-                });
+                match padded {
+                    Some(padded) => {
+                        let corners = Self::corners(&g, p0, n);
+                        phases[1 + 3 * b].each(self.kin, 4, |ck| {
+                            let plane = &padded[ck * plane..(ck + 1) * plane];
+                            self.transform_in(isa, plane, g.wp, &corners, ck, n, vs);
+                        });
+                    }
+                    #[cfg(target_arch = "x86_64")]
+                    None => {
+                        let patches = self.patches(&g, p0, n);
+                        phases[1 + 3 * b].each(self.kin, 4, |ck| {
+                            self.transform_in_at(input, &g, &patches, ck, n, vs);
+                        });
+                    }
+                    #[cfg(not(target_arch = "x86_64"))]
+                    None => unreachable!("unpadded reads are AVX-512 only"),
+                }
                 crate::kernels::fence();
                 barrier.wait();
                 let blen = b_len(self.kin, n);
@@ -392,6 +492,39 @@ mod tests {
     use super::*;
     use crate::conv::tests::{naive, random, random_conv, worst};
     use vo_io::rng::SplitMix64;
+
+    /// AVX-512 reading the input unpadded gives the bits of reading a padded copy: odd sizes
+    /// (a stride-2 phase one row or column short), both kinds, tails of panels and blocks.
+    #[test]
+    fn unpadded_reads_give_the_padded_bits() {
+        if !Isa::Avx512.available() {
+            eprintln!("skipped: no AVX-512 on this CPU");
+            return;
+        }
+        let mut rng = SplitMix64::new(12);
+        for (cin, cout, k, s, p, h, w) in [
+            (3, 5, 3, 1, 1, 7, 9),
+            (5, 9, 5, 2, 2, 11, 13),
+            (4, 16, 5, 2, 2, 46, 38),
+            (6, 8, 5, 2, 2, 93, 301),
+            (17, 20, 3, 1, 1, 50, 70),
+        ] {
+            let c = random_conv(&mut rng, cin, cout, k, s, p, Activation::LeakyRelu(0.1));
+            let x = random(&mut rng, cin * h * w, 1.0);
+            let wg = WinogradConv::new(&c).unwrap();
+            let (oh, ow) = wg.out_hw(h, w);
+            let mut scratch = WinogradScratch::default();
+            for threads in [1, 2] {
+                let (mut a, mut b) = (vec![f32::NAN; cout * oh * ow], vec![f32::NAN; cout * oh * ow]);
+                wg.forward_with(Isa::Avx512, true, (&x, h, w), &mut a, &mut scratch, threads);
+                wg.forward_with(Isa::Avx512, false, (&x, h, w), &mut b, &mut scratch, threads);
+                assert!(
+                    a.iter().zip(&b).all(|(p, q)| p.to_bits() == q.to_bits()),
+                    "{cin}->{cout} k{k} {h}x{w} on {threads} threads"
+                );
+            }
+        }
+    }
 
     /// Both kinds against a direct convolution in f64, for sizes that are not multiples of
     /// the tile (4) or the block, channel counts off the vector width, each activation, on

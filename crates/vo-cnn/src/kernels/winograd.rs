@@ -102,6 +102,31 @@ unsafe fn portable_input16(plane: &[f32], wp: usize, base: &[u32; NR], dst: *mut
     }
 }
 
+/// Where 16 tiles' 6 x 6 patches lie in an unpadded input plane: element (r, c) of lane l's
+/// patch is `src[base[l] + r · rs + c · cs]` where bit l of `rows[r] & cols[c]` is set, and
+/// zero (the padding) where it is not. A stride-2 phase is the plane at stride 2.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Patches {
+    pub base: [i32; NR],
+    pub rs: i32,
+    pub cs: i32,
+    pub rows: [u16; 6],
+    pub cols: [u16; 6],
+}
+
+/// [`input16`] with the patches read straight from the unpadded input by masked AVX-512
+/// gathers, so a layer writes no padded copy of its input (megabytes at the first layers).
+/// The same arithmetic as [`input16`] on AVX-512: the same bits as from a padded plane.
+///
+/// # Safety
+/// AVX-512F present; every element whose mask bit is set lies inside `src`'s allocation;
+/// `dst` as in [`input16`].
+#[cfg(target_arch = "x86_64")]
+pub unsafe fn input16_at(src: *const f32, at: &Patches, dst: *mut f32, stride: usize) {
+    // SAFETY: the caller's contract.
+    unsafe { avx512::input16_at(src, at, dst, stride) }
+}
+
 /// `Aᵀ m A` of 16 tiles (row t of `m` at `m + t · stride`, 16 lanes), `act(y + bias)` written
 /// where valid.
 ///
@@ -429,13 +454,41 @@ mod avx512 {
     pub(super) unsafe fn input16(plane: *const f32, wp: usize, base: &[u32; NR], dst: *mut f32, stride: usize) {
         // SAFETY: 16 u32 lanes.
         let lanes = unsafe { _mm512_loadu_si512(base.as_ptr().cast()) };
-        let mut rows = [[_mm512_setzero_ps(); 6]; 6];
+        let load = |r: usize, c: usize| {
+            let idx = _mm512_add_epi32(lanes, _mm512_set1_epi32((r * wp + c) as i32));
+            // SAFETY: the caller bounds every lane's patch.
+            unsafe { _mm512_i32gather_ps::<4>(idx, plane) }
+        };
+        // SAFETY: the caller's contract.
+        unsafe { transform_store(load, dst, stride) }
+    }
+
+    /// # Safety
+    /// AVX-512F; as [`super::input16_at`].
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn input16_at(src: *const f32, at: &super::Patches, dst: *mut f32, stride: usize) {
+        // SAFETY: 16 i32 lanes.
+        let lanes = unsafe { _mm512_loadu_si512(at.base.as_ptr().cast()) };
+        let load = |r: usize, c: usize| {
+            let idx = _mm512_add_epi32(lanes, _mm512_set1_epi32(r as i32 * at.rs + c as i32 * at.cs));
+            // SAFETY: the caller bounds every element whose mask bit is set; the others are
+            // not read.
+            unsafe { _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), at.rows[r] & at.cols[c], idx, src) }
+        };
+        // SAFETY: the caller's contract.
+        unsafe { transform_store(load, dst, stride) }
+    }
+
+    /// `Bᵀ d B` of the patches `load(r, c)` gives, stored as [`super::input16`] stores them.
+    ///
+    /// # Safety
+    /// AVX-512F; `dst + t · stride` valid for 16 floats for t < 36.
+    #[inline(always)]
+    unsafe fn transform_store(load: impl Fn(usize, usize) -> __m512, dst: *mut f32, stride: usize) {
+        // SAFETY: AVX-512F (the callers' target feature).
+        let mut rows = [[unsafe { _mm512_setzero_ps() }; 6]; 6];
         for c in 0..6 {
-            let col: [__m512; 6] = std::array::from_fn(|r| {
-                let idx = _mm512_add_epi32(lanes, _mm512_set1_epi32((r * wp + c) as i32));
-                // SAFETY: the caller bounds every lane's patch.
-                unsafe { _mm512_i32gather_ps::<4>(idx, plane) }
-            });
+            let col: [__m512; 6] = std::array::from_fn(|r| load(r, c));
             let t = bt6(col);
             for i in 0..6 {
                 rows[i][c] = t[i];
