@@ -485,15 +485,19 @@ mod avx512 {
     /// AVX-512F; `dst + t · stride` valid for 16 floats for t < 36.
     #[inline(always)]
     unsafe fn transform_store(load: impl Fn(usize, usize) -> __m512, dst: *mut f32, stride: usize) {
-        // SAFETY: AVX-512F (the callers' target feature).
-        let mut rows = [[unsafe { _mm512_setzero_ps() }; 6]; 6];
+        // Filled in place, not zeroed first (that was a 2 KB memset per call).
+        let mut rows = std::mem::MaybeUninit::<[[__m512; 6]; 6]>::uninit();
+        let at = rows.as_mut_ptr().cast::<__m512>();
         for c in 0..6 {
             let col: [__m512; 6] = std::array::from_fn(|r| load(r, c));
             let t = bt6(col);
-            for i in 0..6 {
-                rows[i][c] = t[i];
+            for (i, ti) in t.into_iter().enumerate() {
+                // SAFETY: element (i, c) of the 6 x 6 array.
+                unsafe { at.add(i * 6 + c).write(ti) };
             }
         }
+        // SAFETY: all 36 elements were written above.
+        let rows = unsafe { rows.assume_init() };
         // V is written once and read by the GEMMs after a barrier, megabytes later: streaming
         // stores skip reading each line before it is overwritten (conv2 on 2 threads 9.0 ->
         // 7.6-7.9 ms on an AVX-512 Xeon). They need whole aligned vectors.
