@@ -5,7 +5,8 @@
 # (default 3) alternations. Ours is wall time per pair from the first frame taken to the last
 # pose, decoding every PNG included (vo-infer's log; the setup that packs the weights is
 # printed apart, as ort's session creation is not timed either); ort's is the session call
-# alone (random input of the same shape). Prints both and the ratio.
+# alone (random input of the same shape). Prints both and the ratio per round, then the
+# median of the per-round ratios (each round's pair ran within seconds of each other).
 # Usage: tools/bench/offline_vs_ort.sh [LSTM_IMPL...]   (default: f32 f16)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -30,6 +31,12 @@ for r in $(seq "$rounds"); do
   echo "ort round $r: $ort ms per pair (whole sequence in one call, median of 3)"
   for imp in $impls; do
     v="ours_$imp"
-    printf "RATIO round %s: vo-infer (lstm %s) / ort %.2f\n" "$r" "$imp" "$(echo "${!v}/$ort" | bc -l)"
+    ratio=$(echo "${!v}/$ort" | bc -l)
+    printf "RATIO round %s: vo-infer (lstm %s) / ort %.2f\n" "$r" "$imp" "$ratio"
+    echo "$ratio" >>"$work/ratios-$imp"
   done
+done
+for imp in $impls; do
+  printf "MEDIAN RATIO over %s rounds: vo-infer (lstm %s) / ort %.3f\n" "$rounds" "$imp" \
+    "$(sort -g "$work/ratios-$imp" | awk '{v[NR] = $1} END {print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2}')"
 done

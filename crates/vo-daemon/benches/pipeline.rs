@@ -26,9 +26,40 @@ fn ms_since(t0: Instant) -> f64 {
     t0.elapsed().as_secs_f64() * 1e3
 }
 
+/// The decoded frames and the model, kept to time the CNN alone again next to each pipeline
+/// run (this VM's speed moves between minutes; a ratio needs both sides from the same ones).
+struct Recorded {
+    model: DeepVo,
+    frames: Vec<f32>,
+    frame_len: usize,
+}
+
+impl Recorded {
+    /// ms per pair of the default CNN alone, one pair at a time on `threads`; the features.
+    fn cnn_alone(&self, threads: usize) -> (String, Vec<f64>, Vec<f32>) {
+        let fl = self.frame_len;
+        let n = self.frames.len() / fl;
+        let mut cnn = CnnImpl::default().build(self.model.encoder.clone());
+        let fe = cnn.feature_len();
+        let mut feats = vec![0.0f32; (n - 1) * fe];
+        let mut t = Vec::new();
+        for k in 1..n {
+            let t0 = Instant::now();
+            cnn.encode(
+                &self.frames[(k - 1) * fl..(k + 1) * fl],
+                &mut feats[(k - 1) * fe..k * fe],
+                threads,
+            )
+            .unwrap();
+            t.push(ms_since(t0));
+        }
+        (format!("cnn {}", cnn.name()), t, feats)
+    }
+}
+
 /// Each stage alone on the recorded frames: ms per frame of decode, CNN (the default
 /// implementation) and each LSTM implementation (one frame at a time).
-fn stages_alone(mdir: &Path, cam: &Path, n: usize, threads: usize) -> Vec<(String, Vec<f64>)> {
+fn stages_alone(mdir: &Path, cam: &Path, n: usize, threads: usize) -> (Recorded, Vec<(String, Vec<f64>)>) {
     let m = DeepVo::load(mdir).unwrap();
     let mut dec = m.decoder().unwrap();
     let fl = m.frame_size().unwrap().frame_len();
@@ -39,21 +70,15 @@ fn stages_alone(mdir: &Path, cam: &Path, n: usize, threads: usize) -> Vec<(Strin
         dec.decode_file(&cam.join(frame_name(k)), f).unwrap();
         t_dec.push(ms_since(t0));
     }
-    let mut cnn = CnnImpl::default().build(m.encoder.clone());
-    let fe = cnn.feature_len();
-    let mut feats = vec![0.0f32; (n - 1) * fe];
-    let mut t_cnn = Vec::new();
-    for k in 1..n {
-        let t0 = Instant::now();
-        cnn.encode(
-            &frames[(k - 1) * fl..(k + 1) * fl],
-            &mut feats[(k - 1) * fe..k * fe],
-            threads,
-        )
-        .unwrap();
-        t_cnn.push(ms_since(t0));
-    }
-    let mut out = vec![("decode".to_string(), t_dec), (format!("cnn {}", cnn.name()), t_cnn)];
+    let rec = Recorded {
+        model: m,
+        frames,
+        frame_len: fl,
+    };
+    let (name, t_cnn, feats) = rec.cnn_alone(threads);
+    let fe = feats.len() / (n - 1);
+    let m = &rec.model;
+    let mut out = vec![("decode".to_string(), t_dec), (name, t_cnn)];
     for imp in LstmImpl::ALL {
         let lstm = imp.build(m.lstm.clone()).unwrap();
         let mut st = lstm.zero_state();
@@ -67,7 +92,7 @@ fn stages_alone(mdir: &Path, cam: &Path, n: usize, threads: usize) -> Vec<(Strin
             .collect();
         out.push((format!("lstm {imp}"), t));
     }
-    out
+    (rec, out)
 }
 
 /// The pose events of a finished run, as JSON values.
@@ -79,8 +104,9 @@ fn events(out: &Path) -> Vec<serde_json::Value> {
         .collect()
 }
 
-/// The whole pipeline on a backlog of `n` frames: throughput, not camera pacing.
-fn backlog(cam: &Path, mdir: &Path, work: &Path, n: usize, threads: usize, lstm: LstmImpl, slowest: f64) {
+/// The whole pipeline on a backlog of `n` frames: throughput, not camera pacing. Returns
+/// the steady-state frames/s.
+fn backlog(cam: &Path, mdir: &Path, work: &Path, n: usize, threads: usize, lstm: LstmImpl, slowest: f64) -> f64 {
     println!("--- pipeline on a backlog of {n} frames, LSTM stage on {lstm}");
     let out = work.join(format!("traj-{lstm}.txt"));
     let t0 = Instant::now();
@@ -123,6 +149,7 @@ fn backlog(cam: &Path, mdir: &Path, work: &Path, n: usize, threads: usize, lstm:
         "whole backlog: {whole:.2} frames/s ({:.0} % of the slowest stage alone); daemon wall {wall:.1} s incl. start and idle exit",
         100.0 * whole / (1e3 / slowest)
     );
+    e2e
 }
 
 fn now_ns() -> f64 {
@@ -227,7 +254,7 @@ fn main() {
         drive.write_png(k, &cam.join(frame_name(k)), &mut buf).unwrap();
     }
     println!("{n} frames 640x192 PNG -> model {w}x{h}, hidden {hidden}, {threads} threads per compute stage");
-    let alone = stages_alone(&mdir, &cam, n, threads);
+    let (rec, alone) = stages_alone(&mdir, &cam, n, threads);
     println!("stage alone      p50 ms   p99 ms   frames/s");
     for (name, t) in &alone {
         println!(
@@ -245,13 +272,28 @@ fn main() {
         .filter(|i| only.as_deref().is_none_or(|o| o == i.name()))
         .collect();
     for imp in &impls {
-        // The slowest of decode, the CNN and this LSTM.
-        let slowest = alone
-            .iter()
-            .filter(|(name, _)| !name.starts_with("lstm") || *name == format!("lstm {imp}"))
-            .map(|(_, t)| pct(t, 0.5))
-            .fold(0.0, f64::max);
-        backlog(&cam, &mdir, d.path(), n, threads, *imp, slowest);
+        // The slowest of decode, the CNN and this LSTM (with the CNN's time `cnn`).
+        let slowest_with = |cnn: Option<f64>| {
+            alone
+                .iter()
+                .filter(|(name, _)| !name.starts_with("lstm") || *name == format!("lstm {imp}"))
+                .map(|(name, t)| match cnn {
+                    Some(c) if name.starts_with("cnn") => c,
+                    _ => pct(t, 0.5),
+                })
+                .fold(0.0, f64::max)
+        };
+        let slowest = slowest_with(None);
+        let e2e = backlog(&cam, &mdir, d.path(), n, threads, *imp, slowest);
+        // The CNN alone again right after, and the ratio against the mean of the runs before
+        // and after.
+        let again = pct(&rec.cnn_alone(threads).1, 0.5);
+        let around = 2e3 / (slowest + slowest_with(Some(again)));
+        println!(
+            "CNN alone again right after: {:.2} frames/s; end to end against the slowest stage alone before and after (mean): {:.0} %",
+            1e3 / again,
+            100.0 * e2e / around
+        );
     }
     for imp in &impls {
         live(&cam, &mdir, d.path(), n, threads, *imp, 10.0);
