@@ -256,6 +256,7 @@ impl WinogradConv {
 
     /// Each panel's patches in the unpadded input, per phase `2 py + px` (one for `Plain`),
     /// for the tiles `p0..p0 + n` (lanes past n repeat the last tile).
+    #[cfg(target_arch = "x86_64")]
     fn patches(&self, g: &Geom, p0: usize, n: usize) -> Vec<[Patches; 4]> {
         let (s, rs) = match self.kind {
             Kind::Plain => (1, g.w),

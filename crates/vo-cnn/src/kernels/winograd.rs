@@ -1,7 +1,8 @@
 //! The transforms of Winograd F(4x4, 3x3) on the points 0, ±2, ±1/2 (see
 //! `fast::cook_toom`), for 16 tiles at once (one lane each):
 //! - [`input16`]: the 6 x 6 patches `d` at `plane[base[l] + r · wp + c]` → `Bᵀ d B`, the 36
-//!   transform positions as 16-lane rows;
+//!   transform positions as 16-lane rows; [`input16_at`] (AVX-512) the same from an unpadded
+//!   plane, through per-lane masks ([`Patches`]);
 //! - [`output16`]: 36 rows `m` → `Aᵀ m A` + bias, activation, written to the output plane at
 //!   `out[off[l] + i · pw + j]` where valid.
 //!
