@@ -35,25 +35,37 @@ struct Recorded {
 }
 
 impl Recorded {
-    /// ms per pair of the default CNN alone, one pair at a time on `threads`; the features.
+    /// ms per pair of the default CNN alone, the faster of the two ways the CNN stage may
+    /// take waiting pairs: one at a time on `threads`, or two at once apart (one encoder and
+    /// thread each, [`vo_engine::encode_apart`]); the features.
     fn cnn_alone(&self, threads: usize) -> (String, Vec<f64>, Vec<f32>) {
         let fl = self.frame_len;
         let n = self.frames.len() / fl;
-        let mut cnn = CnnImpl::default().build(self.model.encoder.clone());
-        let fe = cnn.feature_len();
+        let pair = |k: usize| &self.frames[(k - 1) * fl..(k + 1) * fl];
+        let cnn = CnnImpl::default().build(self.model.encoder.clone());
+        let (name, fe) = (cnn.name(), cnn.feature_len());
+        let encoders = [std::sync::Mutex::new(cnn.fork()), std::sync::Mutex::new(cnn)];
         let mut feats = vec![0.0f32; (n - 1) * fe];
-        let mut t = Vec::new();
+        let mut together = Vec::new();
         for k in 1..n {
             let t0 = Instant::now();
-            cnn.encode(
-                &self.frames[(k - 1) * fl..(k + 1) * fl],
-                &mut feats[(k - 1) * fe..k * fe],
-                threads,
-            )
-            .unwrap();
-            t.push(ms_since(t0));
+            let mut e = encoders[0].lock().unwrap();
+            e.encode(pair(k), &mut feats[(k - 1) * fe..k * fe], threads).unwrap();
+            together.push(ms_since(t0));
         }
-        (format!("cnn {}", cnn.name()), t, feats)
+        let mut apart = Vec::new();
+        let mut two = vec![0.0f32; 2 * fe];
+        for k in (1..n - 1).step_by(2) {
+            let t0 = Instant::now();
+            let (a, b) = two.split_at_mut(fe);
+            vo_engine::encode_apart(&encoders, &[pair(k), pair(k + 1)], vec![a, b]).unwrap();
+            let per = ms_since(t0) / 2.0;
+            apart.extend([per, per]);
+        }
+        let (a, o) = (pct(&apart, 0.5), pct(&together, 0.5));
+        println!("CNN alone, ms per pair (p50): two pairs apart {a:.2}, one at a time on {threads} threads {o:.2}");
+        let t = if a < o { apart } else { together };
+        (format!("cnn {name}"), t, feats)
     }
 }
 
