@@ -295,33 +295,31 @@ impl<W: Weight> PoseLstm<W> {
         // Layer by layer over all the steps: each layer's input projection is one pass over
         // its input matrix for every step (the layer below has already run them all), then its
         // recurrence runs step by step. Per step the same operations as one step alone.
-        let mut below: std::borrow::Cow<[f32]> = features.into();
         let mut wx = vec![0.0f32; steps * 4 * hs];
         let mut gates = vec![0.0f32; 4 * hs];
-        // Every step's (h, c) of every layer, for the state handed to `each`.
-        let mut seen: Vec<Vec<f32>> = Vec::with_capacity(self.layers.len());
+        // Every step's h and c of every layer: the next layer's input, and the state handed
+        // to `each`.
+        let (mut hs_of, mut cs_of): (Vec<Vec<f32>>, Vec<Vec<f32>>) = (Vec::new(), Vec::new());
         for (l, layer) in self.layers.iter().enumerate() {
-            matvecs(&layer.w_ih, 4 * hs, layer.input, &below, steps, &mut wx, threads);
-            let mut hc = vec![0.0f32; steps * 2 * hs];
+            let below = hs_of.last().map_or(features, |h| &h[..]);
+            matvecs(&layer.w_ih, 4 * hs, layer.input, below, steps, &mut wx, threads);
+            let (mut h_all, mut c_all) = (vec![0.0f32; steps * hs], vec![0.0f32; steps * hs]);
             for (t, &track) in tracks.iter().enumerate() {
                 let st = &mut states[track];
                 let (h, c) = (&mut st.h[l], &mut st.c[l]);
                 layer.cell(&wx[t * 4 * hs..(t + 1) * 4 * hs], h, c, &mut gates, threads);
-                hc[t * 2 * hs..(t * 2 + 1) * hs].copy_from_slice(h);
-                hc[(t * 2 + 1) * hs..(t + 1) * 2 * hs].copy_from_slice(c);
+                h_all[t * hs..(t + 1) * hs].copy_from_slice(h);
+                c_all[t * hs..(t + 1) * hs].copy_from_slice(c);
             }
-            below = hc
-                .chunks_exact(2 * hs)
-                .flat_map(|p| p[..hs].iter().copied())
-                .collect::<Vec<_>>()
-                .into();
-            seen.push(hc);
+            hs_of.push(h_all);
+            cs_of.push(c_all);
         }
         let mut at = self.zero_state();
-        for (t, top) in below.chunks_exact(hs).enumerate() {
-            for (l, hc) in seen.iter().enumerate() {
-                at.h[l].copy_from_slice(&hc[t * 2 * hs..(t * 2 + 1) * hs]);
-                at.c[l].copy_from_slice(&hc[(t * 2 + 1) * hs..(t + 1) * 2 * hs]);
+        let top = hs_of.last().map_or(features, |h| &h[..]);
+        for (t, top) in top.chunks_exact(hs).enumerate() {
+            for l in 0..self.layers.len() {
+                at.h[l].copy_from_slice(&hs_of[l][t * hs..(t + 1) * hs]);
+                at.c[l].copy_from_slice(&cs_of[l][t * hs..(t + 1) * hs]);
             }
             each(t, &at, self.head(top));
         }
