@@ -78,7 +78,7 @@ pub struct FrameDecoder {
     size: FrameSize,
     norm: Normalization,
     limits: DecodeLimits,
-    weights: Option<(AxisWeights, AxisWeights, Horizontal)>,
+    weights: Option<(Horizontal, AxisWeights)>,
     scratch: Vec<f32>,
 }
 
@@ -182,15 +182,13 @@ impl FrameDecoder {
     fn resample(&mut self, px: Pixels<'_>, w: usize, h: usize, stride: usize, colours: usize, out: &mut [f32]) {
         let FrameSize { width: ow, height: oh } = self.size;
         let fresh = match &self.weights {
-            Some((wx, wy, _)) => wx.src != w || wy.src != h,
+            Some((hx, wy)) => hx.wx.src != w || wy.src != h,
             None => true,
         };
         if fresh {
-            let wx = AxisWeights::new(w, ow);
-            let hx = Horizontal::new(&wx);
-            self.weights = Some((wx, AxisWeights::new(h, oh), hx));
+            self.weights = Some((Horizontal::new(AxisWeights::new(w, ow)), AxisWeights::new(h, oh)));
         }
-        let (wx, wy, hx) = self.weights.as_mut().expect("weights just set");
+        let (hx, wy) = self.weights.as_mut().expect("weights just set");
         // A window has at most `wy.stride` consecutive rows: slot `y % slots` holds row y.
         let slots = wy.stride;
         self.scratch.resize(slots * colours * ow + ow, 0.0);
@@ -209,10 +207,10 @@ impl FrameDecoder {
                     let dst = &mut ring[slot * colours * ow..(slot + 1) * colours * ow];
                     let row = y * w * stride..(y + 1) * w * stride;
                     match (px, colours) {
-                        (Pixels::U8(d), 1) => hx.run::<u8, 1>(&d[row], stride, wx, scale, dst),
-                        (Pixels::U8(d), _) => hx.run::<u8, 3>(&d[row], stride, wx, scale, dst),
-                        (Pixels::U16(d), 1) => hx.run::<u16, 1>(&d[row], stride, wx, scale, dst),
-                        (Pixels::U16(d), _) => hx.run::<u16, 3>(&d[row], stride, wx, scale, dst),
+                        (Pixels::U8(d), 1) => hx.run::<u8, 1>(&d[row], stride, scale, dst),
+                        (Pixels::U8(d), _) => hx.run::<u8, 3>(&d[row], stride, scale, dst),
+                        (Pixels::U16(d), 1) => hx.run::<u16, 1>(&d[row], stride, scale, dst),
+                        (Pixels::U16(d), _) => hx.run::<u16, 3>(&d[row], stride, scale, dst),
                     }
                     held[slot] = y;
                 }

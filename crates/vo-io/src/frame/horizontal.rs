@@ -8,8 +8,10 @@
 
 use super::resize::AxisWeights;
 
-/// The resampler's horizontal pass for one axis, with the gather tables its SIMD version uses.
+/// The resampler's horizontal pass: its axis weights, and the gather tables its SIMD version
+/// uses.
 pub(super) struct Horizontal {
+    pub wx: AxisWeights,
     simd: Simd,
     /// Most taps of any output.
     taps: usize,
@@ -57,11 +59,11 @@ impl Simd {
 }
 
 impl Horizontal {
-    pub fn new(wx: &AxisWeights) -> Self {
+    pub fn new(wx: AxisWeights) -> Self {
         Self::with(wx, Simd::detected())
     }
 
-    fn with(wx: &AxisWeights, simd: Simd) -> Self {
+    fn with(wx: AxisWeights, simd: Simd) -> Self {
         let ow = wx.dst;
         let taps = (0..ow).map(|i| wx.row(i).1.len()).max().unwrap_or(0);
         let mut idx = vec![0i32; taps * ow];
@@ -74,6 +76,7 @@ impl Horizontal {
             }
         }
         Self {
+            wx,
             simd,
             taps,
             idx,
@@ -82,21 +85,14 @@ impl Horizontal {
         }
     }
 
-    /// `row` (`stride` samples per pixel, the first `C` used) resampled by `wx` and scaled
+    /// `row` (`stride` samples per pixel, the first `C` used) resampled by `self.wx` and scaled
     /// into `dst[c * ow + ox]`.
-    pub fn run<T: Copy + Into<f32>, const C: usize>(
-        &mut self,
-        row: &[T],
-        stride: usize,
-        wx: &AxisWeights,
-        scale: f32,
-        dst: &mut [f32],
-    ) {
-        let ow = wx.dst;
+    pub fn run<T: Copy + Into<f32>, const C: usize>(&mut self, row: &[T], stride: usize, scale: f32, dst: &mut [f32]) {
+        let ow = self.wx.dst;
         let lanes = self.simd.lanes();
         let simd_end = if lanes > 1 { ow / lanes * lanes } else { 0 };
         if simd_end > 0 {
-            self.wide.resize(wx.src * C, 0.0);
+            self.wide.resize(self.wx.src * C, 0.0);
             if stride == C {
                 // One flat conversion the compiler vectorises.
                 for (v, p) in self.wide.iter_mut().zip(row) {
@@ -113,7 +109,7 @@ impl Horizontal {
             // lie in the row, and `dst` holds `C` rows of `ow`.
             unsafe { self.simd_part::<C>(ow, simd_end, scale, dst) };
         }
-        portable::<T, C>(row, stride, wx, scale, dst, simd_end..ow);
+        portable::<T, C>(row, stride, &self.wx, scale, dst, simd_end..ow);
     }
 
     /// # Safety
@@ -242,7 +238,7 @@ mod tests {
         portable::<T, C>(row, stride, wx, scale, &mut want, 0..wx.dst);
         for simd in every_simd() {
             let mut got = vec![f32::NAN; C * wx.dst];
-            Horizontal::with(wx, simd).run::<T, C>(row, stride, wx, scale, &mut got);
+            Horizontal::with(wx.clone(), simd).run::<T, C>(row, stride, scale, &mut got);
             let same = got.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits());
             assert!(same, "{simd:?}: {} -> {} x {C} (stride {stride})", wx.src, wx.dst);
         }
