@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-pub use vo_testkit::{not_asked, python_with, root, shared_data, skip};
+pub use vo_testkit::{opt_in, python_with, root, shared_data, skip};
 
 /// Built binaries of the workspace live next to this test's executable.
 pub fn bin(name: &str) -> PathBuf {

@@ -150,11 +150,11 @@ fn bundled_demo_model() {
 
 #[test]
 fn full_size_when_asked() {
-    if std::env::var_os("VO_CROSSCHECK_FULL").is_none() {
-        vo_tests::not_asked(
-            "onnx_crosscheck::full_size_when_asked",
-            "set VO_CROSSCHECK_FULL=1 for the 608 x 184 and 1280 x 384, hidden 1000 cross-check",
-        );
+    if !vo_tests::opt_in(
+        "onnx_crosscheck::full_size_when_asked",
+        "VO_CROSSCHECK_FULL",
+        "the 608 x 184 and 1280 x 384, hidden 1000 cross-check",
+    ) {
         return;
     }
     check(Preset::Paper, 184, 608, 1000, 3);

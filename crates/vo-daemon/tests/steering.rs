@@ -43,7 +43,7 @@ fn run_args(cam: &Path, m: &Path, out: &Path, idle: &str) -> Vec<std::ffi::OsStr
 #[test]
 fn a_runtime_folder_planted_by_another_user_is_refused_and_nothing_runs() {
     if !is_root() {
-        vo_testkit::not_asked("steering::planted", "needs root to make a folder owned by another user");
+        vo_testkit::skip("steering::planted", "needs root to make a folder owned by another user");
         return;
     }
     let d = tempfile::tempdir().unwrap();
@@ -159,7 +159,7 @@ fn control_requests_from_others_are_refused_and_links_are_not_followed() {
         chown(&hidden, NOBODY);
         std::fs::rename(&hidden, dir.join("control/00000000000000000001-1.json")).unwrap();
     } else {
-        vo_testkit::not_asked(
+        vo_testkit::skip(
             "steering::control_requests",
             "needs root to write a request as another user",
         );
@@ -265,11 +265,12 @@ fn swaps_that_may_not_run_or_fail_to_start_leave_the_stream_exact() {
 #[test]
 fn another_user_can_run_after_root() {
     if !is_root() {
-        vo_testkit::not_asked("steering::another_user", "needs root to run as another user");
+        vo_testkit::skip("steering::another_user", "needs root to run as another user");
         return;
     }
     let d = tempfile::tempdir().unwrap();
-    std::fs::set_permissions(d.path(), std::fs::Permissions::from_mode(0o777)).unwrap();
+    // Shared as /tmp is: open to all, sticky (an open folder that is not is refused for --out).
+    std::fs::set_permissions(d.path(), std::fs::Permissions::from_mode(0o1777)).unwrap();
     let m = common::model(d.path(), 64, 64, 8, 7);
     let cam = d.path().join("cam");
     common::write_frames(&common::drive(128, 64, 8, 8), &cam);
@@ -283,19 +284,19 @@ fn another_user_can_run_after_root() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    // The binaries must be reachable by nobody: skip if the build folder is closed to others.
-    let exe = Path::new(env!("CARGO_BIN_EXE_vo-daemon"));
-    let reachable = exe
-        .ancestors()
-        .skip(1)
-        .all(|a| std::fs::metadata(a).is_ok_and(|m| m.mode() & 0o001 != 0));
-    if !reachable {
-        vo_testkit::not_asked("steering::another_user", "the build folder is closed to other users");
-        return;
-    }
+    // The binaries, where nobody can reach them (the build folder may be closed to others).
+    let bin = d.path().join("bin");
+    std::fs::create_dir(&bin).unwrap();
+    std::fs::set_permissions(&bin, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let exe = bin.join("vo-daemon");
+    let built = Path::new(env!("CARGO_BIN_EXE_vo-daemon"));
+    std::fs::copy(built, &exe).unwrap();
+    std::fs::copy(built.with_file_name("vo-stage"), bin.join("vo-stage")).unwrap();
     let out = d.path().join("nobody.txt");
     use std::os::unix::process::CommandExt;
-    let o = vo_daemon(&tmp)
+    let o = Command::new(&exe)
+        .env("TMPDIR", &tmp)
+        .env_remove("XDG_RUNTIME_DIR")
         .args(run_args(&cam, &m, &out, "0.5"))
         .uid(NOBODY)
         .gid(NOBODY)

@@ -5,6 +5,7 @@
 //! terminal (past the test harness's capture, so `cargo test` shows it), appended to
 //! `$VO_SKIP_LOG` (the summary `tools/test.sh` prints), and, when `CI` is set, the test fails
 //! instead: CI has the data and the oracles, so a skip there means something is broken.
+//! Two kinds never fail: [`opt_in`] (long checks run by hand) and [`cpu_lacks`].
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -33,9 +34,21 @@ pub fn skip(test: &str, why: &str) {
     }
 }
 
-/// A part of `test` that runs only when asked for (a long check): says so, never fails.
-pub fn not_asked(test: &str, why: &str) {
-    announce(test, why);
+/// A long check that runs only when asked for by `env` (set to anything): says so when it is
+/// not, and never fails for it, in CI too (CI does not ask for it; it is run by hand).
+pub fn opt_in(test: &str, env: &str, what: &str) -> bool {
+    if std::env::var_os(env).is_some() {
+        return true;
+    }
+    announce(test, &format!("set {env}=1 for {what}"));
+    false
+}
+
+/// This CPU lacks `feature`, which the test is about: says so and is listed with the skips,
+/// but does not fail under CI, whose CPU is whatever the machine has (the kernels choose at
+/// run time, so a missing feature is not a broken setup).
+pub fn cpu_lacks(test: &str, feature: &str) {
+    announce(test, &format!("this CPU ({}) has no {feature}", cpu_model()));
 }
 
 /// `../shared/data` beside the clone (or `$VO_SHARED_DATA`), else a [`skip`].

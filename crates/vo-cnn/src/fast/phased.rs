@@ -197,7 +197,10 @@ mod tests {
             .filter(|i| i.available())
             .collect();
         if isas.is_empty() {
-            eprintln!("phased conv: this CPU has neither AVX-512 nor AVX2, nothing to test");
+            vo_testkit::cpu_lacks(
+                "fast::phased::matches_direct_convolution_for_odd_shapes",
+                "AVX-512 or AVX2",
+            );
         }
         for isa in isas {
             check_odd_shapes(isa);

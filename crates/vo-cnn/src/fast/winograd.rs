@@ -499,7 +499,7 @@ mod tests {
     #[test]
     fn unpadded_reads_give_the_padded_bits() {
         if !Isa::Avx512.available() {
-            eprintln!("skipped: no AVX-512 on this CPU");
+            vo_testkit::cpu_lacks("fast::winograd::unpadded_reads_give_the_padded_bits", "AVX-512");
             return;
         }
         let mut rng = SplitMix64::new(12);

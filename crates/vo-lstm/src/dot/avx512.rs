@@ -253,7 +253,7 @@ mod tests {
     #[test]
     fn equals_the_avx2_kernel_bit_for_bit() {
         if !available() {
-            eprintln!("skipped: this CPU has no AVX-512F (the AVX2 kernel runs alone)");
+            vo_testkit::cpu_lacks("dot::avx512::equals_the_avx2_kernel_bit_for_bit", "AVX-512F");
             return;
         }
         same_bits_as_avx2::<f32>(f32::rows_dot, super::super::avx2::f32::rows_dot);
