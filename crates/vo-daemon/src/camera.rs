@@ -92,3 +92,41 @@ pub fn resolved_or_absolute(dir: &Path) -> std::io::Result<PathBuf> {
         r => r,
     }
 }
+
+/// Open files a camera needs in the daemon and its stages (trajectory, event log, journal,
+/// lock, state files, the folder being listed), with room to spare.
+const FILES_PER_CAMERA: u64 = 8;
+/// Open files the daemon and a stage need apart from their cameras (iceoryx2, the model).
+const FILES_BESIDE: u64 = 128;
+
+/// Refuses more cameras than the contract carries or than the open-file limit allows (which
+/// is raised to its hard limit first, as far as needed).
+pub fn check_count(n: usize) -> Result<(), String> {
+    if n > crate::contract::MAX_CAMERAS {
+        return Err(format!(
+            "{n} cameras: one daemon serves at most {} (run several daemons)",
+            crate::contract::MAX_CAMERAS
+        ));
+    }
+    let need = FILES_BESIDE + FILES_PER_CAMERA * n as u64;
+    let mut lim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit/setrlimit on a struct we own.
+    unsafe {
+        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) != 0 || lim.rlim_cur >= need {
+            return Ok(());
+        }
+        if lim.rlim_max >= need {
+            lim.rlim_cur = need;
+            if libc::setrlimit(libc::RLIMIT_NOFILE, &lim) == 0 {
+                return Ok(());
+            }
+        }
+    }
+    Err(format!(
+        "{n} cameras need about {need} open files, but the limit is {} (hard {}): raise it (ulimit -n) or run fewer cameras per daemon",
+        lim.rlim_cur, lim.rlim_max
+    ))
+}

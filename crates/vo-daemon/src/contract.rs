@@ -24,6 +24,8 @@ use iceoryx2::prelude::*;
 
 /// Longest file name carried in a header: Linux's NAME_MAX (255 bytes) and a NUL.
 pub const NAME_LEN: usize = 256;
+/// Most cameras one daemon serves (a camera index past it is a corrupt header).
+pub const MAX_CAMERAS: usize = 256;
 /// Longest error text carried in a header (bytes, UTF-8, NUL padded; longer texts are cut).
 pub const TEXT_LEN: usize = 256;
 /// Bytes of each stage's implementation name in [`FrameHeader::producers`].

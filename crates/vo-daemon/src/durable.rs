@@ -101,6 +101,23 @@ pub struct JournalEntry {
     /// has seen (and deleted its frame for) is never dropped by a restart, only completed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub row: Option<String>,
+    /// The name done so far that sorts last (natural order): files named up to it are done.
+    /// Not always `file`: a file refused for arriving late sorts before frames already posed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub done_through: Option<String>,
+}
+
+impl JournalEntry {
+    /// Files named up to this one (natural order) are done.
+    pub fn done_through(&self) -> &str {
+        self.done_through.as_deref().unwrap_or(&self.file)
+    }
+}
+
+/// The last entry of a journal, if it has one that parses.
+pub fn last_entry(journal: &Path) -> Option<JournalEntry> {
+    let text = std::fs::read_to_string(journal).ok()?;
+    serde_json::from_str(text.lines().rev().find(|l| !l.trim().is_empty())?).ok()
 }
 
 /// Where a (re)started stream continues.

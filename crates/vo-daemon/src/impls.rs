@@ -3,7 +3,7 @@
 //! `vo-daemon swap` and the daemon's side of a swap.
 
 use crate::contract::Stage;
-use crate::runtime::unsafe_executable;
+use crate::trust::trusted_executable;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use vo_engine::{CnnImpl, LstmImpl};
@@ -45,16 +45,17 @@ where
     B::Err: std::fmt::Display,
 {
     /// A built-in name, or a path (it contains a `/`) to an executable that may run as a
-    /// stage (see [`unsafe_executable`]).
+    /// stage ([`trusted_executable`]), kept as its canonical path: the path run is the one
+    /// checked, and means the same from any folder.
     pub fn parse(stage: Stage, s: &str) -> Result<Self, String> {
         match B::from_str(s) {
             Ok(b) => Ok(Choice::Builtin(b)),
             Err(e) if !s.contains('/') => Err(format!(
                 "unknown {stage} implementation {s:?} ({e}; or a path to an executable)"
             )),
-            Err(_) => match unsafe_executable(Path::new(s)) {
-                None => Ok(Choice::External(PathBuf::from(s))),
-                Some(why) => Err(format!("refusing {s:?} as the {stage} stage: {why}")),
+            Err(_) => match trusted_executable(Path::new(s)) {
+                Ok(p) => Ok(Choice::External(p)),
+                Err(why) => Err(format!("refusing {s:?} as the {stage} stage: {why}")),
             },
         }
     }
@@ -62,7 +63,11 @@ where
     /// Checks again that an external executable may still run (before each start).
     pub fn recheck(&self) -> Result<(), String> {
         match self {
-            Choice::External(p) => unsafe_executable(p).map_or(Ok(()), Err),
+            Choice::External(p) => match trusted_executable(p) {
+                Ok(now) if now == *p => Ok(()),
+                Ok(now) => Err(format!("{} now leads to {}", p.display(), now.display())),
+                Err(why) => Err(why),
+            },
             Choice::Builtin(_) => Ok(()),
         }
     }

@@ -28,3 +28,4 @@ pub mod sink;
 pub mod stage_cli;
 pub mod stages;
 pub mod supervisor;
+pub mod trust;

@@ -146,10 +146,11 @@ impl Metrics {
         self.restarts.inc();
     }
 
-    pub fn swap(&self, stage: Stage, outcome: &str) {
+    /// A swap's outcome; `stage` is none for a request that could not be read.
+    pub fn swap(&self, stage: Option<Stage>, outcome: &str) {
         self.swaps
             .get_or_create(&SwapLabels {
-                stage: stage.to_string(),
+                stage: stage.map_or_else(|| "unknown".to_owned(), |s| s.to_string()),
                 outcome: outcome.to_owned(),
             })
             .inc();
@@ -255,7 +256,7 @@ mod tests {
         m.pose("front", &p);
         m.pose("front", &p);
         m.error("front", ErrorKind::Unreadable.name());
-        m.swap(Stage::Cnn, "done");
+        m.swap(Some(Stage::Cnn), "done");
         let text = m.text();
         assert!(text.contains(r#"deepvo_frames_total{camera="front"} 2"#), "{text}");
         assert!(

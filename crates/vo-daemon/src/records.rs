@@ -118,7 +118,8 @@ pub struct StageStatus {
 pub struct SwapOutcome {
     /// The request's id (its file name), so the client can wait for its own.
     pub request: String,
-    pub stage: Stage,
+    /// The stage asked for (none when the request could not be read).
+    pub stage: Option<Stage>,
     pub implementation: String,
     /// `None` when the stage now runs it; else why not (and it runs the previous one).
     pub error: Option<String>,

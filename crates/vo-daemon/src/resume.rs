@@ -180,7 +180,7 @@ pub fn prepare(cam: &Camera, config: &ModelConfig) -> Result<Resumed> {
     cut_events(cam, &last)?;
     let mut point = ResumePoint {
         next_frame: last.frame + 1,
-        after: Some(last.file.clone()),
+        after: Some(last.done_through().to_owned()),
         context: last.context,
         fresh_lstm_at: None,
     };

@@ -10,7 +10,7 @@
 
 use std::fs::File;
 use std::io::{Read, Write};
-use std::os::unix::fs::{DirBuilderExt, MetadataExt, OpenOptionsExt, PermissionsExt};
+use std::os::unix::fs::{DirBuilderExt, MetadataExt, OpenOptionsExt};
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
@@ -179,48 +179,6 @@ pub fn read_own(path: &Path, max: u64) -> Result<Option<Vec<u8>>> {
     Ok(Some(bytes))
 }
 
-/// Why an executable may not be run as a stage, or `None` when it may: a regular file, with
-/// an execute bit, owned by us or root, and not writable by group or others (followed through
-/// links, each of which must satisfy the same ownership rule).
-pub fn unsafe_executable(path: &Path) -> Option<String> {
-    let link = match std::fs::symlink_metadata(path) {
-        Ok(m) => m,
-        Err(e) => return Some(format!("{}: {e}", path.display())),
-    };
-    if link.file_type().is_symlink() && !owned_safely(&link) {
-        return Some(format!("{}: a link owned by uid {}", path.display(), link.uid()));
-    }
-    let m = match std::fs::metadata(path) {
-        Ok(m) => m,
-        Err(e) => return Some(format!("{}: {e}", path.display())),
-    };
-    if !m.is_file() {
-        return Some(format!("{} is not a regular file", path.display()));
-    }
-    if m.permissions().mode() & 0o111 == 0 {
-        return Some(format!("{} is not executable", path.display()));
-    }
-    if !owned_safely(&m) {
-        return Some(format!(
-            "{} is owned by uid {} (only yours or root's may run as a stage)",
-            path.display(),
-            m.uid()
-        ));
-    }
-    if m.mode() & 0o022 != 0 {
-        return Some(format!(
-            "{} is writable by other users (mode {:o})",
-            path.display(),
-            m.mode() & 0o7777
-        ));
-    }
-    None
-}
-
-fn owned_safely(m: &std::fs::Metadata) -> bool {
-    m.uid() == euid() || m.uid() == 0
-}
-
 /// Opens `path` for appending without following a link at its last component.
 pub fn open_append(path: &Path) -> Result<File> {
     std::fs::OpenOptions::new()
@@ -234,6 +192,7 @@ pub fn open_append(path: &Path) -> Result<File> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::os::unix::fs::PermissionsExt;
 
     #[test]
     fn private_dirs_are_made_closed_and_open_ones_refused() {
@@ -268,19 +227,5 @@ mod tests {
         assert_eq!(read_own(&victim, 100).unwrap().unwrap(), b"keep");
         assert!(read_own(&victim, 2).is_err());
         assert!(read_own(&d.path().join("none"), 2).unwrap().is_none());
-    }
-
-    #[test]
-    fn executables_must_be_ours_and_closed() {
-        let d = tempfile::tempdir().unwrap();
-        let exe = d.path().join("stage.sh");
-        std::fs::write(&exe, b"#!/bin/sh\n").unwrap();
-        assert!(unsafe_executable(&exe).unwrap().contains("not executable"));
-        std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
-        assert_eq!(unsafe_executable(&exe), None);
-        std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o777)).unwrap();
-        assert!(unsafe_executable(&exe).unwrap().contains("writable by other users"));
-        assert!(unsafe_executable(d.path()).unwrap().contains("not a regular file"));
-        assert!(unsafe_executable(&d.path().join("none")).is_some());
     }
 }

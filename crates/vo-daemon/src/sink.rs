@@ -61,6 +61,8 @@ pub struct CameraSink {
     pub poses: u64,
     pub errors: u64,
     context: Option<u64>,
+    /// The name done so far that sorts last ([`JournalEntry::done_through`]).
+    done_through: Option<String>,
     /// Arrival → pose written (ms).
     pub latency: Recent,
     /// Per stage processing time (ms).
@@ -100,6 +102,7 @@ impl CameraSink {
             poses: resumed.poses,
             errors: resumed.errors,
             context: resumed.context,
+            done_through: resumed.point.after.clone(),
             latency: Recent::default(),
             stage_ms: Default::default(),
             last_pose: None,
@@ -111,6 +114,14 @@ impl CameraSink {
     }
 
     fn journal(&mut self, hdr: &FrameHeader, posed: bool, row: Option<String>) -> Result<()> {
+        let name = hdr.name();
+        if self
+            .done_through
+            .as_deref()
+            .is_none_or(|d| vo_io::dataset::natural_cmp(&name, d).is_gt())
+        {
+            self.done_through = Some(name);
+        }
         let e = JournalEntry {
             frame: hdr.frame,
             file: hdr.name(),
@@ -120,6 +131,7 @@ impl CameraSink {
             context: self.context,
             events_end: Some(self.events_len),
             row,
+            done_through: self.done_through.clone(),
         };
         let path = self.cam.state.journal();
         with_file(&path, writeln!(self.journal, "{}", serde_json::to_string(&e)?))?;

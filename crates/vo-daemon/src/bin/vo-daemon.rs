@@ -164,6 +164,10 @@ struct RunArgs {
     /// lowest latency when the camera outruns the CNN.
     #[arg(long, default_value_t = defaults::MAX_BATCH, value_parser = clap::value_parser!(u32).range(1..=64))]
     max_batch: u32,
+    /// A stage not connected this many seconds after its start failed to start: a swap to
+    /// it fails and the old implementation goes on; at the first start the daemon exits 1.
+    #[arg(long, default_value_t = 120.0, value_parser = idle_secs)]
+    start_timeout: f64,
     /// Serve Prometheus/OpenMetrics text at http://ADDR/metrics: poses and errors by kind per
     /// camera, latency and per-stage time histograms, backlog, restarts, swaps. PORT alone
     /// binds 127.0.0.1 (loopback); give an address to expose it.
@@ -203,6 +207,7 @@ fn cameras(a: &RunArgs) -> Result<Vec<Camera>> {
     }
     let out_dir = a.out_dir.as_ref().context("--camera needs --out-dir")?;
     std::fs::create_dir_all(out_dir).with_context(|| format!("cannot create {}", out_dir.display()))?;
+    vo_daemon::camera::check_count(a.cameras.len()).map_err(anyhow::Error::msg)?;
     let mut cams: Vec<Camera> = Vec::new();
     for c in &a.cameras {
         let bytes = c.as_bytes();
@@ -244,6 +249,7 @@ fn run(cli: Cli) -> Result<()> {
                 retry_ms: a.retry_ms,
                 max_batch: a.max_batch,
                 impls,
+                start_timeout: Duration::from_secs_f64(a.start_timeout),
                 metrics: a.metrics,
                 view: a.view.target()?,
             })
@@ -267,10 +273,12 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn swap(stage: Stage, implementation: &str, out: Option<PathBuf>, no_wait: bool) -> Result<()> {
-    // Checked here too, so a bad request fails at once and the daemon never drains for it.
-    Impls::default()
+    // Checked here too, so a bad request fails at once and the daemon never drains for it;
+    // a path is sent as its canonical form, so `./x` means the client's `./x`.
+    let implementation = &Impls::default()
         .with(stage, implementation)
-        .map_err(anyhow::Error::msg)?;
+        .map_err(anyhow::Error::msg)?
+        .name(stage);
     let rt = RuntimeDir::open()?;
     let (dir, st) = control::find(&rt, out.as_deref())?;
     if !st.running {
@@ -303,6 +311,11 @@ fn outs(st: &vo_daemon::records::Status) -> String {
 }
 
 fn status(out: Option<PathBuf>, json: bool) -> Result<()> {
+    // `vo-daemon status | head` ends quietly, as other tools do, instead of panicking.
+    // SAFETY: restoring the default action of one signal before any thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let rt = RuntimeDir::open()?;
     let (_, st) = control::find(&rt, out.as_deref())?;
     if json {

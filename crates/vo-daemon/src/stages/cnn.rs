@@ -19,9 +19,6 @@ use std::time::{Duration, Instant};
 use vo_engine::PairEncoder;
 use vo_engine::Pairing;
 
-/// More cameras than this in one daemon is a corrupt header, not a rig.
-pub const MAX_CAMERAS: usize = 256;
-
 struct Cnn {
     /// One encoder per thread; the first also computes a lone pair on all threads.
     encoders: Vec<Mutex<Box<dyn PairEncoder>>>,
@@ -132,7 +129,7 @@ impl Cnn {
     /// The frame's camera, with a pairing for it.
     fn camera(&mut self, hdr: &FrameHeader) -> Result<usize> {
         let cam = hdr.camera as usize;
-        if cam >= MAX_CAMERAS {
+        if cam >= crate::contract::MAX_CAMERAS {
             bail!("frame {}: camera index {cam} out of range", hdr.frame);
         }
         if self.pairings.len() <= cam {

@@ -2,6 +2,7 @@
 //! order, as one normalised CHW frame decoded straight into the loaned sample. Cameras take
 //! turns, one file each, so a camera that floods its folder cannot starve another.
 
+use super::queued::QueuedError;
 use super::watch::{Next, Watcher};
 use super::{CONNECT_TIMEOUT, send_marker};
 use crate::contract::{ErrorKind, FrameHeader, Kind, Link, Names, Stage, now_ns, put_text};
@@ -205,19 +206,14 @@ impl Decode<'_> {
         let mut hdr = self.header(feed, &name);
         hdr.capture_ns = mtime_ns(&meta);
         hdr.backlog = backlog as u32;
-        let bytes = match std::fs::read(&path) {
+        let bytes = match super::queued::read(&path, super::queued::MAX_FILE_BYTES) {
             Ok(b) => b,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                return self.report(
-                    feed,
-                    &name,
-                    ErrorKind::Vanished,
-                    &format!("{}: removed before it could be read", path.display()),
-                );
+            Err(e @ QueuedError::Gone(_)) => return self.report(feed, &name, ErrorKind::Vanished, &e.to_string()),
+            Err(e @ (QueuedError::NotRegular(_) | QueuedError::TooLarge(..))) => {
+                return self.report(feed, &name, ErrorKind::Skipped, &e.to_string());
             }
-            Err(e) => {
-                feed.watcher
-                    .read_failed(&name, &meta, format!("{}: {e}", path.display()));
+            Err(e @ QueuedError::Io(..)) => {
+                feed.watcher.read_failed(&name, &meta, e.to_string());
                 return Ok(());
             }
         };

@@ -5,6 +5,7 @@
 pub mod cnn;
 pub mod decode;
 pub mod lstm;
+pub mod queued;
 pub mod watch;
 
 use crate::contract::{FrameHeader, Kind, Names};

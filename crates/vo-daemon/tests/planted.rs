@@ -1,0 +1,161 @@
+//! What another local user plants, written as the attacks, with a real second user (`nobody`
+//! through `setpriv`; these need root, as CI is): a swap path through that user's link or
+//! folder, and a state folder planted where root writes its trajectory.
+
+mod common;
+
+use std::os::unix::fs::PermissionsExt;
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn is_root() -> bool {
+    // SAFETY: no preconditions.
+    unsafe { libc::geteuid() == 0 }
+}
+
+/// Runs `script` in `sh` as nobody.
+fn as_nobody(script: &str) {
+    let o = Command::new("setpriv")
+        .args(["--reuid=65534", "--regid=65534", "--clear-groups", "sh", "-c", script])
+        .output()
+        .expect("setpriv (util-linux)");
+    assert!(
+        o.status.success(),
+        "as nobody: {script}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn open_dir(p: &Path, mode: u32) {
+    std::fs::create_dir_all(p).unwrap();
+    std::fs::set_permissions(p, std::fs::Permissions::from_mode(mode)).unwrap();
+}
+
+fn wait_lines(out: &Path, n: usize, child: &mut std::process::Child) {
+    let start = Instant::now();
+    while common::lines(out) < n {
+        assert!(start.elapsed() < Duration::from_secs(120), "no progress to {n} poses");
+        assert!(child.try_wait().unwrap().is_none(), "daemon ended early");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+#[test]
+fn a_swap_path_through_another_users_link_or_folder_is_refused() {
+    if !is_root() {
+        vo_testkit::skip("planted::swap_path", "needs root to act as a second user");
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    open_dir(d.path(), 0o755);
+    let m = common::model(d.path(), 64, 64, 8, 41);
+    let cam = d.path().join("cam");
+    let n = 150;
+    common::write_frames(&common::drive(128, 64, n, 42), &cam);
+    let reference = d.path().join("ref.txt");
+    common::vo_infer(&m, &cam, &reference);
+    // A wrapper of root's, in root's folder: fine to run as it is.
+    let bin = d.path().join("bin");
+    open_dir(&bin, 0o755);
+    let marker = d.path().join("ran.txt");
+    let wrapper = common::recording_stage(&bin, "root-lstm", &marker);
+    // x's home, and x's link in it to root's wrapper; root's link to x's link (x could
+    // point it at x's own script at any time).
+    let home = d.path().join("home-x");
+    open_dir(&home, 0o755);
+    std::os::unix::fs::lchown(&home, Some(65534), Some(65534)).unwrap();
+    as_nobody(&format!("ln -s '{}' '{}/chain2'", wrapper.display(), home.display()));
+    std::os::unix::fs::symlink(home.join("chain2"), bin.join("chain1")).unwrap();
+    // A link owned by x in root's folder (as if x had made it before the folder was closed).
+    std::os::unix::fs::symlink(&wrapper, bin.join("theirs")).unwrap();
+    std::os::unix::fs::lchown(bin.join("theirs"), Some(65534), Some(65534)).unwrap();
+
+    let out = d.path().join("traj.txt");
+    let mut child = common::daemon(&cam, &m, &out, 2.0, &[]).spawn().unwrap();
+    wait_lines(&out, 20, &mut child);
+    let swap = |imp: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
+            .args(["swap", "lstm", "--impl"])
+            .arg(imp)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap()
+    };
+    let o = swap(&bin.join("chain1"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("home-x is a folder owned by uid 65534"), "{err}");
+    let o = swap(&bin.join("theirs"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("theirs is a link owned by uid 65534"), "{err}");
+    // Root's wrapper by a path of root's: accepted, and run by that canonical path.
+    let o = swap(&bin.join("root-lstm"));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = common::finish(child, Duration::from_secs(120));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read_to_string(&marker).unwrap().trim(), "root-lstm");
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        std::fs::read_to_string(&reference).unwrap()
+    );
+}
+
+#[test]
+fn an_output_another_user_could_plant_or_swap_is_refused() {
+    if !is_root() {
+        vo_testkit::skip("planted::out", "needs root to act as a second user");
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    open_dir(d.path(), 0o755);
+    let m = common::model(d.path(), 64, 64, 8, 43);
+    let cam = d.path().join("cam");
+    common::write_frames(&common::drive(128, 64, 5, 44), &cam);
+    let run = |out: &Path| common::daemon(&cam, &m, out, 0.5, &[]).output().unwrap();
+    let refused = |out: &Path, why: &str| {
+        let o = run(out);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(
+            err.contains(why) && err.contains("another user may have planted it"),
+            "{err}"
+        );
+        assert!(!out.exists(), "nothing written to {}", out.display());
+    };
+    // A folder open to all without the sticky bit: others could swap our files at any time.
+    let open = d.path().join("open");
+    open_dir(&open, 0o777);
+    refused(&open.join("traj.txt"), "not sticky");
+
+    // Sticky and open (as /tmp): x plants traj.state/ with a journal row and links into a
+    // root-only folder.
+    let shared = d.path().join("shared");
+    open_dir(&shared, 0o1777);
+    let secret = d.path().join("root-only");
+    open_dir(&secret, 0o700);
+    std::fs::write(secret.join("000000000007"), b"root's").unwrap();
+    as_nobody(&format!(
+        "cd '{}' && mkdir -m 777 traj.state && ln -s '{}' traj.state/frames && ln -s '{}' traj.state/lstm && echo '{{\"frame\":0,\"file\":\"000000.png\",\"posed\":true,\"poses\":1,\"errors\":0,\"context\":0,\"row\":\"1 0 0 666 0 1 0 0 0 0 1 0\"}}' > traj.state/journal.jsonl",
+        shared.display(),
+        secret.display(),
+        secret.display()
+    ));
+    refused(&shared.join("traj.txt"), "owned by uid 65534");
+    assert_eq!(std::fs::read(secret.join("000000000007")).unwrap(), b"root's");
+    assert_eq!(std::fs::read_dir(&secret).unwrap().count(), 1);
+
+    // A state folder of ours with a link inside it.
+    let mine = d.path().join("mine");
+    open_dir(&mine, 0o755);
+    std::fs::create_dir(mine.join("traj.state")).unwrap();
+    std::os::unix::fs::symlink(&secret, mine.join("traj.state/frames")).unwrap();
+    refused(&mine.join("traj.txt"), "a symbolic link in a state folder");
+
+    // Where nobody else can plant anything: it runs.
+    let o = run(&shared.join("root.txt"));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(common::lines(&shared.join("root.txt")), 5);
+}
