@@ -145,8 +145,15 @@ impl Impls {
     }
 
     pub fn recheck(&self) -> Result<(), String> {
-        self.decode.recheck()?;
-        self.cnn.recheck()?;
-        self.lstm.recheck()
+        Stage::ALL.iter().try_for_each(|&s| self.recheck_stage(s))
+    }
+
+    /// Checks again that `stage`'s executable may still run (before each start).
+    pub fn recheck_stage(&self, stage: Stage) -> Result<(), String> {
+        match stage {
+            Stage::Decode => self.decode.recheck(),
+            Stage::Cnn => self.cnn.recheck(),
+            Stage::Lstm => self.lstm.recheck(),
+        }
     }
 }

@@ -41,6 +41,13 @@ impl Ipc {
     /// A node with iceoryx2's own logging quiet (we log through tracing).
     pub fn node(&self, name: &str, handle_signals: bool) -> Result<Node> {
         set_log_level(LogLevel::Error);
+        guard_segments()?;
+        let node = self.build_node(name, handle_signals)?;
+        guard_segments()?;
+        Ok(node)
+    }
+
+    fn build_node(&self, name: &str, handle_signals: bool) -> Result<Node> {
         NodeBuilder::new()
             .name(&NodeName::new(name).map_err(|e| anyhow!("node name {name:?}: {e:?}"))?)
             .config(&self.config()?)
@@ -77,6 +84,43 @@ impl Ipc {
         }
         s
     }
+}
+
+/// iceoryx2 makes its global management segment open to all (mode 0666), and its name is
+/// predictable: another user could plant it or write into it and make every later node of
+/// ours fail (`UnableToGenerateUniqueNodeId`). Ours are closed to others; one that is not
+/// ours is refused, naming the file.
+fn guard_segments() -> Result<()> {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    let prefix = crate::runtime::ipc_prefix();
+    let Ok(rd) = std::fs::read_dir("/dev/shm") else {
+        return Ok(());
+    };
+    for e in rd.flatten() {
+        let name = e.file_name();
+        let Some(n) = name
+            .to_str()
+            .filter(|n| n.starts_with(&prefix) && n.ends_with(".global_mgmt"))
+        else {
+            continue;
+        };
+        let path = e.path();
+        let Ok(m) = std::fs::symlink_metadata(&path) else {
+            continue;
+        };
+        if m.file_type().is_symlink() || !m.is_file() || m.uid() != crate::runtime::euid() {
+            anyhow::bail!(
+                "{}: iceoryx2's management segment for this user is owned by uid {} or not a plain file (planted by another user?): remove it",
+                path.display(),
+                m.uid()
+            );
+        }
+        if m.mode() & 0o077 != 0 {
+            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600))
+                .with_context(|| format!("cannot close {n} to other users"))?;
+        }
+    }
+    Ok(())
 }
 
 fn service_name(s: &str) -> Result<ServiceName> {

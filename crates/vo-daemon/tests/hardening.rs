@@ -334,3 +334,52 @@ fn status_into_a_closed_pipe_does_not_panic() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!err.contains("panicked"), "{err}");
 }
+
+/// SIGSTOP the LSTM, ask for a swap, make its executable unrunnable during the drain,
+/// SIGCONT: the swap fails, the old implementation goes on, the stream stays exact.
+#[test]
+fn a_swap_target_spoilt_during_the_drain_fails_the_swap_not_the_daemon() {
+    let d = tempfile::tempdir().unwrap();
+    let m = common::model(d.path(), 64, 64, 8, 34);
+    let cam = d.path().join("cam");
+    let n = 150;
+    common::write_frames(&common::drive(128, 64, n, 35), &cam);
+    let reference = d.path().join("ref.txt");
+    common::vo_infer(&m, &cam, &reference);
+    let out = d.path().join("traj.txt");
+    let mut child = common::daemon(&cam, &m, &out, 2.0, &[]).spawn().unwrap();
+    wait_lines(&out, 20, &mut child);
+    let target = common::recording_stage(d.path(), "my-lstm", &d.path().join("ran.txt"));
+    let lstm = common::stage_pid(child.id(), "lstm");
+    // SAFETY: signals to a stage of the daemon we started.
+    unsafe { libc::kill(lstm as i32, libc::SIGSTOP) };
+    let o = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
+        .args(["swap", "lstm", "--no-wait", "--impl"])
+        .arg(&target)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rt = vo_daemon::runtime::RuntimeDir::open().unwrap();
+    let (dir, _) = vo_daemon::control::find(&rt, Some(&out)).unwrap();
+    let start = Instant::now();
+    while std::fs::read_dir(dir.control()).unwrap().next().is_some() {
+        assert!(start.elapsed() < Duration::from_secs(60), "request never taken");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::fs::set_permissions(&target, std::fs::Permissions::from_mode(0o644)).unwrap();
+    unsafe { libc::kill(lstm as i32, libc::SIGCONT) };
+    let o = common::finish(child, Duration::from_secs(120));
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{log}");
+    let st = common::status(&out);
+    let failed = st.swaps.iter().find(|s| s.error.is_some()).expect("a failed swap");
+    let e = failed.error.as_deref().unwrap();
+    assert!(e.contains("not executable") && e.contains("stays on f32"), "{e}");
+    assert!(!d.path().join("ran.txt").exists(), "the spoilt target never ran");
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        std::fs::read_to_string(&reference).unwrap()
+    );
+}

@@ -159,3 +159,77 @@ fn an_output_another_user_could_plant_or_swap_is_refused() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(common::lines(&shared.join("root.txt")), 5);
 }
+
+/// iceoryx2's management segment: closed to others once a daemon ran, and one planted by
+/// another user under this user's name is refused with its path (not a 60 s hang).
+#[test]
+fn the_shared_memory_segment_is_ours_alone() {
+    if !is_root() {
+        vo_testkit::skip("planted::segment", "needs root to act as a second user");
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    open_dir(d.path(), 0o755);
+    let m = common::model(d.path(), 64, 64, 8, 45);
+    let cam = d.path().join("cam");
+    common::write_frames(&common::drive(128, 64, 3, 46), &cam);
+    // nobody's daemon: its own binaries, where nobody can reach them, its own runtime folder.
+    let bin = d.path().join("bin");
+    open_dir(&bin, 0o755);
+    let built = Path::new(env!("CARGO_BIN_EXE_vo-daemon"));
+    std::fs::copy(built, bin.join("vo-daemon")).unwrap();
+    std::fs::copy(built.with_file_name("vo-stage"), bin.join("vo-stage")).unwrap();
+    let outs = d.path().join("outs");
+    open_dir(&outs, 0o1777);
+    let tmp = d.path().join("tmp");
+    open_dir(&tmp, 0o1777);
+    let run = |out: &str| {
+        use std::os::unix::process::CommandExt;
+        Command::new(bin.join("vo-daemon"))
+            .args(["run", "--camera-dir"])
+            .arg(&cam)
+            .arg("--model")
+            .arg(&m)
+            .arg("--out")
+            .arg(outs.join(out))
+            .args(["--exit-after-idle", "0.5"])
+            .env("TMPDIR", &tmp)
+            .env_remove("XDG_RUNTIME_DIR")
+            .uid(65534)
+            .gid(65534)
+            .output()
+            .unwrap()
+    };
+    let o = run("a.txt");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let segs: Vec<_> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            let n = p.file_name().unwrap().to_string_lossy();
+            n.starts_with("iox2_deepvo65534_") && n.ends_with(".global_mgmt")
+        })
+        .collect();
+    assert!(!segs.is_empty(), "nobody's segment");
+    use std::os::unix::fs::MetadataExt;
+    for s in &segs {
+        assert_eq!(std::fs::metadata(s).unwrap().mode() & 0o777, 0o600, "{}", s.display());
+    }
+    // Planted: the same name, another owner, 8 bytes of junk.
+    for s in &segs {
+        std::fs::remove_file(s).unwrap();
+        std::fs::write(s, b"\xff\xff\xff\xff\xff\xff\xff\xff").unwrap();
+        std::os::unix::fs::lchown(s, Some(1), Some(1)).unwrap();
+    }
+    let o = run("b.txt");
+    let err = String::from_utf8_lossy(&o.stderr);
+    for s in &segs {
+        let _ = std::fs::remove_file(s);
+    }
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("management segment") && err.contains("owned by uid 1"),
+        "{err}"
+    );
+}

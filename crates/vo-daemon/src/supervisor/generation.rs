@@ -85,6 +85,19 @@ impl Supervisor<'_> {
         ]
     }
 
+    /// Checks again that every executable may run: one that may not any more fails its swap
+    /// (the previous implementation goes on); the daemon's first choice failing is fatal.
+    fn recheck(&mut self) -> Result<()> {
+        for stage in Stage::ALL {
+            if let Err(why) = self.impls.recheck_stage(stage)
+                && !self.fail_swap(stage, &why)
+            {
+                bail!("the {stage} stage may not run any more: {why}");
+            }
+        }
+        Ok(())
+    }
+
     /// Starts every stage; on a failed start the ones started are stopped.
     fn spawn(&self, id: &str) -> Result<Vec<Running>, StageDied> {
         let mut stages = Vec::new();
@@ -126,7 +139,7 @@ impl Supervisor<'_> {
             sinks.push(CameraSink::open(cam, &r, self.metrics.clone(), self.view.clone())?);
         }
         let _ = std::fs::remove_file(self.dir.stop_file());
-        self.impls.recheck().map_err(anyhow::Error::msg)?;
+        self.recheck()?;
         let mut stages = match self.spawn(&id) {
             Ok(s) => s,
             Err(died) => return Ok(Ended::Died(died)),
