@@ -6,12 +6,11 @@
 
 use std::time::Instant;
 use vo_cnn::{Encoder, FastEncoder, PairEncoder, ReferenceEncoder, flops};
-use vo_io::model::{ModelConfig, Preset};
 use vo_io::rng::SplitMix64;
 use vo_io::tensors::{Tensor, TensorMap};
 
 fn encoder(h: usize, w: usize) -> Encoder {
-    let cfg = ModelConfig::new(Preset::Paper, h, w, 8);
+    let cfg = vo_cnn::EncoderConfig::new(vo_cnn::ConvStyle::Biased, h, w);
     let mut rng = SplitMix64::new(1);
     let mut t = TensorMap::new("random");
     let mut cin = 6;

@@ -6,7 +6,7 @@ use vo_cnn::kernels::{Epilogue, Isa, PackedA, gemm, gemm::b_len, pack_b_rows};
 
 /// 36 GEMMs with 36 different A (as a Winograd block does): the weights come from memory.
 fn cold(m: usize, k: usize, n: usize) {
-    let isa = Isa::detected();
+    let isa = Isa::selected();
     let a: Vec<f32> = (0..m * k).map(|i| (i % 7) as f32 * 0.1).collect();
     let us: Vec<PackedA> = (0..36).map(|_| PackedA::new(&a, m, k)).collect();
     let b: Vec<f32> = (0..k * n).map(|i| (i % 5) as f32 * 0.1).collect();
@@ -138,7 +138,7 @@ fn main() {
         let mut c = vec![0.0f32; m * n];
         let flops = 2.0 * (m * k * n) as f64;
         let mut line = format!("{name:>26} {m}x{k}x{n}:");
-        for isa in [Isa::Generic, Isa::Avx2Fma, Isa::Avx512]
+        for isa in [Isa::Generic, Isa::Avx2, Isa::Avx512]
             .into_iter()
             .filter(|i| i.available())
         {
@@ -169,7 +169,7 @@ fn main() {
             flops * reps as f64 / t0.elapsed().as_secs_f64() / 1e9
         );
         // Two threads, each its own C (and the same A, B): does the machine scale?
-        let isa = Isa::detected();
+        let isa = Isa::selected();
         let reps = ((2e9 / flops) as usize).max(3);
         let t0 = Instant::now();
         std::thread::scope(|s| {

@@ -19,7 +19,7 @@ fn main() {
     let w: usize = args.first().and_then(|s| s.parse().ok()).unwrap_or(608);
     let h: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(184);
     let threads: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1);
-    let isa = Isa::detected();
+    let isa = Isa::selected();
     let mut rng = SplitMix64::new(3);
     let shapes = vo_cnn::layer_shapes(h, w);
     let (mut ih, mut iw, mut cin) = (h, w, 6);

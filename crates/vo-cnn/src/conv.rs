@@ -289,7 +289,7 @@ impl Conv2d {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use vo_io::rng::SplitMix64;
+    use vo_core::rng::SplitMix64;
 
     /// Direct convolution in f64, the oracle for the GEMM path.
     pub fn naive(c: &Conv2d, input: &[f32], h: usize, w: usize) -> Vec<f64> {

@@ -1,11 +1,45 @@
 //! The Table I encoder loaded from DeepVO-pytorch state-dict names.
 
 use crate::conv::{Activation, Conv2d, ConvScratch};
-use crate::table::{TABLE_I, channels_of, layer_shapes_with};
+use crate::table::{TABLE_I, TABLE_I_CHANNELS, layer_shapes_with};
 use crate::{Error, Result};
-use vo_io::model::{ModelConfig, Preset};
-use vo_io::rng::SplitMix64;
-use vo_io::tensors::{Tensor, TensorMap};
+use vo_core::rng::SplitMix64;
+use vo_core::tensor::{Tensor, TensorMap};
+
+/// How each layer is built, as the weights were trained.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ConvStyle {
+    /// The paper: conv with bias, ReLU after every conv but conv6.
+    Biased,
+    /// DeepVO-pytorch: conv without bias + BatchNorm + LeakyReLU, conv6 included.
+    BatchNorm,
+}
+
+/// What the encoder needs to know of a model (vo-engine derives it from `config.json`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EncoderConfig {
+    pub style: ConvStyle,
+    pub height: usize,
+    pub width: usize,
+    /// Output channels of conv1 … conv6 ([`TABLE_I_CHANNELS`] for the paper's network).
+    pub channels: [usize; 9],
+    pub bn_eps: f32,
+    pub leaky_slope: f32,
+}
+
+impl EncoderConfig {
+    /// Table I's channels, DeepVO-pytorch's BatchNorm ε and LeakyReLU slope.
+    pub fn new(style: ConvStyle, height: usize, width: usize) -> Self {
+        Self {
+            style,
+            height,
+            width,
+            channels: TABLE_I_CHANNELS,
+            bn_eps: 1e-5,
+            leaky_slope: 0.1,
+        }
+    }
+}
 
 #[derive(Clone, Debug)]
 pub struct Encoder {
@@ -42,7 +76,7 @@ pub fn fold_batchnorm(
 
 impl Encoder {
     /// Takes `convN.*` tensors out of `tensors` (the rest is left for the LSTM loader).
-    pub fn from_tensors(tensors: &mut TensorMap, config: &ModelConfig) -> Result<Self> {
+    pub fn from_tensors(tensors: &mut TensorMap, config: &EncoderConfig) -> Result<Self> {
         let (h, w) = (config.height, config.width);
         if h < 64 || w < 64 {
             return Err(Error::InputSize {
@@ -53,17 +87,17 @@ impl Encoder {
         }
         let mut cin = 6;
         let mut layers = Vec::with_capacity(TABLE_I.len());
-        for (i, (spec, &cout)) in TABLE_I.iter().zip(&channels_of(config)).enumerate() {
+        for (i, (spec, &cout)) in TABLE_I.iter().zip(&config.channels).enumerate() {
             let n = &spec.name[4..]; // "conv3_1" -> "3_1"
             let k = spec.kernel;
             let mut weight = tensors.take(&format!("conv{n}.0.weight"), &[cout, cin, k, k])?;
             let last = i + 1 == TABLE_I.len();
-            let (bias, activation) = match config.preset {
-                Preset::Paper => (
+            let (bias, activation) = match config.style {
+                ConvStyle::Biased => (
                     tensors.take(&format!("conv{n}.0.bias"), &[cout])?,
                     if last { Activation::None } else { Activation::Relu },
                 ),
-                Preset::DeepVoPytorch => {
+                ConvStyle::BatchNorm => {
                     let mut bias = vec![0.0; cout];
                     let g = tensors.take(&format!("conv{n}.1.weight"), &[cout])?;
                     let b = tensors.take(&format!("conv{n}.1.bias"), &[cout])?;
@@ -97,7 +131,7 @@ impl Encoder {
     /// non-trivial BatchNorm statistics instead, for tests that must exercise the folding.
     pub fn init_tensors(
         tensors: &mut TensorMap,
-        preset: Preset,
+        style: ConvStyle,
         channels: &[usize; 9],
         rng: &mut SplitMix64,
         perturb_batchnorm: bool,
@@ -120,11 +154,11 @@ impl Encoder {
                 };
                 Tensor::new(vec![cout], v)
             };
-            match preset {
-                Preset::Paper => {
+            match style {
+                ConvStyle::Biased => {
                     tensors.insert(format!("conv{n}.0.bias"), vec_of(-0.05, 0.05, 0.0));
                 }
-                Preset::DeepVoPytorch => {
+                ConvStyle::BatchNorm => {
                     tensors.insert(format!("conv{n}.1.weight"), vec_of(0.6, 1.4, 1.0));
                     tensors.insert(format!("conv{n}.1.bias"), vec_of(-0.1, 0.1, 0.0));
                     tensors.insert(format!("conv{n}.1.running_mean"), vec_of(-0.1, 0.1, 0.0));
@@ -247,7 +281,7 @@ pub(crate) fn check_lengths(pair: usize, want_pair: usize, feature: usize, want_
 mod tests {
     use super::*;
     use crate::conv::tests::{naive, random};
-    use vo_io::rng::SplitMix64;
+    use vo_core::rng::SplitMix64;
 
     #[test]
     fn folded_batchnorm_equals_conv_then_batchnorm() {

@@ -3,7 +3,7 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     #[error(transparent)]
-    Weights(#[from] vo_io::Error),
+    Weights(#[from] vo_core::Error),
     #[error("input size {height} x {width}: {reason}")]
     InputSize {
         height: usize,

@@ -132,11 +132,6 @@ pub fn flops_with(height: usize, width: usize, channels: &[usize; 9]) -> f64 {
     total
 }
 
-/// The channels a model config asks for: its own, or Table I's.
-pub fn channels_of(config: &vo_io::model::ModelConfig) -> [usize; 9] {
-    config.channels.unwrap_or(TABLE_I_CHANNELS)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

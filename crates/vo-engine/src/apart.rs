@@ -90,7 +90,7 @@ mod tests {
     fn both_ways_agree_and_are_timed() {
         let cfg = vo_io::model::ModelConfig::new(vo_io::model::Preset::Paper, 64, 64, 8);
         let mut t = crate::DeepVo::init_tensors(&cfg, 5, false);
-        let enc = vo_cnn::Encoder::from_tensors(&mut t, &cfg).unwrap();
+        let enc = vo_cnn::Encoder::from_tensors(&mut t, &crate::model::encoder_config(&cfg)).unwrap();
         for imp in CnnImpl::ALL {
             let e = imp.build(enc.clone());
             let encoders = vec![Mutex::new(e.fork()), Mutex::new(e)];

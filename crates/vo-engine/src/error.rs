@@ -5,6 +5,8 @@ pub enum Error {
     #[error(transparent)]
     Io(#[from] vo_io::Error),
     #[error(transparent)]
+    Weights(#[from] vo_core::Error),
+    #[error(transparent)]
     Cnn(#[from] vo_cnn::Error),
     #[error(transparent)]
     Lstm(#[from] vo_lstm::Error),

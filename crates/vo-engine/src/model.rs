@@ -2,9 +2,9 @@
 
 use crate::{Error, Result};
 use std::path::Path;
-use vo_cnn::Encoder;
+use vo_cnn::{ConvStyle, Encoder, EncoderConfig};
 use vo_io::frame::{FrameDecoder, FrameSize};
-use vo_io::model::{ModelConfig, ModelDir};
+use vo_io::model::{ModelConfig, ModelDir, Preset};
 use vo_io::rng::SplitMix64;
 use vo_io::tensors::TensorMap;
 use vo_lstm::PoseLstm;
@@ -26,6 +26,26 @@ pub fn is_lstm_tensor(name: &str) -> bool {
     name.starts_with("rnn.") || name.starts_with("linear.")
 }
 
+/// The encoder's part of a model config.
+pub fn encoder_config(config: &ModelConfig) -> EncoderConfig {
+    EncoderConfig {
+        style: match config.preset {
+            Preset::Paper => ConvStyle::Biased,
+            Preset::DeepVoPytorch => ConvStyle::BatchNorm,
+        },
+        height: config.height,
+        width: config.width,
+        channels: channels(config),
+        bn_eps: config.bn_eps,
+        leaky_slope: config.leaky_slope,
+    }
+}
+
+/// The channels a model config asks for: its own, or Table I's.
+pub fn channels(config: &ModelConfig) -> [usize; 9] {
+    config.channels.unwrap_or(vo_cnn::TABLE_I_CHANNELS)
+}
+
 fn in_dir<T>(dir: &Path, r: Result<T>) -> Result<T> {
     r.map_err(|e| Error::Model {
         dir: dir.to_owned(),
@@ -39,7 +59,7 @@ pub fn load_encoder(dir: &Path) -> Result<(ModelConfig, Encoder)> {
         dir,
         (|| {
             let mut md = ModelDir::read_part(dir, is_encoder_tensor)?;
-            let enc = Encoder::from_tensors(&mut md.tensors, &md.config)?;
+            let enc = Encoder::from_tensors(&mut md.tensors, &encoder_config(&md.config))?;
             md.tensors.finish()?;
             Ok((md.config, enc))
         })(),
@@ -60,7 +80,7 @@ pub fn load_lstm(dir: &Path) -> Result<(ModelConfig, PoseLstm)> {
 }
 
 fn lstm_from(config: &ModelConfig, tensors: &mut TensorMap) -> Result<PoseLstm> {
-    let feature = vo_cnn::feature_len_with(config.height, config.width, &vo_cnn::channels_of(config));
+    let feature = vo_cnn::feature_len_with(config.height, config.width, &channels(config));
     Ok(PoseLstm::from_tensors(tensors, feature, config.hidden, config.layers)?)
 }
 
@@ -99,7 +119,7 @@ impl DeepVo {
     }
 
     pub fn from_tensors(config: ModelConfig, tensors: &mut TensorMap) -> Result<Self> {
-        let encoder = Encoder::from_tensors(tensors, &config)?;
+        let encoder = Encoder::from_tensors(tensors, &encoder_config(&config))?;
         let lstm = lstm_from(&config, tensors)?;
         Ok(Self { config, encoder, lstm })
     }
@@ -108,8 +128,9 @@ impl DeepVo {
     pub fn init_tensors(config: &ModelConfig, seed: u64, perturb_batchnorm: bool) -> TensorMap {
         let mut rng = SplitMix64::new(seed);
         let mut t = TensorMap::new(format!("init(seed {seed})"));
-        let channels = vo_cnn::channels_of(config);
-        Encoder::init_tensors(&mut t, config.preset, &channels, &mut rng, perturb_batchnorm);
+        let enc = encoder_config(config);
+        Encoder::init_tensors(&mut t, enc.style, &enc.channels, &mut rng, perturb_batchnorm);
+        let channels = enc.channels;
         let feat = vo_cnn::feature_len_with(config.height, config.width, &channels);
         PoseLstm::init_tensors(&mut t, feat, config.hidden, config.layers, &mut rng);
         t

@@ -30,6 +30,8 @@ pub enum Error {
     BufferLen { expected: usize, found: usize },
     #[error(transparent)]
     Tensor(#[from] crate::tensors::TensorError),
+    #[error(transparent)]
+    Core(#[from] vo_core::Error),
     #[error("{0}")]
     Invalid(String),
 }

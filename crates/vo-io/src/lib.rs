@@ -1,7 +1,6 @@
 //! The DeepVO data layer: everything that knows about files, formats and coordinates.
 //!
-//! - [`geometry`]: SE(3) poses in f64, the Euler convention, quaternions, relative poses by
-//!   SE(3) composition and the 6-vector the network learns ([`PoseVector`]).
+//! - [`geometry`] (from vo-core): SE(3) poses in f64, the Euler convention, quaternions.
 //! - [`poses`]: KITTI and TUM pose files, read and written exactly.
 //! - [`dataset`]: sequence directories, the KITTI odometry tree, camera directories.
 //! - [`frame`]: decode, resize and normalise an image into a caller-provided CHW f32 slice.
@@ -14,14 +13,13 @@ pub mod dataset;
 pub mod digest;
 pub mod error;
 pub mod frame;
-pub mod geometry;
 pub mod logging;
-pub mod memory;
 pub mod model;
 pub mod poses;
-pub mod rng;
 pub mod samples;
 pub mod tensors;
 
 pub use error::{Error, Result};
-pub use geometry::{PoseVector, Se3};
+/// Geometry, the RNG and huge-page buffers live in vo-core (the compute crates need them
+/// without the file layer); here for the file layer's users.
+pub use vo_core::{PoseVector, Se3, geometry, memory, rng};

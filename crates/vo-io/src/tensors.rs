@@ -1,118 +1,18 @@
-//! Named f32 tensors and the safetensors file format (read: f32, f16, bf16; write: f32, f16).
-//!
-//! [`TensorMap`] is an in-memory type the compute crates take their weights from; only the
-//! `read_*`/`write_*` functions here touch files.
+//! The safetensors file format (read: f32, f16, bf16; write: f32, f16) into and out of
+//! vo-core's [`TensorMap`] (re-exported here with [`Tensor`] and [`TensorError`]).
 
 use crate::{Error, Result};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
+pub use vo_core::tensor::{Tensor, TensorError, TensorMap, UNEXPECTED};
 
-#[derive(Clone, Debug, PartialEq)]
-pub struct Tensor {
-    pub shape: Vec<usize>,
-    pub data: Vec<f32>,
-}
-
-impl Tensor {
-    pub fn new(shape: Vec<usize>, data: Vec<f32>) -> Self {
-        assert_eq!(shape.iter().product::<usize>(), data.len(), "tensor shape vs data");
-        Self { shape, data }
-    }
-}
-
-/// Errors about one tensor of a weights file.
-#[derive(Debug, thiserror::Error)]
-#[error("{}: tensor {name:?}: {msg}", path.display())]
-pub struct TensorError {
-    pub path: PathBuf,
-    pub name: String,
-    pub msg: String,
-}
-
-impl TensorError {
-    pub fn new(path: &Path, name: &str, msg: impl Into<String>) -> Self {
-        Self {
-            path: path.to_owned(),
-            name: name.to_owned(),
-            msg: msg.into(),
-        }
-    }
-}
-
-/// What [`TensorMap::finish`] says of a tensor nobody took.
-pub const UNEXPECTED: &str = "unexpected (not part of this model)";
-
-/// Tensors by name, remembering where they came from (for errors) and which were taken.
-#[derive(Clone, Debug, Default)]
-pub struct TensorMap {
-    pub source: PathBuf,
-    tensors: BTreeMap<String, Tensor>,
-}
-
-impl TensorMap {
-    pub fn new(source: impl Into<PathBuf>) -> Self {
-        Self {
-            source: source.into(),
-            tensors: BTreeMap::new(),
-        }
-    }
-
-    pub fn insert(&mut self, name: impl Into<String>, t: Tensor) {
-        self.tensors.insert(name.into(), t);
-    }
-
-    pub fn names(&self) -> impl Iterator<Item = &str> {
-        self.tensors.keys().map(String::as_str)
-    }
-
-    pub fn get(&self, name: &str) -> Option<&Tensor> {
-        self.tensors.get(name)
-    }
-
-    pub fn remove(&mut self, name: &str) -> Option<Tensor> {
-        self.tensors.remove(name)
-    }
-
-    pub fn len(&self) -> usize {
-        self.tensors.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.tensors.is_empty()
-    }
-
-    fn err(&self, name: &str, msg: impl Into<String>) -> Error {
-        Error::Tensor(TensorError::new(&self.source, name, msg))
-    }
-
-    /// Removes `name`, checking its shape and that every value is finite.
-    pub fn take(&mut self, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
-        let t = self.tensors.remove(name).ok_or_else(|| self.err(name, "missing"))?;
-        if t.shape != shape {
-            return Err(self.err(name, format!("wrong shape: expected {shape:?}, found {:?}", t.shape)));
-        }
-        if let Some(i) = t.data.iter().position(|v| !v.is_finite()) {
-            return Err(self.err(name, format!("non-finite value {} at flat index {i}", t.data[i])));
-        }
-        Ok(t.data)
-    }
-
-    /// Errors on the first tensor nobody took.
-    pub fn finish(self) -> Result<()> {
-        match self.tensors.keys().next() {
-            Some(n) => Err(self.err(n, UNEXPECTED)),
-            None => Ok(()),
-        }
-    }
-}
-
-/// Reads a `.safetensors` file; f16 and bf16 are converted to f32, other dtypes refused.
 /// BatchNorm's int64 step counter (`*.num_batches_tracked`): it plays no part at inference, and
 /// PyTorch state dicts carry it; readers skip it.
 pub fn is_batchnorm_counter(name: &str) -> bool {
     name.ends_with("num_batches_tracked")
 }
 
+/// Reads a `.safetensors` file; f16 and bf16 are converted to f32, other dtypes refused.
 pub fn read_safetensors(path: &Path) -> Result<TensorMap> {
     read_safetensors_where(path, |_| true)
 }
@@ -317,7 +217,7 @@ pub fn safetensors_bytes(map: &TensorMap, store: StoreAs, metadata: &BTreeMap<St
         header.insert("__metadata__".into(), serde_json::to_value(metadata).expect("strings"));
     }
     let mut data = Vec::new();
-    for (name, t) in &map.tensors {
+    for (name, t) in map.iter() {
         let start = data.len();
         match store {
             StoreAs::F32 => t.data.iter().for_each(|v| data.extend_from_slice(&v.to_le_bytes())),
@@ -327,7 +227,7 @@ pub fn safetensors_bytes(map: &TensorMap, store: StoreAs, metadata: &BTreeMap<St
                 .for_each(|v| data.extend_from_slice(&half::f16::from_f32(*v).to_le_bytes())),
         }
         header.insert(
-            name.clone(),
+            name.to_owned(),
             serde_json::json!({
                 "dtype": match store { StoreAs::F32 => "F32", StoreAs::F16 => "F16" },
                 "shape": t.shape,

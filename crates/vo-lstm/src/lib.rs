@@ -7,7 +7,7 @@
 //! - [`PoseLstm::to_weights`]: the same network with f16 matrices ([`Weight`]); a stage holds
 //!   either as a [`PoseRegressor`].
 //!
-//! Tensors in, tensors out; weights from a [`vo_io::tensors::TensorMap`] with PyTorch names.
+//! Tensors in, tensors out; weights from a [`vo_core::tensor::TensorMap`] with PyTorch names.
 
 mod dot;
 mod error;

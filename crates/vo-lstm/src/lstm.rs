@@ -3,8 +3,8 @@
 use crate::matvec::{matvec, matvecs};
 use crate::weights::Weight;
 use crate::{Error, Result};
-use vo_io::rng::SplitMix64;
-use vo_io::tensors::{Tensor, TensorMap};
+use vo_core::rng::SplitMix64;
+use vo_core::tensor::{Tensor, TensorMap};
 
 /// One LSTM layer: `gates = W_ih x + b_ih + W_hh h + b_hh`, gates ordered i, f, g, o. The
 /// matrices are stored as `W` (f32 as trained, or f16: half the bytes a step reads); the
@@ -147,7 +147,7 @@ impl PoseLstm {
     pub fn to_weights<V: Weight>(&self) -> Result<PoseLstm<V>> {
         let conv = |w: &[f32], name: String| -> Result<Vec<V>> {
             // On huge pages, as the loader's f32 matrices are (streamed once per step).
-            let mut out = vo_io::memory::huge_vec(w.len());
+            let mut out = vo_core::memory::huge_vec(w.len());
             for &x in w {
                 out.push(V::from_f32(x).ok_or_else(|| Error::Range {
                     tensor: name.clone(),

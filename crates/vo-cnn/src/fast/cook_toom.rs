@@ -141,7 +141,7 @@ impl CookToom {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vo_io::rng::SplitMix64;
+    use vo_core::rng::SplitMix64;
 
     /// Every construction computes the correlation (in f64 arithmetic, exactly up to rounding).
     #[test]

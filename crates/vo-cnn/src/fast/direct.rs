@@ -207,7 +207,7 @@ impl DirectConv {
 mod tests {
     use super::*;
     use crate::conv::tests::{naive, random, random_conv, worst};
-    use vo_io::rng::SplitMix64;
+    use vo_core::rng::SplitMix64;
 
     /// Against a direct convolution in f64, for odd sizes, paddings, strides and channel
     /// counts off the panel widths, on 1-3 threads and every ISA this CPU has.
@@ -227,7 +227,7 @@ mod tests {
             let x = random(&mut rng, cin * h * w, 1.0);
             let want = naive(&c, &x, h, w);
             let d = DirectConv::new(&c);
-            for isa in [Isa::Generic, Isa::Avx2Fma, Isa::Avx512]
+            for isa in [Isa::Generic, Isa::Avx2, Isa::Avx512]
                 .into_iter()
                 .filter(|i| i.available())
             {

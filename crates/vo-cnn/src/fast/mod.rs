@@ -83,7 +83,7 @@ impl FastEncoder {
     /// Builds the fast layers from the reference encoder's (folded) weights.
     pub fn new(enc: &Encoder) -> Self {
         let shapes = enc.shapes();
-        let isa = Isa::detected();
+        let isa = Isa::selected();
         let inputs = std::iter::once((enc.height, enc.width)).chain(shapes.iter().map(|&(_, h, w)| (h, w)));
         let layers: std::sync::Arc<[Layer]> = enc
             .layers

@@ -41,7 +41,7 @@ unsafe impl Sync for Out {}
 impl PhasedConv {
     /// The phased form of `c`, if it is stride 2 with few taps and `isa` runs the kernel.
     pub fn new(c: &Conv2d, isa: Isa) -> Option<Self> {
-        if !matches!(isa, Isa::Avx512 | Isa::Avx2Fma) || c.stride != 2 || c.cin * c.kernel * c.kernel > MAX_TAPS {
+        if !matches!(isa, Isa::Avx512 | Isa::Avx2) || c.stride != 2 || c.cin * c.kernel * c.kernel > MAX_TAPS {
             return None;
         }
         let k = c.kernel;
@@ -105,7 +105,7 @@ impl PhasedConv {
         threads: usize,
     ) {
         assert!(
-            matches!(isa, Isa::Avx512 | Isa::Avx2Fma) && isa.available(),
+            matches!(isa, Isa::Avx512 | Isa::Avx2) && isa.available(),
             "the phased kernel is AVX-512 or AVX2"
         );
         assert_eq!(
@@ -186,16 +186,13 @@ impl PhasedConv {
 mod tests {
     use super::*;
     use crate::conv::tests::{naive, random, random_conv, worst};
-    use vo_io::rng::SplitMix64;
+    use vo_core::rng::SplitMix64;
 
     /// Against a direct convolution in f64 for odd sizes, channel counts off the block, each
     /// activation, 1-3 threads (the same bits on each), one scratch throughout.
     #[test]
     fn matches_direct_convolution_for_odd_shapes() {
-        let isas: Vec<Isa> = [Isa::Avx512, Isa::Avx2Fma]
-            .into_iter()
-            .filter(|i| i.available())
-            .collect();
+        let isas: Vec<Isa> = [Isa::Avx512, Isa::Avx2].into_iter().filter(|i| i.available()).collect();
         if isas.is_empty() {
             vo_testkit::cpu_lacks(
                 "fast::phased::matches_direct_convolution_for_odd_shapes",

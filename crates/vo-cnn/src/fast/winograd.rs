@@ -492,7 +492,7 @@ impl WinogradConv {
 mod tests {
     use super::*;
     use crate::conv::tests::{naive, random, random_conv, worst};
-    use vo_io::rng::SplitMix64;
+    use vo_core::rng::SplitMix64;
 
     /// AVX-512 reading the input unpadded gives the bits of reading a padded copy: odd sizes
     /// (a stride-2 phase one row or column short), both kinds, tails of panels and blocks.
@@ -550,7 +550,7 @@ mod tests {
             let wg = WinogradConv::new(&c).unwrap();
             assert_eq!(wg.out_hw(h, w), c.out_hw(h, w));
             let scale = want.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            for isa in [Isa::Generic, Isa::Avx2Fma, Isa::Avx512]
+            for isa in [Isa::Generic, Isa::Avx2, Isa::Avx512]
                 .into_iter()
                 .filter(|i| i.available())
             {

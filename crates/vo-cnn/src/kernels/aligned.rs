@@ -33,7 +33,7 @@ impl AlignedBuf {
             let mut raw = vec![0.0f32; len + LINE];
             // Fresh zeroed memory is mapped lazily, so the advice still takes: the transform
             // buffers span megabytes, more than 4 KB pages' TLB reach.
-            vo_io::memory::advise_huge_pages(&mut raw);
+            vo_core::memory::advise_huge_pages(&mut raw);
             let off = raw.as_ptr().align_offset(LINE * 4).min(LINE);
             let keep = self.len.min(len);
             raw[off..off + keep].copy_from_slice(&self[..keep]);

@@ -52,7 +52,7 @@ impl PackedA {
     pub fn from_fn(m: usize, k: usize, value: impl Fn(usize, usize) -> f32) -> Self {
         let panels = m.div_ceil(MR);
         let mut data = super::AlignedBuf::zeroed(panels * MR * k);
-        vo_io::memory::advise_huge_pages(&mut data);
+        vo_core::memory::advise_huge_pages(&mut data);
         for (k0, kc) in k_blocks(k) {
             for p in 0..panels {
                 let base = k0 * panels * MR + p * kc * MR;
@@ -221,7 +221,7 @@ unsafe fn run(isa: Isa, t: &Tile<'_>) {
         Isa::Avx512 => unsafe { super::avx512::tile(t) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above, for AVX2 + FMA.
-        Isa::Avx2Fma => unsafe { super::avx2::tile(t) },
+        Isa::Avx2 => unsafe { super::avx2::tile(t) },
         // SAFETY: the tile is in bounds.
         _ => unsafe { super::generic::tile(t) },
     }
@@ -230,7 +230,7 @@ unsafe fn run(isa: Isa, t: &Tile<'_>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vo_io::rng::SplitMix64;
+    use vo_core::rng::SplitMix64;
 
     fn random(rng: &mut SplitMix64, n: usize) -> Vec<f32> {
         (0..n).map(|_| rng.range(-1.0, 1.0) as f32).collect()
@@ -262,7 +262,7 @@ mod tests {
                         act.apply(v as f32) as f64
                     })
                     .collect();
-                for isa in [Isa::Generic, Isa::Avx2Fma, Isa::Avx512]
+                for isa in [Isa::Generic, Isa::Avx2, Isa::Avx512]
                     .into_iter()
                     .filter(|i| i.available())
                 {
@@ -304,7 +304,7 @@ mod tests {
         // SAFETY: both hold m rows of n; the second call starts at panel 2's first row.
         unsafe {
             gemm(
-                Isa::detected(),
+                Isa::selected(),
                 &pa,
                 &pb,
                 n,
@@ -314,7 +314,7 @@ mod tests {
                 Epilogue::None,
             );
             gemm(
-                Isa::detected(),
+                Isa::selected(),
                 &pa,
                 &pb,
                 n,

@@ -1,6 +1,6 @@
 //! Kernels apart from the layers that use them: a GEMM over operands packed in panels
 //! ([`gemm`]), with micro-kernels for AVX-512, AVX2 + FMA and a portable one, chosen once at
-//! run time ([`Isa::detected`]; `VO_CNN_ISA=generic|avx2|avx512` forces one, for tests and
+//! run time ([`Isa::selected`]; `VO_ISA=generic|avx2|avx512` lowers it, for tests and
 //! comparisons). The portable kernel is the oracle the others are tested against.
 
 pub mod aligned;
@@ -27,55 +27,6 @@ pub fn fence() {
     };
 }
 
-/// Instruction sets the micro-kernels are written for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Isa {
-    Generic,
-    Avx2Fma,
-    Avx512,
-}
-
-impl Isa {
-    /// The best this CPU runs (or `VO_CNN_ISA`, if it names one the CPU has).
-    pub fn detected() -> Isa {
-        static ISA: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
-        *ISA.get_or_init(|| {
-            let best = Self::best();
-            match std::env::var("VO_CNN_ISA").as_deref() {
-                Ok("generic") => Isa::Generic,
-                Ok("avx2") if best != Isa::Generic => Isa::Avx2Fma,
-                _ => best,
-            }
-        })
-    }
-
-    fn best() -> Isa {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if is_x86_feature_detected!("avx512f") {
-                return Isa::Avx512;
-            }
-            if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
-                return Isa::Avx2Fma;
-            }
-        }
-        Isa::Generic
-    }
-
-    /// Whether this CPU can run `self`'s kernels.
-    pub fn available(self) -> bool {
-        match self {
-            Isa::Generic => true,
-            Isa::Avx2Fma => matches!(Self::best(), Isa::Avx2Fma | Isa::Avx512),
-            Isa::Avx512 => Self::best() == Isa::Avx512,
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Isa::Generic => "generic",
-            Isa::Avx2Fma => "avx2+fma",
-            Isa::Avx512 => "avx512",
-        }
-    }
-}
+/// The instruction sets the micro-kernels are written for: vo-core's, one detector for the
+/// workspace.
+pub use vo_core::Isa;

@@ -71,7 +71,7 @@ pub unsafe fn input16(isa: Isa, plane: &[f32], wp: usize, base: &[u32; NR], dst:
         return unsafe { avx512::input16(plane.as_ptr(), wp, base, dst, stride) };
     }
     #[cfg(target_arch = "x86_64")]
-    if isa == Isa::Avx2Fma {
+    if isa == Isa::Avx2 {
         // SAFETY: AVX2 is present; as above.
         return unsafe { avx2::input16(plane, wp, base, dst, stride) };
     }
@@ -151,7 +151,7 @@ pub unsafe fn output16(
         return unsafe { avx512::output16(m, stride, bias, act, pw, lanes, out) };
     }
     #[cfg(target_arch = "x86_64")]
-    if isa == Isa::Avx2Fma {
+    if isa == Isa::Avx2 {
         // SAFETY: AVX2 is present; as above.
         return unsafe { avx2::output16(m, stride, bias, act, pw, lanes, out) };
     }
@@ -637,7 +637,7 @@ mod tests {
 
     #[test]
     fn simd_transforms_equal_the_portable_ones_to_rounding() {
-        for isa in [Isa::Avx2Fma, Isa::Avx512].into_iter().filter(|i| i.available()) {
+        for isa in [Isa::Avx2, Isa::Avx512].into_iter().filter(|i| i.available()) {
             // 16 rows: the lowest tiles apart start at row 8 and reach row 13.
             let wp = 80;
             let plane: Vec<f32> = (0..wp * 16).map(|i| ((i * 37) % 101) as f32 / 50.0 - 1.0).collect();

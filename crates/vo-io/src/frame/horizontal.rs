@@ -33,14 +33,14 @@ enum Simd {
 }
 
 impl Simd {
+    /// From vo-core's detector (`VO_ISA` lowers it).
     fn detected() -> Self {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Simd::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Simd::Avx2;
+            match vo_core::Isa::selected() {
+                vo_core::Isa::Avx512 => return Simd::Avx512,
+                vo_core::Isa::Avx2 => return Simd::Avx2,
+                vo_core::Isa::Generic => {}
             }
         }
         Simd::None
@@ -223,10 +223,10 @@ mod tests {
         let mut v = vec![Simd::None];
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if vo_core::Isa::Avx2.available() {
                 v.push(Simd::Avx2);
             }
-            if std::arch::is_x86_feature_detected!("avx512f") {
+            if vo_core::Isa::Avx512.available() {
                 v.push(Simd::Avx512);
             }
         }

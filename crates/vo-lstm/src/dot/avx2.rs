@@ -33,8 +33,9 @@ macro_rules! kernel {
             use super::{KC, L2_VECTORS, PANEL, hsum};
             use std::arch::x86_64::*;
 
+            /// AVX2, FMA and F16C, unless `VO_ISA` rules them out (vo-core's detector).
             pub fn available() -> bool {
-                is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") && is_x86_feature_detected!("f16c")
+                vo_core::Isa::Avx2.enabled()
             }
 
             /// Rows `r..r + R` against vectors `j..j + K` over columns `c0..c1` (multiples

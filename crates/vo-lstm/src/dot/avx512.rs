@@ -33,8 +33,9 @@ const KC1: usize = 512;
 /// Rows whose accumulators (pairs x 64 bytes each) stay in L1-L2 across column chunks.
 const PANEL: usize = 64;
 
+/// AVX-512F on top of the AVX2 kernel's features, unless `VO_ISA` rules it out.
 pub fn available() -> bool {
-    super::avx2::f32::available() && is_x86_feature_detected!("avx512f")
+    vo_core::Isa::Avx512.enabled()
 }
 
 macro_rules! kernel {

@@ -4,6 +4,14 @@
 //! The kernel only honours the advice for memory not touched yet, so it is given where a
 //! buffer is allocated: the tensor loader's, the CNN's packed weights, the f16 LSTM's.
 
+// The C library's, declared here so this crate needs no libc binding.
+#[cfg(target_os = "linux")]
+unsafe extern "C" {
+    fn madvise(addr: *mut std::ffi::c_void, len: usize, advice: i32) -> i32;
+}
+#[cfg(target_os = "linux")]
+const MADV_HUGEPAGE: i32 = 14;
+
 /// Asks the kernel for 2 MB pages under `buf`, which must not have been touched yet (a fresh
 /// zeroed allocation is not: the allocator maps it lazily).
 pub fn advise_huge_pages<T>(buf: &mut [T]) {
@@ -15,7 +23,7 @@ pub fn advise_huge_pages<T>(buf: &mut [T]) {
         let end = (start + len) / HUGE * HUGE;
         if end > first {
             // SAFETY: advice on pages inside our own allocation; it changes no contents.
-            unsafe { libc::madvise(first as *mut libc::c_void, end - first, libc::MADV_HUGEPAGE) };
+            unsafe { madvise(first as *mut std::ffi::c_void, end - first, MADV_HUGEPAGE) };
         }
     }
     let _ = buf;
