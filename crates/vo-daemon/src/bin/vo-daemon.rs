@@ -9,7 +9,7 @@ use std::time::Duration;
 use vo_daemon::camera::Camera;
 use vo_daemon::contract::Stage;
 use vo_daemon::control;
-use vo_daemon::impls::Impls;
+use vo_daemon::impls::{Choice, DecodeImpl, Impls};
 use vo_daemon::records::SwapRequest;
 use vo_daemon::runtime::RuntimeDir;
 use vo_daemon::stage_cli::defaults;
@@ -151,14 +151,14 @@ struct RunArgs {
     #[arg(long, default_value_t = defaults::RETRY_MS)]
     retry_ms: u64,
     /// CNN implementation (built-in name or an executable).
-    #[arg(long, default_value_t = vo_engine::CnnImpl::default().to_string())]
-    cnn_impl: String,
+    #[arg(long, default_value_t = Choice::Builtin(vo_engine::CnnImpl::default()), value_parser = |s: &str| Choice::<vo_engine::CnnImpl>::parse(Stage::Cnn, s))]
+    cnn_impl: Choice<vo_engine::CnnImpl>,
     /// LSTM implementation (built-in name or an executable).
-    #[arg(long, default_value_t = vo_engine::LstmImpl::default().to_string())]
-    lstm_impl: String,
+    #[arg(long, default_value_t = Choice::Builtin(vo_engine::LstmImpl::default()), value_parser = |s: &str| Choice::<vo_engine::LstmImpl>::parse(Stage::Lstm, s))]
+    lstm_impl: Choice<vo_engine::LstmImpl>,
     /// Decode implementation (built-in name or an executable).
-    #[arg(long, default_value = vo_daemon::impls::DecodeImpl::NAME)]
-    decode_impl: String,
+    #[arg(long, default_value_t = Choice::Builtin(DecodeImpl), value_parser = |s: &str| Choice::<DecodeImpl>::parse(Stage::Decode, s))]
+    decode_impl: Choice<DecodeImpl>,
     /// Most frames the LSTM computes together while files wait behind them (one pass over
     /// its weights per batch; the same numbers). 1 answers every frame at once, for the
     /// lowest latency when the camera outruns the CNN.
@@ -234,11 +234,11 @@ fn cameras(a: &RunArgs) -> Result<Vec<Camera>> {
 fn run(cli: Cli) -> Result<()> {
     match cli.cmd {
         Cmd::Run(a) => {
-            let impls = Impls::default()
-                .with(Stage::Cnn, &a.cnn_impl)
-                .and_then(|i| i.with(Stage::Lstm, &a.lstm_impl))
-                .and_then(|i| i.with(Stage::Decode, &a.decode_impl))
-                .map_err(anyhow::Error::msg)?;
+            let impls = Impls {
+                decode: a.decode_impl.clone(),
+                cnn: a.cnn_impl.clone(),
+                lstm: a.lstm_impl.clone(),
+            };
             supervisor::run(&RunOptions {
                 cameras: cameras(&a)?,
                 model: a.model.clone(),
