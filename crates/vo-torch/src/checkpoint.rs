@@ -57,6 +57,24 @@ pub fn parse(bytes: &[u8], source: &std::path::Path) -> Result<Checkpoint> {
     let (dict, nested_in) = state_dict(top)?;
     let stripped_prefix = !dict.is_empty() && dict.iter().all(|(k, _)| k.starts_with("module."));
     let mut tensors = TensorMap::new(source);
+    // Memory bounded by the file's content: views may share a storage (tied weights), but
+    // all of them together may not hold more than twice the elements the storages have.
+    let mut storages: HashMap<&str, usize> = HashMap::new();
+    for (_, t) in &dict {
+        storages.insert(t.storage.key.as_str(), t.storage.numel);
+    }
+    let allowed = 2 * storages.values().sum::<usize>() + (1 << 18);
+    let mut taken = 0usize;
+    for (_, t) in &dict {
+        taken = taken.saturating_add(t.size.iter().product::<usize>());
+    }
+    if taken > allowed {
+        return Err(Error::StateDict(format!(
+            "its {} tensors view {taken} elements of storages holding {}: a state dict does not reuse its data that often",
+            dict.len(),
+            storages.values().sum::<usize>()
+        )));
+    }
     for (name, t) in dict {
         let name = if stripped_prefix {
             name["module.".len()..].to_owned()

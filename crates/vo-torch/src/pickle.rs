@@ -148,6 +148,7 @@ pub fn load(bytes: &[u8], pos: &mut usize, persistent: &mut PersistentLoad<'_>) 
         stack: Vec::new(),
         marks: Vec::new(),
         memo: HashMap::new(),
+        copied: 0,
         persistent,
     }
     .run()
@@ -173,7 +174,35 @@ struct Machine<'a, 'p> {
     stack: Vec<Value>,
     marks: Vec<usize>,
     memo: HashMap<u32, Value>,
+    /// Values copied by DUP, PUT and GET so far (see [`Machine::copy_of_top`]).
+    copied: usize,
     persistent: &'p mut PersistentLoad<'a>,
+}
+
+/// Most values on the stack (and marks) at once: a state dict needs a few thousand (pickle
+/// batches SETITEMS by 1000); 300 000 nested lists would overflow the stack when dropped.
+const MAX_STACK: usize = 10_000;
+/// Values copies may make per byte of pickle: memo references copy their value, so a list
+/// doubled 40 times through the memo would fill any memory; a state dict copies each key and
+/// tensor reference a few times.
+const COPIES_PER_BYTE: usize = 64;
+
+/// Values in `v`, counting no further than `limit`.
+fn weight(v: &Value, limit: usize) -> usize {
+    let mut n = 1;
+    let mut todo = vec![v];
+    while let Some(v) = todo.pop() {
+        match v {
+            Value::Tuple(items) | Value::List(items) => todo.extend(items.iter()),
+            Value::Dict(kv) => kv.iter().for_each(|(k, v)| todo.extend([k, v])),
+            _ => {}
+        }
+        n += 1;
+        if n > limit {
+            break;
+        }
+    }
+    n
 }
 
 impl Machine<'_, '_> {
@@ -226,6 +255,25 @@ impl Machine<'_, '_> {
         let s = self.string(n)?;
         self.at += 1;
         Ok(s)
+    }
+
+    /// A copy of the top value, charged against the copy budget.
+    fn copy_of_top(&mut self) -> Result<Value> {
+        let budget = COPIES_PER_BYTE * self.b.len() + 4096;
+        let v = self.top()?.clone();
+        self.charge(&v, budget)?;
+        Ok(v)
+    }
+
+    fn charge(&mut self, v: &Value, budget: usize) -> Result<()> {
+        self.copied += weight(v, budget);
+        if self.copied > budget {
+            return Err(self.err(format!(
+                "the pickle copies more than {budget} values through its memo ({} bytes): refused, a state dict never does",
+                self.b.len()
+            )));
+        }
+        Ok(())
     }
 
     fn pop(&mut self) -> Result<Value> {
@@ -285,6 +333,11 @@ impl Machine<'_, '_> {
 
     fn run(mut self) -> Result<(Value, usize)> {
         loop {
+            if self.stack.len() + self.marks.len() > MAX_STACK {
+                return Err(self.err(format!(
+                    "more than {MAX_STACK} values open at once (nesting that deep is no state dict)"
+                )));
+            }
             let op = self.u8()?;
             match op {
                 0x80 => {
@@ -401,7 +454,7 @@ impl Machine<'_, '_> {
                     self.pop_mark()?;
                 }
                 b'2' => {
-                    let v = self.top()?.clone();
+                    let v = self.copy_of_top()?;
                     self.stack.push(v);
                 }
                 b'p' => {
@@ -409,17 +462,17 @@ impl Machine<'_, '_> {
                     let i = line
                         .parse::<u32>()
                         .map_err(|_| self.err("a PUT index that is not a number"))?;
-                    let v = self.top()?.clone();
+                    let v = self.copy_of_top()?;
                     self.memo.insert(i, v);
                 }
                 b'q' | b'r' => {
                     let i = if op == b'q' { self.u8()? as u32 } else { self.u32()? };
-                    let v = self.top()?.clone();
+                    let v = self.copy_of_top()?;
                     self.memo.insert(i, v);
                 }
                 0x94 => {
                     let i = self.memo.len() as u32;
-                    let v = self.top()?.clone();
+                    let v = self.copy_of_top()?;
                     self.memo.insert(i, v);
                 }
                 b'g' | b'h' | b'j' => {
@@ -437,6 +490,7 @@ impl Machine<'_, '_> {
                         .get(&i)
                         .cloned()
                         .ok_or_else(|| self.err(format!("memo {i} was never stored")))?;
+                    self.charge(&v, COPIES_PER_BYTE * self.b.len() + 4096)?;
                     self.stack.push(v);
                 }
                 b'c' => {
@@ -622,6 +676,32 @@ mod tests {
         assert_eq!(d[0].1, Value::BigInt(vec![0, 0, 0, 0, 0, 0, 0, 0, 0x40]));
         assert_eq!(d[1].1, Value::Int(-5));
         assert_eq!(d[2].1, Value::Tuple(vec![Value::Int(1), Value::Int(2), Value::Int(3)]));
+    }
+
+    /// The memory attacks: a list doubled 40 times through the memo (a 340-byte file), and
+    /// 300 000 nested lists. Both refused with a clear error, memory and stack bounded.
+    #[test]
+    fn refuses_pickles_that_expand_past_their_size() {
+        let mut p = b"\x80\x02]q\x000".to_vec();
+        for _ in 0..40 {
+            p.extend_from_slice(b"(h\x00h\x00lq\x000");
+        }
+        p.extend_from_slice(b"h\x00.");
+        let e = read(&p).unwrap_err().to_string();
+        assert!(e.contains("copies more than"), "{e}");
+        let mut deep = b"\x80\x02".to_vec();
+        deep.extend(std::iter::repeat_n(b']', 300_000));
+        deep.extend(std::iter::repeat_n(b'a', 299_999));
+        deep.push(b'.');
+        let e = read(&deep).unwrap_err().to_string();
+        assert!(e.contains("values open at once"), "{e}");
+        // What a real state dict does with its memo stays well inside the budget.
+        let mut fine = b"\x80\x02]q\x00".to_vec();
+        for _ in 0..1000 {
+            fine.extend_from_slice(b"h\x00K\x01a0");
+        }
+        fine.push(b'.');
+        assert!(read(&fine).is_ok());
     }
 
     #[test]
