@@ -105,6 +105,10 @@ pub struct JournalEntry {
     /// Not always `file`: a file refused for arriving late sorts before frames already posed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub done_through: Option<String>,
+    /// When this entry was written (ns since the Unix epoch): a file named before
+    /// `done_through` but modified after this arrived while no daemon ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at_ns: Option<u64>,
 }
 
 impl JournalEntry {
@@ -133,6 +137,9 @@ pub struct ResumePoint {
     /// The LSTM continues from a zero state at this pose (its snapshot was damaged).
     #[serde(default)]
     pub fresh_lstm_at: Option<[u64; 12]>,
+    /// When the last run's last frame was done (see [`JournalEntry::at_ns`]).
+    #[serde(default)]
+    pub done_at_ns: Option<u64>,
 }
 
 /// The LSTM stage's state after one frame, and the pose it integrated to. Float bits

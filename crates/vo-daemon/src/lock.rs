@@ -10,11 +10,13 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
 pub enum LockError {
-    #[error("{} is being written by another vo-daemon ({holder}; lock {}): one daemon per output", out.display(), lock.display())]
+    #[error("{} is being written by another vo-daemon ({holder}; lock {}){}: one daemon per output", out.display(), lock.display(), shared(out, theirs))]
     Held {
         out: PathBuf,
         lock: PathBuf,
         holder: String,
+        /// The output the holder writes, when it said.
+        theirs: Option<String>,
     },
     #[error("cannot lock {}: {source}", lock.display())]
     Io {
@@ -24,51 +26,81 @@ pub enum LockError {
     },
 }
 
+fn shared(out: &Path, theirs: &Option<String>) -> String {
+    match theirs {
+        Some(t) if crate::control::absolute(out).is_ok_and(|o| o.as_os_str() != t.as_str()) => format!(
+            ", which writes {t}: the two names share this state folder (or the file), give them different names"
+        ),
+        _ => String::new(),
+    }
+}
+
 /// Held while it lives.
 pub struct OutputLock {
-    _file: File,
+    _state: File,
+    _out: File,
+}
+
+/// Takes `path`'s lock or says who holds it (the pid and output written in the lock file).
+fn lock(path: &Path, out: &Path, create: bool, note: Option<&str>) -> Result<File, LockError> {
+    let io = |source| LockError::Io {
+        lock: path.to_owned(),
+        source,
+    };
+    let mut o = std::fs::OpenOptions::new();
+    o.read(true).custom_flags(libc::O_NOFOLLOW).mode(0o600);
+    if create {
+        o.write(true).create(true).truncate(false);
+    } else {
+        o.append(true).create(true);
+    }
+    let mut f = o.open(path).map_err(io)?;
+    // SAFETY: flock on a descriptor we own.
+    if unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+        let e = std::io::Error::last_os_error();
+        if e.raw_os_error() != Some(libc::EWOULDBLOCK) {
+            return Err(io(e));
+        }
+        let mut text = String::new();
+        if note.is_some() {
+            let _ = f.read_to_string(&mut text);
+        }
+        let mut lines = text.lines();
+        let holder = match lines.next().map(str::trim) {
+            Some(h) if !h.is_empty() => format!("pid {h}"),
+            _ => "pid unknown".to_string(),
+        };
+        return Err(LockError::Held {
+            out: out.to_owned(),
+            lock: path.to_owned(),
+            holder,
+            theirs: lines.next().map(str::to_owned),
+        });
+    }
+    if let Some(n) = note {
+        f.set_len(0).map_err(io)?;
+        f.rewind().map_err(io)?;
+        writeln!(f, "{}\n{n}", std::process::id()).map_err(io)?;
+    }
+    Ok(f)
 }
 
 impl OutputLock {
-    /// Takes the lock of `out`'s state folder (created if missing), or says who holds it.
+    /// Takes the lock of `out`'s state folder (created if missing) and of the trajectory
+    /// itself (so a second name of the same file, a hard link, is refused too), or says who
+    /// holds it.
     pub fn acquire(out: &Path, state: &StateDir) -> Result<Self, LockError> {
-        let lock = state.lock();
-        let io = |source| LockError::Io {
-            lock: lock.clone(),
+        std::fs::create_dir_all(&state.path).map_err(|source| LockError::Io {
+            lock: state.lock(),
             source,
-        };
-        std::fs::create_dir_all(&state.path).map_err(io)?;
-        let mut f = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .custom_flags(libc::O_NOFOLLOW)
-            .mode(0o600)
-            .open(&lock)
-            .map_err(io)?;
-        // SAFETY: flock on a descriptor we own.
-        if unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
-            let e = std::io::Error::last_os_error();
-            if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
-                let mut holder = String::new();
-                let _ = f.read_to_string(&mut holder);
-                let holder = match holder.trim() {
-                    "" => "pid unknown".to_string(),
-                    h => format!("pid {h}"),
-                };
-                return Err(LockError::Held {
-                    out: out.to_owned(),
-                    lock,
-                    holder,
-                });
-            }
-            return Err(io(e));
-        }
-        f.set_len(0).map_err(io)?;
-        f.rewind().map_err(io)?;
-        writeln!(f, "{}", std::process::id()).map_err(io)?;
-        Ok(Self { _file: f })
+        })?;
+        let me = crate::control::absolute(out).map_or_else(|_| out.display().to_string(), |p| p.display().to_string());
+        let state_lock = lock(&state.lock(), out, true, Some(&me))?;
+        let out_lock = lock(out, out, false, None)?;
+        Ok(Self {
+            _state: state_lock,
+            _out: out_lock,
+        })
     }
 }
 

@@ -11,10 +11,8 @@ use prometheus_client::metrics::family::Family;
 use prometheus_client::metrics::gauge::Gauge;
 use prometheus_client::metrics::histogram::{Histogram, exponential_buckets};
 use prometheus_client::registry::Registry;
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::net::SocketAddr;
 use std::sync::Arc;
-use std::time::Duration;
 
 #[derive(Clone, Debug, Hash, PartialEq, Eq, EncodeLabelSet)]
 struct CameraLabel {
@@ -173,71 +171,13 @@ pub fn parse_addr(s: &str) -> Result<SocketAddr, String> {
         .map_err(|e| format!("{s:?}: not PORT or ADDRESS:PORT ({e})"))
 }
 
-/// Binds `addr` and answers `GET /metrics` on a thread of its own; returns the bound address
-/// (port 0 picks one).
-pub fn serve(addr: SocketAddr, metrics: Arc<Metrics>) -> anyhow::Result<SocketAddr> {
-    use anyhow::Context;
-    let listener = TcpListener::bind(addr).with_context(|| format!("cannot listen on {addr} for --metrics"))?;
-    let bound = listener.local_addr()?;
-    if !bound.ip().is_loopback() {
-        tracing::warn!("metrics served on {bound}, reachable from other machines");
-    }
-    std::thread::Builder::new()
-        .name("metrics".into())
-        .spawn(move || {
-            for conn in listener.incoming().flatten() {
-                if let Err(e) = answer(conn, &metrics) {
-                    tracing::debug!("metrics request: {e}");
-                }
-            }
-        })
-        .context("cannot start the metrics thread")?;
-    tracing::info!("metrics at http://{bound}/metrics");
-    Ok(bound)
-}
-
-/// One request: `GET /metrics` gets the text, anything else a 404.
-fn answer(conn: TcpStream, metrics: &Metrics) -> std::io::Result<()> {
-    conn.set_read_timeout(Some(Duration::from_secs(5)))?;
-    conn.set_write_timeout(Some(Duration::from_secs(5)))?;
-    let mut reader = BufReader::new(conn.try_clone()?);
-    let mut line = String::new();
-    reader.by_ref().take(8192).read_line(&mut line)?;
-    // The rest of the request head (headers up to the empty line) is read and ignored; a
-    // client that keeps sending header lines is cut off after 100.
-    let mut header = String::new();
-    for _ in 0..100 {
-        if reader.by_ref().take(8192).read_line(&mut header)? <= 2 {
-            break;
-        }
-        header.clear();
-    }
-    let path = line.split_whitespace().nth(1).unwrap_or("");
-    let (status, kind, body) = if line.starts_with("GET ") && (path == "/metrics" || path.starts_with("/metrics?")) {
-        (
-            "200 OK",
-            "application/openmetrics-text; version=1.0.0; charset=utf-8",
-            metrics.text(),
-        )
-    } else {
-        (
-            "404 Not Found",
-            "text/plain; charset=utf-8",
-            "only GET /metrics is served\n".to_owned(),
-        )
-    };
-    let mut conn = conn;
-    write!(
-        conn,
-        "HTTP/1.1 {status}\r\nContent-Type: {kind}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
-        body.len()
-    )?;
-    conn.flush()
-}
+pub use crate::http::serve;
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::io::{Read, Write};
+    use std::net::TcpStream;
 
     #[test]
     fn counts_reach_the_text_and_the_endpoint() {

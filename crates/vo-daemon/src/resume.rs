@@ -125,6 +125,17 @@ pub fn check_identity(cam: &Camera, now: &StreamIdentity) -> Result<()> {
             Ok(())
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            // A stream with poses but no identity (deleted?) could be continued by another
+            // camera or model: its poses would mix two streams.
+            if crate::durable::last_entry(&cam.state.journal()).is_some_and(|l| l.poses > 0) {
+                bail!(
+                    "{} has poses but its stream identity {} is missing: it cannot be checked that this is the same camera and model; move {} and {} away to start a new trajectory",
+                    cam.out.display(),
+                    p.display(),
+                    cam.out.display(),
+                    cam.state.path.display()
+                );
+            }
             crate::runtime::write_atomic(&p, &serde_json::to_vec_pretty(now)?)?;
             Ok(())
         }
@@ -183,6 +194,7 @@ pub fn prepare(cam: &Camera, config: &ModelConfig) -> Result<Resumed> {
         after: Some(last.done_through().to_owned()),
         context: last.context,
         fresh_lstm_at: None,
+        done_at_ns: last.at_ns,
     };
     if let Some(f) = last.context {
         check_context(

@@ -173,23 +173,6 @@ impl StageCli {
     }
 }
 
-/// Parses `args` (program name first) and runs the stage; returns the exit code.
-pub fn main<I, T>(args: I) -> i32
-where
-    I: IntoIterator<Item = T>,
-    T: Into<OsString> + Clone,
-{
-    vo_io::logging::init();
-    let cli = StageCli::parse_from(args);
-    match crate::stages::run(&cli) {
-        Ok(()) => 0,
-        Err(e) => {
-            eprintln!("vo-stage {}: error: {e:#}", cli.stage());
-            1
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -15,6 +15,8 @@ mod absent;
 mod args;
 mod at;
 mod error;
+#[cfg(feature = "rerun")]
+mod log;
 mod policy;
 mod target;
 #[cfg(feature = "rerun")]

@@ -1,7 +1,7 @@
 //! Frames are decoded and shrunk on a thread of their own, so a pose is never late for an
 //! image: a live stream drops a thumbnail while the previous one is still being made.
 
-use crate::viewer::log_at;
+use crate::log::log_at;
 use crate::{At, FramePolicy, ViewError};
 use rerun::{EntityPath, RecordingStream};
 use std::path::{Path, PathBuf};

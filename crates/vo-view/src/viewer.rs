@@ -1,3 +1,4 @@
+use crate::log::log_at;
 use crate::thumbnails::Thumbnails;
 use crate::trajectory::Trajectory;
 use crate::{At, FramePolicy};
@@ -24,25 +25,6 @@ pub struct Viewer {
 
 fn entity(parts: &[&str]) -> EntityPath {
     EntityPath::new(parts.iter().map(|p| EntityPathPart::new(*p)).collect())
-}
-
-/// Times are per thread in rerun: each log sets all of its own.
-pub(crate) fn log_at<AS: ?Sized + rerun::AsComponents>(
-    rec: &RecordingStream,
-    at: &At,
-    path: EntityPath,
-    what: &AS,
-) -> Result<(), ViewError> {
-    rec.reset_time();
-    rec.set_time_sequence("frame", at.frame as i64);
-    if let Some(ns) = at.capture_ns {
-        rec.set_timestamp_nanos_since_epoch("capture", ns as i64);
-    }
-    let entity = path.to_string();
-    rec.log(path, what).map_err(|e| ViewError::Log {
-        entity,
-        message: e.to_string(),
-    })
 }
 
 fn position(p: &Se3) -> [f32; 3] {

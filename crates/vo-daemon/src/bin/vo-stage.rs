@@ -2,5 +2,5 @@
 //! See `vo_daemon::contract` for what an implementation must read and write.
 
 fn main() {
-    std::process::exit(vo_daemon::stage_cli::main(std::env::args_os()));
+    std::process::exit(vo_daemon::stages::main(std::env::args_os()));
 }

@@ -68,8 +68,14 @@ pub fn run(node: &Node, names: &Names, args: &DecodeArgs) -> Result<()> {
         let state = StateDir { path: state.clone() };
         let r = read_resume(&state)?;
         let settle = Duration::from_millis(args.settle_ms);
-        let watcher = Watcher::new(dir, settle, Duration::from_millis(args.retry_ms), r.after.clone())
-            .with_context(|| format!("cannot watch {}", dir.display()))?;
+        let watcher = Watcher::new(
+            dir,
+            settle,
+            Duration::from_millis(args.retry_ms),
+            r.after.clone(),
+            r.done_at_ns,
+        )
+        .with_context(|| format!("cannot watch {}", dir.display()))?;
         std::fs::create_dir_all(state.frames())
             .with_context(|| format!("cannot create {}", state.frames().display()))?;
         feeds.push((

@@ -13,12 +13,30 @@ use crate::link::{Ipc, Output};
 use crate::stage_cli::{StageArgs, StageCli};
 use anyhow::{Result, anyhow};
 use iceoryx2::prelude::ZeroCopySend;
+use std::ffi::OsString;
 use std::fmt::Debug;
 use std::time::{Duration, Instant};
 
 /// How long a link waits for its subscriber at start: the next stage may be loading a large
 /// model. (A stage never outlives its daemon, so this bounds nothing else.)
 pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(600);
+
+/// Parses `args` (program name first) and runs the stage; returns the exit code.
+pub fn main<I, T>(args: I) -> i32
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    vo_io::logging::init();
+    let cli = <StageCli as clap::Parser>::parse_from(args);
+    match run(&cli) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("vo-stage {}: error: {e:#}", cli.stage());
+            1
+        }
+    }
+}
 
 /// Runs the stage `cli` describes.
 pub fn run(cli: &StageCli) -> Result<()> {

@@ -77,8 +77,10 @@ pub struct Watcher {
     ready: VecDeque<(String, Entry)>,
     /// The last name taken: anything complete later must sort after it.
     last_taken: Option<String>,
-    /// On resume: names up to this one were done by the earlier run.
+    /// On resume: names up to this one were done by the earlier run...
     resumed_after: Option<String>,
+    /// ...by this time (ns since the epoch): one modified later arrived while none ran.
+    resumed_at_ns: Option<u64>,
     listing: u64,
     listed: Option<(Option<SystemTime>, Instant)>,
     active: Instant,
@@ -86,7 +88,13 @@ pub struct Watcher {
 
 impl Watcher {
     /// A folder that does not exist yet is watched as empty until it appears.
-    pub fn new(dir: &Path, settle: Duration, retry: Duration, resume_after: Option<String>) -> std::io::Result<Self> {
+    pub fn new(
+        dir: &Path,
+        settle: Duration,
+        retry: Duration,
+        resume_after: Option<String>,
+        resumed_at_ns: Option<u64>,
+    ) -> std::io::Result<Self> {
         let root = crate::camera::resolved_or_absolute(dir)?;
         Ok(Self {
             dir: dir.to_owned(),
@@ -99,6 +107,7 @@ impl Watcher {
             ready: VecDeque::new(),
             last_taken: resume_after.clone(),
             resumed_after: resume_after,
+            resumed_at_ns,
             listing: 0,
             listed: None,
             active: Instant::now(),
@@ -197,7 +206,23 @@ impl Watcher {
         if let Some(after) = &self.resumed_after
             && natural_cmp(name, after).is_le()
         {
+            let after = after.clone();
             self.done.insert(name.to_owned(), l);
+            let modified = e.metadata().ok().and_then(|m| m.modified().ok());
+            let late = match (
+                modified.and_then(|t| t.duration_since(SystemTime::UNIX_EPOCH).ok()),
+                self.resumed_at_ns,
+            ) {
+                (Some(t), Some(done)) => t.as_nanos() as u64 > done,
+                _ => false,
+            };
+            if late {
+                let why = format!(
+                    "arrived while no daemon ran, after {after}, which is named after it, was done: out of capture order, not posed \
+                     (give it a name after the last frame to include it)"
+                );
+                self.refuse(name.to_owned(), ErrorKind::OutOfOrder, why);
+            }
             return None;
         }
         let link = std::fs::symlink_metadata(e.path()).ok()?;

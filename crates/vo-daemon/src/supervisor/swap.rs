@@ -17,6 +17,24 @@ pub struct PendingSwap {
     pub impls: Impls,
 }
 
+/// Longest implementation name or error kept in a swap's record (PATH_MAX): a request
+/// naming 600 KB must not grow the status file past what its readers take.
+const MAX_TEXT: usize = 4096;
+/// Swap records kept in the status file (the newest).
+const MAX_RECORDS: usize = 64;
+
+fn cut(mut s: String) -> String {
+    if s.len() > MAX_TEXT {
+        let mut end = MAX_TEXT;
+        while !s.is_char_boundary(end) {
+            end -= 1;
+        }
+        s.truncate(end);
+        s.push('…');
+    }
+    s
+}
+
 impl PendingSwap {
     fn outcome(&self, error: Option<String>) -> SwapOutcome {
         SwapOutcome {
@@ -37,7 +55,7 @@ impl Supervisor<'_> {
             let asked = parsed.as_ref().ok().map(|r| r.stage);
             let checked = parsed.and_then(|r| base.with(r.stage, &r.implementation).map(|i| (r, i)));
             match checked {
-                Ok((r, impls)) => {
+                Ok((r, impls)) if r.implementation.len() <= MAX_TEXT => {
                     tracing::info!("swap {} → {} requested ({request})", r.stage, r.implementation);
                     swaps.push(PendingSwap {
                         request,
@@ -47,19 +65,31 @@ impl Supervisor<'_> {
                     });
                     any = true;
                 }
-                Err(why) => {
-                    tracing::error!("swap request {request} refused: {why}");
-                    self.metrics.swap(asked, "refused");
-                    self.swaps.push(SwapOutcome {
-                        request,
-                        stage: asked,
-                        implementation: String::new(),
-                        error: Some(why),
-                    });
-                }
+                Ok(_) => self.refuse(request, asked, format!("an implementation name over {MAX_TEXT} bytes")),
+                Err(why) => self.refuse(request, asked, why),
             }
         }
         any
+    }
+
+    fn refuse(&mut self, request: String, stage: Option<Stage>, why: String) {
+        let why = cut(why);
+        tracing::error!("swap request {request} refused: {why}");
+        self.metrics.swap(stage, "refused");
+        self.record(SwapOutcome {
+            request,
+            stage,
+            implementation: String::new(),
+            error: Some(why),
+        });
+    }
+
+    /// Keeps `o` among the newest [`MAX_RECORDS`] outcomes.
+    fn record(&mut self, o: SwapOutcome) {
+        self.swaps.push(o);
+        if self.swaps.len() > MAX_RECORDS {
+            self.swaps.remove(0);
+        }
     }
 
     /// The next generation runs the drained-for swaps; each is confirmed once its stage is ready.
@@ -77,7 +107,7 @@ impl Supervisor<'_> {
             let s = self.unconfirmed.remove(pos);
             tracing::info!("swap: {} now runs {}", s.stage, s.implementation);
             self.metrics.swap(Some(s.stage), "done");
-            self.swaps.push(s.outcome(None));
+            self.record(s.outcome(None));
         }
     }
 
@@ -89,10 +119,10 @@ impl Supervisor<'_> {
         };
         let s = self.unconfirmed.remove(pos);
         let back = self.previous_impls(stage);
-        let err = format!("{what}; {stage} stays on {}", back.name(stage));
+        let err = cut(format!("{what}; {stage} stays on {}", back.name(stage)));
         tracing::error!("swap to {} failed: {err}", s.implementation);
         self.metrics.swap(Some(stage), "failed");
-        self.swaps.push(s.outcome(Some(err)));
+        self.record(s.outcome(Some(err)));
         self.impls = back;
         true
     }
