@@ -70,6 +70,8 @@ pub struct CameraSink {
     pub last_pose: Option<std::time::Instant>,
     metrics: Arc<Metrics>,
     view: Option<Arc<vo_view::Viewer>>,
+    /// The ROS 2 publishers and this camera's index among them.
+    ros2: Option<(Arc<crate::ros2::Ros2Out>, usize)>,
     /// The view failed once (reported once; the trajectory never waits for it).
     view_failed: bool,
 }
@@ -84,6 +86,7 @@ impl CameraSink {
         resumed: &Resumed,
         metrics: Arc<Metrics>,
         view: Option<Arc<vo_view::Viewer>>,
+        ros2: Option<(Arc<crate::ros2::Ros2Out>, usize)>,
     ) -> Result<Self> {
         let open = |p: &std::path::Path| {
             crate::runtime::open_append(p).with_context(|| format!("cannot open {}", p.display()))
@@ -108,6 +111,7 @@ impl CameraSink {
             last_pose: None,
             metrics,
             view,
+            ros2,
             view_failed: false,
             cam: cam.clone(),
         })
@@ -132,6 +136,7 @@ impl CameraSink {
             events_end: Some(self.events_len),
             row,
             done_through: self.done_through.clone(),
+            at_ns: Some(now_ns()),
         };
         let path = self.cam.state.journal();
         with_file(&path, writeln!(self.journal, "{}", serde_json::to_string(&e)?))?;
@@ -200,6 +205,9 @@ impl CameraSink {
         if let Some(p) = previous.filter(|p| *p != hdr.frame) {
             let _ = std::fs::remove_file(self.cam.state.frame_copy(p));
             let _ = std::fs::remove_file(self.cam.state.lstm_snapshot(p));
+        }
+        if let Some((r, i)) = &self.ros2 {
+            r.publish(*i, hdr.capture_ns, &camera_pose);
         }
         self.view(hdr, &camera_pose, &times);
         Ok(())

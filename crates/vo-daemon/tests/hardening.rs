@@ -383,3 +383,72 @@ fn a_swap_target_spoilt_during_the_drain_fails_the_swap_not_the_daemon() {
         std::fs::read_to_string(&reference).unwrap()
     );
 }
+
+/// The low findings, one run each: a late file while no daemon ran gets its record (and the
+/// backlog reads 0); a deleted stream identity is refused; a second name of the trajectory
+/// (a hard link) or a name sharing its state folder is refused while a daemon writes it;
+/// requests naming 600 KB leave a status file `status` can read.
+#[test]
+fn the_low_findings() {
+    let d = tempfile::tempdir().unwrap();
+    let m = common::model(d.path(), 64, 64, 8, 36);
+    let cam = d.path().join("cam");
+    common::write_frames(&common::drive(128, 64, 10, 37), &cam);
+    let out = d.path().join("traj.txt");
+    let o = common::daemon(&cam, &m, &out, 0.5, &[]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Late, while no daemon ran.
+    std::fs::copy(cam.join(frame_name(5)), cam.join("000005b.png")).unwrap();
+    let o = common::daemon(&cam, &m, &out, 0.5, &[]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let late: Vec<_> = common::errors(&out)
+        .into_iter()
+        .filter(|(f, _)| f == "000005b.png")
+        .collect();
+    assert_eq!(late.len(), 1, "{late:?}");
+    assert!(late[0].1.contains("while no daemon ran"), "{late:?}");
+    assert_eq!(common::lines(&out), 10);
+    assert_eq!(common::status(&out).cameras[0].lag_files, 0);
+    // Both names of one file, and two outputs sharing traj.state, while a daemon runs.
+    let mut child = common::daemon(&cam, &m, &out, 30.0, &[]).spawn().unwrap();
+    wait_ready(&out, &mut child);
+    let link = d.path().join("other.txt");
+    std::fs::hard_link(&out, &link).unwrap();
+    let o = common::daemon(&cam, &m, &link, 0.5, &[]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("being written by another vo-daemon"), "{err}");
+    let tum = d.path().join("traj.tum");
+    let o = common::daemon(&cam, &m, &tum, 0.5, &["--format", "tum"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("share this state folder"), "{err}");
+    // Requests naming 600 KB each.
+    let rt = vo_daemon::runtime::RuntimeDir::open().unwrap();
+    let (dir, _) = vo_daemon::control::find(&rt, Some(&out)).unwrap();
+    for _ in 0..2 {
+        let id = dir
+            .submit(&vo_daemon::records::SwapRequest {
+                stage: vo_daemon::contract::Stage::Cnn,
+                implementation: "x".repeat(600_000),
+            })
+            .unwrap();
+        let o = vo_daemon::control::await_outcome(&dir, &id, Duration::from_secs(60)).unwrap();
+        assert!(o.error.is_some_and(|e| e.len() < 5000));
+    }
+    assert!(common::status(&out).swaps.len() >= 2);
+    // SAFETY: kill(2) on the daemon we started: a drain.
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let o = common::finish(child, Duration::from_secs(60));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The identity deleted, another model: refused, not mixed in.
+    std::fs::remove_file(d.path().join("traj.state/stream.json")).unwrap();
+    let other = common::model(&d.path().join("m2"), 64, 64, 8, 38);
+    let o = common::daemon(&cam, &other, &out, 0.5, &[]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("stream identity") && err.contains("is missing"), "{err}");
+    assert_eq!(common::lines(&out), 10);
+}

@@ -176,6 +176,17 @@ struct RunArgs {
     /// Per frame in rerun: camera pose, trajectory, frame thumbnail, stage times, latency.
     #[command(flatten)]
     view: vo_view::ViewArgs,
+    /// Publish nav_msgs/msg/Odometry per pose on this ROS 2 topic (reliable, keep-last 10;
+    /// /vo/NAME/odom per camera when there are several). ROS_DOMAIN_ID is honoured. Needs a
+    /// build with `--features ros2`.
+    #[arg(long, value_name = "TOPIC")]
+    ros2_odom: Option<String>,
+    /// Publish odom -> camera on /tf (tf2_msgs/msg/TFMessage) per pose.
+    #[arg(long)]
+    ros2_tf: bool,
+    /// Frame ids of the odometry and TF: ODOM,CHILD (with several cameras CHILD_NAME).
+    #[arg(long, value_name = "ODOM,CHILD", default_value = "odom,camera", value_parser = vo_daemon::ros2::parse_frames)]
+    ros2_frames: (String, String),
 }
 
 fn main() {
@@ -184,7 +195,7 @@ fn main() {
     let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
     if args.get(1).is_some_and(|a| a == "stage") {
         args.remove(1);
-        std::process::exit(vo_daemon::stage_cli::main(args));
+        std::process::exit(vo_daemon::stages::main(args));
     }
     vo_io::logging::init();
     if let Err(e) = run(Cli::parse()) {
@@ -252,6 +263,12 @@ fn run(cli: Cli) -> Result<()> {
                 start_timeout: Duration::from_secs_f64(a.start_timeout),
                 metrics: a.metrics,
                 view: a.view.target()?,
+                ros2: vo_daemon::ros2::Ros2Options {
+                    odom: a.ros2_odom.clone(),
+                    tf: a.ros2_tf,
+                    odom_frame: a.ros2_frames.0.clone(),
+                    child_frame: a.ros2_frames.1.clone(),
+                },
             })
         }
         Cmd::Swap {

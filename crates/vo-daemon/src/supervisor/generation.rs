@@ -134,9 +134,16 @@ impl Supervisor<'_> {
             features: crate::link::service::<f32>(&node, &names, Link::Features)?,
         };
         let mut sinks = Vec::new();
-        for cam in &self.opt.cameras {
+        for (i, cam) in self.opt.cameras.iter().enumerate() {
             let r: Resumed = crate::resume::prepare(cam, &self.config)?;
-            sinks.push(CameraSink::open(cam, &r, self.metrics.clone(), self.view.clone())?);
+            let ros2 = self.ros2.clone().map(|r| (r, i));
+            sinks.push(CameraSink::open(
+                cam,
+                &r,
+                self.metrics.clone(),
+                self.view.clone(),
+                ros2,
+            )?);
         }
         let _ = std::fs::remove_file(self.dir.stop_file());
         self.recheck()?;

@@ -54,6 +54,8 @@ pub struct RunOptions {
     pub metrics: Option<std::net::SocketAddr>,
     /// Where to log the rerun view, if anywhere.
     pub view: Option<vo_view::ViewTarget>,
+    /// What to publish on ROS 2, if anything.
+    pub ros2: crate::ros2::Ros2Options,
 }
 
 /// How a generation of stages ended.
@@ -79,6 +81,7 @@ struct Supervisor<'a> {
     unconfirmed: Vec<PendingSwap>,
     metrics: Arc<Metrics>,
     view: Option<Arc<vo_view::Viewer>>,
+    ros2: Option<Arc<crate::ros2::Ros2Out>>,
 }
 
 /// Runs the daemon until the stream ends; see the module doc.
@@ -111,6 +114,12 @@ pub fn run(opt: &RunOptions) -> Result<()> {
         )?)),
         None => None,
     };
+    let ros2 = if opt.ros2.wanted() {
+        let names: Vec<String> = opt.cameras.iter().map(|c| c.name.clone()).collect();
+        Some(Arc::new(crate::ros2::Ros2Out::open(&opt.ros2, &names)?))
+    } else {
+        None
+    };
     let mut sup = Supervisor {
         opt,
         config,
@@ -123,6 +132,7 @@ pub fn run(opt: &RunOptions) -> Result<()> {
         unconfirmed: Vec::new(),
         metrics,
         view,
+        ros2,
     };
     let res = sup.generations();
     sup.final_status();

@@ -1,0 +1,146 @@
+//! The publishers, on ros2-client (RustDDS): one participant in `ROS_DOMAIN_ID`, one node,
+//! odometry reliable and keep-last 10, `/tf` as tf2 publishes it (reliable, keep-last 100).
+
+use super::Ros2Options;
+use super::msgs::{Odometry, TfMessage};
+use anyhow::{Context as _, Result, anyhow};
+use ros2_client::{Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile};
+use std::sync::Mutex;
+use vo_io::Se3;
+
+pub struct Ros2Out {
+    opt: Ros2Options,
+    cameras: Vec<String>,
+    odom: Vec<Option<Publisher<Odometry>>>,
+    tf: Option<Publisher<TfMessage>>,
+    /// Each camera's last pose and stamp, for the twist.
+    last: Mutex<Vec<Option<(Se3, u64)>>>,
+    /// Whether a publish failed already (said once).
+    failed: Mutex<bool>,
+    _node: Node,
+}
+
+fn qos(depth: usize) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(ros2_client::qos::WhenFull::DEFAULT)
+        .durability(ros2_client::qos::Durability::Volatile)
+        .history(ros2_client::qos::History::KeepLast { depth })
+}
+
+/// `/a/b/name` as ros2-client's namespace and base name.
+fn name(topic: &str) -> Result<Name> {
+    let t = if topic.starts_with('/') {
+        topic.to_owned()
+    } else {
+        format!("/{topic}")
+    };
+    let (ns, base) = t.rsplit_once('/').expect("starts with /");
+    Name::new(if ns.is_empty() { "/" } else { ns }, base).map_err(|e| anyhow!("ROS 2 topic {topic:?}: {e:?}"))
+}
+
+fn domain() -> Result<u16> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Ok(v) if !v.trim().is_empty() => v
+            .trim()
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= 232)
+            .with_context(|| format!("ROS_DOMAIN_ID={v:?}: a number from 0 to 232")),
+        _ => Ok(0),
+    }
+}
+
+impl Ros2Out {
+    /// Joins the ROS 2 network and creates the publishers `opt` asks for.
+    pub fn open(opt: &Ros2Options, cameras: &[String]) -> Result<Self> {
+        let domain = domain()?;
+        let ctx = Context::with_options(ContextOptions::new().domain_id(domain))
+            .map_err(|e| anyhow!("cannot join ROS 2 domain {domain}: {e:?}"))?;
+        let mut node = ctx
+            .new_node(
+                NodeName::new("/", "vo_daemon").map_err(|e| anyhow!("{e:?}"))?,
+                NodeOptions::new().enable_rosout(false),
+            )
+            .map_err(|e| anyhow!("cannot create the ROS 2 node: {e:?}"))?;
+        let mut odom = Vec::new();
+        for c in cameras {
+            odom.push(match opt.odom_topic(c, cameras.len()) {
+                Some(t) => {
+                    let topic = node
+                        .create_topic(&name(&t)?, MessageTypeName::new("nav_msgs", "Odometry"), &qos(10))
+                        .map_err(|e| anyhow!("ROS 2 topic {t}: {e:?}"))?;
+                    Some(
+                        node.create_publisher(&topic, None)
+                            .map_err(|e| anyhow!("ROS 2 publisher on {t}: {e:?}"))?,
+                    )
+                }
+                None => None,
+            });
+        }
+        let tf = if opt.tf {
+            let topic = node
+                .create_topic(&name("/tf")?, MessageTypeName::new("tf2_msgs", "TFMessage"), &qos(100))
+                .map_err(|e| anyhow!("ROS 2 topic /tf: {e:?}"))?;
+            Some(
+                node.create_publisher(&topic, None)
+                    .map_err(|e| anyhow!("ROS 2 publisher on /tf: {e:?}"))?,
+            )
+        } else {
+            None
+        };
+        tracing::info!(
+            "ROS 2 (DDS domain {domain}): odometry {:?}, tf {}",
+            cameras
+                .iter()
+                .map(|c| opt.odom_topic(c, cameras.len()))
+                .collect::<Vec<_>>(),
+            opt.tf
+        );
+        Ok(Self {
+            opt: opt.clone(),
+            cameras: cameras.to_vec(),
+            last: Mutex::new(vec![None; cameras.len()]),
+            failed: Mutex::new(false),
+            odom,
+            tf,
+            _node: node,
+        })
+    }
+
+    /// Publishes camera `camera`'s pose (camera axes) stamped `stamp_ns`; a failure is logged
+    /// once and never stops the trajectory.
+    pub fn publish(&self, camera: usize, stamp_ns: u64, pose: &Se3) {
+        let n = self.cameras.len();
+        let Some(name) = self.cameras.get(camera) else { return };
+        let child = self.opt.child_frame(name, n);
+        let prev = {
+            let mut last = self.last.lock().expect("not poisoned");
+            last[camera].replace((*pose, stamp_ns))
+        };
+        let dt = prev.map(|(_, s)| stamp_ns.saturating_sub(s) as f64 * 1e-9);
+        let mut errors = Vec::new();
+        if let Some(p) = &self.odom[camera] {
+            let prev = prev.as_ref().map(|(p, _)| p).zip(dt);
+            let msg = super::odometry(stamp_ns, pose, prev, &self.opt.odom_frame, &child);
+            if let Err(e) = p.publish(msg) {
+                errors.push(format!("odometry: {e:?}"));
+            }
+        }
+        if let Some(p) = &self.tf {
+            let t = super::transform(stamp_ns, pose, &self.opt.odom_frame, &child);
+            if let Err(e) = p.publish(TfMessage { transforms: vec![t] }) {
+                errors.push(format!("tf: {e:?}"));
+            }
+        }
+        if !errors.is_empty() {
+            let mut f = self.failed.lock().expect("not poisoned");
+            if !*f {
+                *f = true;
+                tracing::warn!(
+                    "ROS 2 publish failed ({}); the trajectory files go on",
+                    errors.join("; ")
+                );
+            }
+        }
+    }
+}
