@@ -20,6 +20,33 @@ pub struct Camera {
     /// The folder may appear after the start (`--camera NAME=DIR`): until then it is empty.
     pub may_appear: bool,
     pub state: StateDir,
+    /// A ROS 2 image topic whose images are spooled into `dir` (`--camera NAME=ros2:/topic`).
+    pub topic: Option<Topic>,
+}
+
+/// A ROS 2 image topic as a camera.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Topic {
+    pub name: String,
+    /// `sensor_msgs/msg/CompressedImage` (png, jpeg) rather than `Image`.
+    pub compressed: bool,
+}
+
+impl Topic {
+    /// `ros2:/topic` (`…/compressed` is a compressed one) or `ros2-compressed:/topic`.
+    pub fn parse(s: &str) -> Option<Topic> {
+        if let Some(t) = s.strip_prefix("ros2-compressed:") {
+            return Some(Topic {
+                name: t.to_owned(),
+                compressed: true,
+            });
+        }
+        let t = s.strip_prefix("ros2:")?;
+        Some(Topic {
+            name: t.to_owned(),
+            compressed: t.ends_with("/compressed"),
+        })
+    }
 }
 
 impl Camera {
@@ -34,6 +61,7 @@ impl Camera {
             axes: Axes::Camera,
             may_appear: false,
             state: StateDir::of_output(out),
+            topic: None,
         }
     }
 
@@ -51,6 +79,14 @@ impl Camera {
         } else {
             std::fs::canonicalize(&self.dir)
         }
+    }
+
+    /// A camera fed by `topic`, its images spooled into `spool`.
+    pub fn from_topic(mut self, topic: Topic, spool: &Path) -> Self {
+        self.dir = spool.to_owned();
+        self.topic = Some(topic);
+        self.may_appear = true;
+        self
     }
 
     /// The same camera writing its rows in `axes`.

@@ -209,6 +209,7 @@ impl CameraSink {
         if let Some((r, i)) = &self.ros2 {
             r.publish(*i, hdr.capture_ns, &camera_pose);
         }
+        self.unspool(hdr);
         self.view(hdr, &camera_pose, &times);
         Ok(())
     }
@@ -229,6 +230,13 @@ impl CameraSink {
             && !std::mem::replace(&mut self.view_failed, true)
         {
             tracing::warn!("{name}: rerun view: {e} (poses go on being written; reported once)");
+        }
+    }
+
+    /// A topic camera's spooled file, once its frame is done (decode kept what a restart needs).
+    fn unspool(&self, hdr: &FrameHeader) {
+        if self.cam.topic.is_some() {
+            let _ = std::fs::remove_file(self.cam.dir.join(hdr.name()));
         }
     }
 
@@ -253,7 +261,9 @@ impl CameraSink {
                 kind: kind.to_owned(),
             },
         })?;
-        self.journal(hdr, false, None)
+        self.journal(hdr, false, None)?;
+        self.unspool(hdr);
+        Ok(())
     }
 
     pub fn sync(&mut self) -> Result<()> {

@@ -232,3 +232,121 @@ impl Drop for Netns {
         }
     }
 }
+
+/// A topic camera fed by Cyclone DDS (`tools/ros2/publish.py`): `compressed` None sends each
+/// frame's pixels as rgb8 `Image`s, `Some("png")` the PNG files as `CompressedImage`s; one
+/// broken message goes in the middle. The trajectory equals `vo-infer`'s on the PNGs, the
+/// broken message is one error record, and every spooled file is gone once posed.
+fn topic_camera(tag: &str, compressed: Option<&str>, kill: Option<&str>) {
+    let Some(py) = vo_testkit::python_with(&format!("ros2::{tag}"), "cyclonedds") else {
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    let m = common::model(d.path(), 64, 64, 8, 53);
+    let n = 20;
+    let all = d.path().join("all");
+    common::write_frames(&common::drive(128, 64, n, 54), &all);
+    let reference = d.path().join("ref.txt");
+    common::vo_infer(&m, &all, &reference);
+    let files: Vec<std::path::PathBuf> = (0..n)
+        .map(|k| {
+            let png = all.join(frame_name(k));
+            if compressed.is_some() {
+                return png;
+            }
+            let raw = d.path().join(format!("{k}.rgb"));
+            std::fs::write(&raw, image::open(&png).unwrap().to_rgb8().into_raw()).unwrap();
+            raw
+        })
+        .collect();
+    let outs = d.path().join("outs");
+    let domain = 150 + (std::process::id() % 20) * 4 + u32::from(compressed.is_some()) + 2 * u32::from(kill.is_some());
+    let source = match compressed {
+        Some(_) => "front=ros2-compressed:/cam/image",
+        None => "front=ros2:/cam/image_raw",
+    };
+    let daemon = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
+        .args(["run", "--camera", source, "--out-dir"])
+        .arg(&outs)
+        .arg("--model")
+        .arg(&m)
+        .args(["--exit-after-idle", "6"])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut p = Command::new(&py);
+    p.arg(vo_testkit::root().join("tools/ros2/publish.py"))
+        .args([
+            "--topic",
+            if compressed.is_some() {
+                "/cam/image"
+            } else {
+                "/cam/image_raw"
+            },
+        ])
+        .args(["--width", "128", "--height", "64", "--bad", "5", "--domain"])
+        .arg(domain.to_string())
+        .arg("--files")
+        .args(&files);
+    if let Some(c) = compressed {
+        p.args(["--compressed", c]);
+    }
+    let publisher = p.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    if let Some(stage) = kill {
+        // kill -9 of a stage while the topic streams: lose and repeat nothing.
+        let start = Instant::now();
+        while common::lines(&outs.join("front.txt")) < 8 {
+            assert!(start.elapsed() < Duration::from_secs(120), "no poses from the topic");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let pid = common::stage_pid(daemon.id(), stage);
+        // SAFETY: kill(2) on a stage of the daemon we started.
+        unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+    }
+    let published = publisher.wait_with_output().unwrap();
+    assert!(
+        published.status.success(),
+        "{}",
+        String::from_utf8_lossy(&published.stderr)
+    );
+    let o = common::finish(daemon, Duration::from_secs(120));
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{log}");
+    assert_eq!(
+        log.matches("restarting the stages").count(),
+        usize::from(kill.is_some()),
+        "{log}"
+    );
+    let out = outs.join("front.txt");
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        std::fs::read_to_string(&reference).unwrap()
+    );
+    let errors = common::errors(&out);
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    let want = if compressed.is_some() { "tiff" } else { "truncated" };
+    assert!(errors[0].1.contains(want), "{errors:?}");
+    let left: Vec<_> = std::fs::read_dir(outs.join("front.spool"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name())
+        .collect();
+    assert!(left.is_empty(), "spooled files left: {left:?}");
+}
+
+#[test]
+fn rgb8_images_from_a_topic_are_posed_as_vo_infer_poses_their_pngs() {
+    topic_camera("raw_topic", None, None);
+}
+
+#[test]
+fn kill_9_of_the_cnn_and_of_the_lstm_while_a_topic_streams_lose_nothing() {
+    topic_camera("topic_cnn_crash", None, Some("cnn"));
+    topic_camera("topic_lstm_crash", Some("png"), Some("lstm"));
+}
+
+#[test]
+fn png_compressed_images_from_a_topic_are_posed_the_same() {
+    topic_camera("compressed_topic", Some("png"), None);
+}

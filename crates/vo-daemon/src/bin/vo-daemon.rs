@@ -114,7 +114,11 @@ struct RunArgs {
     #[arg(long, requires = "camera_dir")]
     events: Option<PathBuf>,
     /// Several cameras, `NAME=DIR` each (repeat), served by one set of stages; each writes
-    /// OUT_DIR/NAME.txt and OUT_DIR/NAME.events.jsonl.
+    /// OUT_DIR/NAME.txt and OUT_DIR/NAME.events.jsonl. `NAME=ros2:/camera/image_raw` takes
+    /// sensor_msgs/msg/Image from a ROS 2 topic (rgb8, bgr8, rgba8, bgra8, mono8, mono16),
+    /// `NAME=ros2-compressed:/topic` (or a topic ending in /compressed) CompressedImage (png,
+    /// jpeg); received images are spooled durably into OUT_DIR/NAME.spool first. Needs a build
+    /// with `--features ros2`.
     #[arg(long = "camera", value_name = "NAME=DIR", requires = "out_dir")]
     cameras: Vec<OsString>,
     /// Output folder for --camera.
@@ -233,11 +237,11 @@ fn cameras(a: &RunArgs) -> Result<Vec<Camera>> {
             bail!("camera {name} is given twice");
         }
         let out = out_dir.join(format!("{name}.txt"));
-        cams.push(
-            Camera::new(name, &dir, &out, None, a.format)
-                .with_axes(a.frame)
-                .appearing(),
-        );
+        let cam = Camera::new(name, &dir, &out, None, a.format).with_axes(a.frame);
+        cams.push(match dir.to_str().and_then(vo_daemon::camera::Topic::parse) {
+            Some(topic) => cam.from_topic(topic, &out_dir.join(format!("{name}.spool"))),
+            None => cam.appearing(),
+        });
     }
     Ok(cams)
 }

@@ -14,3 +14,10 @@ impl Ros2Out {
 
     pub fn publish(&self, _: usize, _: u64, _: &Se3) {}
 }
+
+/// Without ROS 2 there is no topic to subscribe to.
+pub fn subscribe(_: &crate::camera::Topic, _: &std::path::Path) -> anyhow::Result<()> {
+    anyhow::bail!(
+        "a ROS 2 topic camera needs a vo-daemon built with ROS 2: `cargo build --release -p vo-daemon --features ros2`"
+    )
+}

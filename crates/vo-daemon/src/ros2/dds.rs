@@ -54,8 +54,7 @@ impl Ros2Out {
     /// Joins the ROS 2 network and creates the publishers `opt` asks for.
     pub fn open(opt: &Ros2Options, cameras: &[String]) -> Result<Self> {
         let domain = domain()?;
-        let ctx = Context::with_options(ContextOptions::new().domain_id(domain))
-            .map_err(|e| anyhow!("cannot join ROS 2 domain {domain}: {e:?}"))?;
+        let ctx = domain_context()?;
         let mut node = ctx
             .new_node(
                 NodeName::new("/", "vo_daemon").map_err(|e| anyhow!("{e:?}"))?,
@@ -143,4 +142,94 @@ impl Ros2Out {
             }
         }
     }
+}
+
+fn domain_context() -> Result<Context> {
+    let domain = domain()?;
+    Context::with_options(ContextOptions::new().domain_id(domain))
+        .map_err(|e| anyhow!("cannot join ROS 2 domain {domain}: {e:?}"))
+}
+
+/// Subscribes to a topic camera (best effort, so sensor-data and reliable publishers both
+/// match) and spools every image it receives into `dir`, on a thread of its own for the
+/// daemon's lifetime.
+pub fn subscribe(topic: &crate::camera::Topic, dir: &std::path::Path) -> Result<()> {
+    use super::msgs::{CompressedImage, Image};
+    let ctx = domain_context()?;
+    let mut node = ctx
+        .new_node(
+            NodeName::new("/", "vo_daemon_camera").map_err(|e| anyhow!("{e:?}"))?,
+            NodeOptions::new().enable_rosout(false),
+        )
+        .map_err(|e| anyhow!("cannot create the ROS 2 node: {e:?}"))?;
+    let qos = QosProfile::subscription_default()
+        .reliability_best_effort()
+        .history(ros2_client::qos::History::KeepLast { depth: 100 });
+    let kind = if topic.compressed { "CompressedImage" } else { "Image" };
+    let t = node
+        .create_topic(&name(&topic.name)?, MessageTypeName::new("sensor_msgs", kind), &qos)
+        .map_err(|e| anyhow!("ROS 2 topic {}: {e:?}", topic.name))?;
+    let dir = dir.to_owned();
+    let what = topic.name.clone();
+    if topic.compressed {
+        let sub = node
+            .create_subscription::<CompressedImage>(&t, Some(qos))
+            .map_err(|e| anyhow!("ROS 2 subscription to {what}: {e:?}"))?;
+        spawn(what, dir, node, move || {
+            sub.take().map(|m| {
+                m.map(|(m, _)| {
+                    (
+                        super::spool::stamp_ns(&m.header.stamp),
+                        super::image::from_compressed(&m),
+                    )
+                })
+            })
+        })
+    } else {
+        let sub = node
+            .create_subscription::<Image>(&t, Some(qos))
+            .map_err(|e| anyhow!("ROS 2 subscription to {what}: {e:?}"))?;
+        spawn(what, dir, node, move || {
+            sub.take()
+                .map(|m| m.map(|(m, _)| (super::spool::stamp_ns(&m.header.stamp), super::image::from_raw(&m))))
+        })
+    }
+}
+
+type Taken = (u64, std::result::Result<(Vec<u8>, &'static str), String>);
+
+/// The spooling loop: `take` polls the subscription.
+fn spawn<E: std::fmt::Debug>(
+    topic: String,
+    dir: std::path::PathBuf,
+    node: Node,
+    mut take: impl FnMut() -> std::result::Result<Option<Taken>, E> + Send + 'static,
+) -> Result<()> {
+    tracing::info!("camera topic {topic}: spooling into {}", dir.display());
+    std::thread::Builder::new()
+        .name(format!("spool {topic}"))
+        .spawn(move || {
+            let _node = node;
+            loop {
+                let spooled = match take() {
+                    Ok(Some((stamp, Ok((bytes, ext))))) => super::spool::write(&dir, stamp, ext, &bytes),
+                    Ok(Some((stamp, Err(why)))) => super::spool::refusal(&dir, stamp, &format!("{topic}: {why}")),
+                    Ok(None) => {
+                        std::thread::sleep(std::time::Duration::from_millis(2));
+                        continue;
+                    }
+                    Err(e) => super::spool::refusal(
+                        &dir,
+                        crate::contract::now_ns(),
+                        &format!("{topic}: a message that does not decode ({e:?})"),
+                    ),
+                };
+                if let Err(e) = spooled {
+                    tracing::error!("camera topic {topic}: cannot spool into {}: {e}", dir.display());
+                    std::thread::sleep(std::time::Duration::from_millis(500));
+                }
+            }
+        })
+        .context("cannot start a spooling thread")?;
+    Ok(())
 }

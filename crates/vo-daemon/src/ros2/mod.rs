@@ -2,21 +2,25 @@
 //! over DDS with ROS 2's naming (topic `rt/…`, type `nav_msgs::msg::dds_::Odometry_`), no
 //! ROS installation needed. Poses go out after their row is durable, in ROS body axes (REP
 //! 103: x forward, y left, z up; `odom` is frame 0's body axes). The stamp is the frame's
-//! capture time: the image file's modification time. Behind the `ros2` feature; without it
-//! the options are refused with how to get a build that has it.
+//! capture time: the image file's modification time (a topic camera's: its image stamp).
+//! Image topics are cameras too ([`spool`]). Behind the `ros2` feature; without it the
+//! options are refused with how to get a build that has it.
 
+#[cfg(feature = "ros2")]
+mod image;
 pub mod msgs;
 mod odometry;
+pub mod spool;
 
 #[cfg(feature = "ros2")]
 mod dds;
 #[cfg(feature = "ros2")]
-pub use dds::Ros2Out;
+pub use dds::{Ros2Out, subscribe};
 
 #[cfg(not(feature = "ros2"))]
 mod absent;
 #[cfg(not(feature = "ros2"))]
-pub use absent::Ros2Out;
+pub use absent::{Ros2Out, subscribe};
 
 pub use odometry::{odometry, transform};
 

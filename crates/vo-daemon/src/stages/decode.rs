@@ -223,6 +223,10 @@ impl Decode<'_> {
                 return Ok(());
             }
         };
+        if let Some(why) = bytes.strip_prefix(super::queued::REFUSED) {
+            let why = format!("{}: {}", path.display(), String::from_utf8_lossy(why));
+            return self.report(feed, &name, ErrorKind::Unreadable, &why);
+        }
         let mut sample = self
             .out
             .publisher

@@ -7,6 +7,11 @@ use std::io::Read;
 use std::os::unix::fs::OpenOptionsExt;
 use std::path::Path;
 
+/// How a file the daemon spooled for a message that could not become an image starts
+/// (a ROS 2 topic camera's wrong encoding, size or data): the rest is the reason, and decode
+/// reports it as the frame's error record.
+pub const REFUSED: &[u8] = b"deepvo-refused\n";
+
 /// Largest image file decode reads (a 4K 16-bit RGB PNG stored without compression is 50 MB).
 pub const MAX_FILE_BYTES: u64 = 256 << 20;
 

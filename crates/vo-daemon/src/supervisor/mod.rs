@@ -114,6 +114,10 @@ pub fn run(opt: &RunOptions) -> Result<()> {
         )?)),
         None => None,
     };
+    for c in opt.cameras.iter().filter(|c| c.topic.is_some()) {
+        crate::runtime::private_dir(&c.dir).map_err(anyhow::Error::from)?;
+        crate::ros2::subscribe(c.topic.as_ref().expect("a topic"), &c.dir)?;
+    }
     let ros2 = if opt.ros2.wanted() {
         let names: Vec<String> = opt.cameras.iter().map(|c| c.name.clone()).collect();
         Some(Arc::new(crate::ros2::Ros2Out::open(&opt.ros2, &names)?))
