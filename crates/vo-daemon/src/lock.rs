@@ -48,10 +48,11 @@ fn lock(path: &Path, out: &Path, create: bool, note: Option<&str>) -> Result<Fil
         source,
     };
     let mut o = std::fs::OpenOptions::new();
-    o.read(true).custom_flags(libc::O_NOFOLLOW).mode(0o600);
+    o.read(true).custom_flags(libc::O_NOFOLLOW);
     if create {
-        o.write(true).create(true).truncate(false);
+        o.write(true).create(true).truncate(false).mode(0o600);
     } else {
+        // The trajectory itself: created as the sink would create it (umask applies).
         o.append(true).create(true);
     }
     let mut f = o.open(path).map_err(io)?;

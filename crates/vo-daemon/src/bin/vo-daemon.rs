@@ -191,6 +191,10 @@ struct RunArgs {
     /// Frame ids of the odometry and TF: ODOM,CHILD (with several cameras CHILD_NAME).
     #[arg(long, value_name = "ODOM,CHILD", default_value = "odom,camera", value_parser = vo_daemon::ros2::parse_frames)]
     ros2_frames: (String, String),
+    /// Record every Odometry and TF message (ROS 2 CDR, ros2msg schemas) into this MCAP file;
+    /// one that exists is kept and FILE.N.mcap started. Needs a build with `--features ros2`.
+    #[arg(long, value_name = "FILE")]
+    mcap: Option<PathBuf>,
 }
 
 fn main() {
@@ -272,6 +276,7 @@ fn run(cli: Cli) -> Result<()> {
                     tf: a.ros2_tf,
                     odom_frame: a.ros2_frames.0.clone(),
                     child_frame: a.ros2_frames.1.clone(),
+                    mcap: a.mcap.clone(),
                 },
             })
         }

@@ -17,7 +17,19 @@ pub struct Ros2Out {
     last: Mutex<Vec<Option<(Se3, u64)>>>,
     /// Whether a publish failed already (said once).
     failed: Mutex<bool>,
-    _node: Node,
+    recording: Option<Mutex<super::recording::Recording>>,
+    _node: Option<Node>,
+}
+
+impl Drop for Ros2Out {
+    fn drop(&mut self) {
+        if let Some(r) = &self.recording {
+            let mut r = r.lock().expect("not poisoned");
+            if let Err(e) = r.finish() {
+                tracing::warn!("{}: cannot finish the recording: {e:#}", r.path.display());
+            }
+        }
+    }
 }
 
 fn qos(depth: usize) -> QosProfile {
@@ -50,51 +62,79 @@ fn domain() -> Result<u16> {
     }
 }
 
+type Publishers = (Node, Vec<Option<Publisher<Odometry>>>, Option<Publisher<TfMessage>>);
+
+/// The node and the publishers `opt` asks for.
+fn publishers(opt: &Ros2Options, cameras: &[String]) -> Result<Publishers> {
+    let domain = domain()?;
+    let ctx = domain_context()?;
+    let mut node = ctx
+        .new_node(
+            NodeName::new("/", "vo_daemon").map_err(|e| anyhow!("{e:?}"))?,
+            NodeOptions::new().enable_rosout(false),
+        )
+        .map_err(|e| anyhow!("cannot create the ROS 2 node: {e:?}"))?;
+    let mut odom = Vec::new();
+    for c in cameras {
+        odom.push(match opt.odom_topic(c, cameras.len()) {
+            Some(t) => {
+                let topic = node
+                    .create_topic(&name(&t)?, MessageTypeName::new("nav_msgs", "Odometry"), &qos(10))
+                    .map_err(|e| anyhow!("ROS 2 topic {t}: {e:?}"))?;
+                Some(
+                    node.create_publisher(&topic, None)
+                        .map_err(|e| anyhow!("ROS 2 publisher on {t}: {e:?}"))?,
+                )
+            }
+            None => None,
+        });
+    }
+    let tf = if opt.tf {
+        let topic = node
+            .create_topic(&name("/tf")?, MessageTypeName::new("tf2_msgs", "TFMessage"), &qos(100))
+            .map_err(|e| anyhow!("ROS 2 topic /tf: {e:?}"))?;
+        Some(
+            node.create_publisher(&topic, None)
+                .map_err(|e| anyhow!("ROS 2 publisher on /tf: {e:?}"))?,
+        )
+    } else {
+        None
+    };
+    tracing::info!(
+        "ROS 2 (DDS domain {domain}): odometry {:?}, tf {}",
+        cameras
+            .iter()
+            .map(|c| opt.odom_topic(c, cameras.len()))
+            .collect::<Vec<_>>(),
+        opt.tf
+    );
+    Ok((node, odom, tf))
+}
+
 impl Ros2Out {
-    /// Joins the ROS 2 network and creates the publishers `opt` asks for.
+    /// Joins the ROS 2 network (if anything is to be published) and creates the publishers
+    /// and the recording `opt` asks for.
     pub fn open(opt: &Ros2Options, cameras: &[String]) -> Result<Self> {
-        let domain = domain()?;
-        let ctx = domain_context()?;
-        let mut node = ctx
-            .new_node(
-                NodeName::new("/", "vo_daemon").map_err(|e| anyhow!("{e:?}"))?,
-                NodeOptions::new().enable_rosout(false),
-            )
-            .map_err(|e| anyhow!("cannot create the ROS 2 node: {e:?}"))?;
-        let mut odom = Vec::new();
-        for c in cameras {
-            odom.push(match opt.odom_topic(c, cameras.len()) {
-                Some(t) => {
-                    let topic = node
-                        .create_topic(&name(&t)?, MessageTypeName::new("nav_msgs", "Odometry"), &qos(10))
-                        .map_err(|e| anyhow!("ROS 2 topic {t}: {e:?}"))?;
-                    Some(
-                        node.create_publisher(&topic, None)
-                            .map_err(|e| anyhow!("ROS 2 publisher on {t}: {e:?}"))?,
-                    )
-                }
-                None => None,
-            });
-        }
-        let tf = if opt.tf {
-            let topic = node
-                .create_topic(&name("/tf")?, MessageTypeName::new("tf2_msgs", "TFMessage"), &qos(100))
-                .map_err(|e| anyhow!("ROS 2 topic /tf: {e:?}"))?;
-            Some(
-                node.create_publisher(&topic, None)
-                    .map_err(|e| anyhow!("ROS 2 publisher on /tf: {e:?}"))?,
-            )
+        let (node, odom, tf) = if opt.odom.is_some() || opt.tf {
+            let (node, odom, tf) = publishers(opt, cameras)?;
+            (Some(node), odom, tf)
         } else {
-            None
+            (None, cameras.iter().map(|_| None).collect(), None)
         };
-        tracing::info!(
-            "ROS 2 (DDS domain {domain}): odometry {:?}, tf {}",
-            cameras
-                .iter()
-                .map(|c| opt.odom_topic(c, cameras.len()))
-                .collect::<Vec<_>>(),
-            opt.tf
-        );
+        let recording = match &opt.mcap {
+            Some(p) => {
+                let with = Ros2Options {
+                    odom: opt.odom.clone().or_else(|| Some("/vo/odom".into())),
+                    ..opt.clone()
+                };
+                let topics: Vec<String> = cameras
+                    .iter()
+                    .map(|c| with.odom_topic(c, cameras.len()).expect("a topic"))
+                    .collect();
+                Some(Mutex::new(super::recording::Recording::create(p, &topics)?))
+            }
+            None => None,
+        };
         Ok(Self {
             opt: opt.clone(),
             cameras: cameras.to_vec(),
@@ -102,6 +142,7 @@ impl Ros2Out {
             failed: Mutex::new(false),
             odom,
             tf,
+            recording,
             _node: node,
         })
     }
@@ -118,18 +159,25 @@ impl Ros2Out {
         };
         let dt = prev.map(|(_, s)| stamp_ns.saturating_sub(s) as f64 * 1e-9);
         let mut errors = Vec::new();
-        if let Some(p) = &self.odom[camera] {
-            let prev = prev.as_ref().map(|(p, _)| p).zip(dt);
-            let msg = super::odometry(stamp_ns, pose, prev, &self.opt.odom_frame, &child);
-            if let Err(e) = p.publish(msg) {
-                errors.push(format!("odometry: {e:?}"));
-            }
+        let prev = prev.as_ref().map(|(p, _)| p).zip(dt);
+        let odom = super::odometry(stamp_ns, pose, prev, &self.opt.odom_frame, &child);
+        let tf = TfMessage {
+            transforms: vec![super::transform(stamp_ns, pose, &self.opt.odom_frame, &child)],
+        };
+        if let Some(r) = &self.recording
+            && let Err(e) = r.lock().expect("not poisoned").record(camera, stamp_ns, &odom, &tf)
+        {
+            errors.push(format!("recording: {e:#}"));
         }
-        if let Some(p) = &self.tf {
-            let t = super::transform(stamp_ns, pose, &self.opt.odom_frame, &child);
-            if let Err(e) = p.publish(TfMessage { transforms: vec![t] }) {
-                errors.push(format!("tf: {e:?}"));
-            }
+        if let Some(p) = &self.odom[camera]
+            && let Err(e) = p.publish(odom)
+        {
+            errors.push(format!("odometry: {e:?}"));
+        }
+        if let Some(p) = &self.tf
+            && let Err(e) = p.publish(tf)
+        {
+            errors.push(format!("tf: {e:?}"));
         }
         if !errors.is_empty() {
             let mut f = self.failed.lock().expect("not poisoned");

@@ -10,6 +10,8 @@
 mod image;
 pub mod msgs;
 mod odometry;
+#[cfg(feature = "ros2")]
+mod recording;
 pub mod spool;
 
 #[cfg(feature = "ros2")]
@@ -34,11 +36,13 @@ pub struct Ros2Options {
     /// The parent and child frame ids.
     pub odom_frame: String,
     pub child_frame: String,
+    /// Record every Odometry and TF message into this MCAP file.
+    pub mcap: Option<std::path::PathBuf>,
 }
 
 impl Ros2Options {
     pub fn wanted(&self) -> bool {
-        self.odom.is_some() || self.tf
+        self.odom.is_some() || self.tf || self.mcap.is_some()
     }
 
     /// Camera `name`'s odometry topic: the given one with one camera, else the camera's
@@ -88,6 +92,7 @@ mod tests {
             tf: true,
             odom_frame: "odom".into(),
             child_frame: "camera".into(),
+            mcap: None,
         };
         assert_eq!(o.odom_topic("front", 1).unwrap(), "/vo/odom");
         assert_eq!(o.odom_topic("front", 2).unwrap(), "/vo/front/odom");
