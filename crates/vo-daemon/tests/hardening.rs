@@ -452,3 +452,33 @@ fn the_low_findings() {
     assert!(err.contains("stream identity") && err.contains("is missing"), "{err}");
     assert_eq!(common::lines(&out), 10);
 }
+
+/// SIGTERM while a stage never connects: the daemon stops at once (nothing can be in flight
+/// before every stage is up), without waiting out the start timeout, and exits 0.
+#[test]
+fn a_signal_while_a_stage_is_starting_stops_the_daemon_at_once() {
+    let d = tempfile::tempdir().unwrap();
+    let m = common::model(d.path(), 64, 64, 8, 39);
+    let cam = d.path().join("cam");
+    common::write_frames(&common::drive(128, 64, 5, 40), &cam);
+    let sleeper = d.path().join("sleeper.sh");
+    executable(&sleeper, "#!/bin/sh\nexec sleep 1000\n");
+    let out = d.path().join("traj.txt");
+    let mut child = common::daemon(&cam, &m, &out, 30.0, &["--cnn-impl", sleeper.to_str().unwrap()])
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while common::children_of(child.id()).len() < 3 {
+        assert!(start.elapsed() < Duration::from_secs(60), "stages never started");
+        assert!(child.try_wait().unwrap().is_none());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    // SAFETY: kill(2) on the daemon we started.
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let o = common::finish(child, Duration::from_secs(60));
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{log}");
+    assert!(log.contains("stopped while a stage was starting"), "{log}");
+    assert_eq!(common::lines(&out), 0);
+}

@@ -66,6 +66,9 @@ pub enum Ended {
     Swap(Vec<PendingSwap>),
     /// A stage died (or never became ready); the others were stopped.
     Died(StageDied),
+    /// A termination signal while a stage was still starting: nothing can be in flight
+    /// then, so the stages were stopped at once rather than drained.
+    Stopped,
 }
 
 struct Supervisor<'a> {
@@ -188,6 +191,10 @@ impl Supervisor<'_> {
                 Ended::Stream { drained, left } => return self.finish(drained, left),
                 Ended::Swap(swaps) => self.apply(swaps),
                 Ended::Died(died) => self.after_death(died)?,
+                Ended::Stopped => {
+                    tracing::info!("stopped while a stage was starting: nothing was in flight");
+                    return Ok(());
+                }
             }
         }
         unreachable!("2^32 generations")

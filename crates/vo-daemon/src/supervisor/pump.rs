@@ -46,6 +46,11 @@ impl Supervisor<'_> {
                 }
             }
             drain |= self.drain_asked(&mut swaps, drain, stages)?;
+            // A drain needs every stage: one still starting (it may never) has let nothing
+            // through, so a signal then stops the generation at once.
+            if signals() > 0 && stages.iter().any(|s| !s.ready) {
+                return Ok(Ended::Stopped);
+            }
             if drain && !self.dir.stop_file().exists() {
                 std::fs::write(self.dir.stop_file(), b"").context("cannot ask decode to stop")?;
             }
