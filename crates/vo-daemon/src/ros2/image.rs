@@ -38,8 +38,15 @@ pub fn from_raw(m: &Image) -> Result<(Vec<u8>, &'static str), String> {
                 px.extend_from_slice(&[p[2], p[1], p[0]]);
                 px.extend_from_slice(&p[3..]);
             }),
-            // PNG stores 16-bit samples big-endian.
-            "mono16" if m.is_bigendian == 0 => r.chunks_exact(2).for_each(|p| px.extend_from_slice(&[p[1], p[0]])),
+            // The encoder takes 16-bit samples in this machine's byte order.
+            "mono16" => r.chunks_exact(2).for_each(|p| {
+                let v = if m.is_bigendian == 0 {
+                    u16::from_le_bytes([p[0], p[1]])
+                } else {
+                    u16::from_be_bytes([p[0], p[1]])
+                };
+                px.extend_from_slice(&v.to_ne_bytes());
+            }),
             _ => px.extend_from_slice(r),
         }
     }
