@@ -171,6 +171,12 @@ fn bad_checkpoints_are_clear_errors_and_nothing_in_them_runs() {
         );
         assert!(!marker.exists(), "{layout}: the pickle's command ran");
 
+        // One 8 MB storage viewed whole by 3000 tensors (24 GB as f32): refused by its size.
+        let shared = p(&format!("shared-{layout}.pth"));
+        ok(writer(&py).args(["--shared", "3000", "--layout", layout]).arg(&shared));
+        let e = fails(&mut import(&shared, &p("s")));
+        assert!(e.contains("does not reuse its data"), "{layout}: {e}");
+
         let good = p(&format!("good-{layout}.pth"));
         ok(writer(&py).arg(&weights).arg(&good).args(["--layout", layout]));
         let bytes = std::fs::read(&good).unwrap();
@@ -202,7 +208,7 @@ fn bad_checkpoints_are_clear_errors_and_nothing_in_them_runs() {
     let e = fails(&mut import(&plain, &p("n")));
     assert!(e.contains("neither a zip archive"), "{e}");
     assert!(
-        !p("o").exists() && !p("e").exists() && !p("t").exists(),
+        !p("o").exists() && !p("e").exists() && !p("t").exists() && !p("s").exists(),
         "nothing written for a bad file"
     );
 }

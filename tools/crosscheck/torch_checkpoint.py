@@ -6,6 +6,7 @@ writer for the import tests: CPython's own pickle and zipfile, torch's two layou
                       [--wrap] [--prefix module.] [--batchnorm-counts]
   torch_checkpoint.py --optimizer OUT.pth      an optimizer's state dict instead
   torch_checkpoint.py --evil OUT.pth MARKER    a pickle that would create MARKER if executed
+  torch_checkpoint.py --shared N OUT.pth       N tensors that all view one 8 MB storage whole
 
 The zip layout (PyTorch >= 1.6): stored entries <stem>/data.pkl, <stem>/data/<key>,
 <stem>/version, <stem>/byteorder; a storage's persistent id is ('storage', torch.FloatStorage,
@@ -137,7 +138,7 @@ def main(argv):
     args, flags = [], {}
     it = iter(argv)
     for a in it:
-        if a in ("--layout", "--dtype", "--prefix"):
+        if a in ("--layout", "--dtype", "--prefix", "--shared"):
             flags[a] = next(it)
         elif a.startswith("--"):
             flags[a] = True
@@ -148,6 +149,10 @@ def main(argv):
     if "--optimizer" in flags:
         obj = {"state": {0: {"sum": 1.0}}, "param_groups": [{"lr": 0.0005, "params": [0]}]}
         write(args[0], obj, [])
+    elif "--shared" in flags:
+        one = Storage("0", np.zeros(2 << 20, dtype="<f4"))
+        sd = collections.OrderedDict((f"conv{k}.0.weight", Tensor(one, [2 << 20])) for k in range(int(flags["--shared"])))
+        write(args[0], sd, [one])
     elif "--evil" in flags:
         write(args[0], collections.OrderedDict([("conv1.0.weight", Evil(args[1]))]), [])
     else:

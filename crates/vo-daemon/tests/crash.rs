@@ -36,10 +36,7 @@ fn kill_9_of_each_stage_is_recovered_without_loss_or_duplicates() {
     let log = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{log}");
     assert_eq!(log.matches("restarting the stages").count(), 3, "{log}");
-    assert_eq!(
-        std::fs::read_to_string(&out).unwrap(),
-        std::fs::read_to_string(&reference).unwrap()
-    );
+    common::assert_same_text(&out, &reference);
     let frames: Vec<u64> = common::events(&out).iter().map(|e| e.frame).collect();
     assert_eq!(frames, (0..n as u64).collect::<Vec<_>>());
 }

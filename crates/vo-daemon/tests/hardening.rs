@@ -6,52 +6,9 @@ mod common;
 
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command};
+use std::process::Command;
 use std::time::{Duration, Instant};
 use vo_synth::frame_name;
-
-fn kill9(pid: u32) {
-    // SAFETY: kill(2) on a pid we started (or its child).
-    unsafe {
-        libc::kill(pid as i32, libc::SIGKILL);
-    }
-}
-
-fn wait_lines(out: &Path, n: usize, child: &mut Child) {
-    let start = Instant::now();
-    while common::lines(out) < n {
-        assert!(start.elapsed() < Duration::from_secs(120), "no progress to {n} poses");
-        assert!(child.try_wait().unwrap().is_none(), "daemon ended early");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
-/// Waits until every stage of the daemon writing `out` is connected (state `running`).
-fn wait_ready(out: &Path, child: &mut Child) {
-    let start = Instant::now();
-    loop {
-        assert!(child.try_wait().unwrap().is_none(), "daemon ended early");
-        let o = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
-            .args(["status", "--json", "--out"])
-            .arg(out)
-            .output()
-            .unwrap();
-        if let Ok(st) = serde_json::from_slice::<vo_daemon::records::Status>(&o.stdout)
-            && st.running
-            && st.pid == child.id()
-            && st.stages.iter().all(|s| s.state == "running")
-        {
-            return;
-        }
-        assert!(start.elapsed() < Duration::from_secs(120), "stages never ready");
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
-fn executable(p: &Path, text: &str) {
-    std::fs::write(p, text).unwrap();
-    std::fs::set_permissions(p, std::fs::Permissions::from_mode(0o755)).unwrap();
-}
 
 fn swap(out: &Path, stage: &str, imp: &Path) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
@@ -93,18 +50,15 @@ fn a_stage_crash_costs_a_restart_not_the_stop_grace() {
         })
     };
     for (stage, at) in [("cnn", 20), ("lstm", 50)] {
-        wait_lines(&out, at, &mut child);
-        kill9(common::stage_pid(child.id(), stage));
+        common::wait_lines(&out, at, &mut child);
+        common::kill9(common::stage_pid(child.id(), stage));
     }
     writer.join().unwrap();
     let o = common::finish(child, Duration::from_secs(180));
     let log = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{log}");
     assert_eq!(log.matches("restarting the stages").count(), 2, "{log}");
-    assert_eq!(
-        std::fs::read_to_string(&out).unwrap(),
-        std::fs::read_to_string(&reference).unwrap()
-    );
+    common::assert_same_text(&out, &reference);
     let written: Vec<u64> = common::events(&out)
         .iter()
         .filter_map(|e| e.pose().map(|p| p.written_ns))
@@ -144,7 +98,7 @@ fn a_late_file_is_one_error_and_no_restart_redoes_posed_frames() {
         assert_eq!(late.len(), 1, "after {what}: {late:?}");
     };
     let mut child = daemon().spawn().unwrap();
-    wait_lines(&out, 40, &mut child);
+    common::wait_lines(&out, 40, &mut child);
     std::fs::copy(all.join(frame_name(20)), cam.join("000020b.png")).unwrap();
     let o = common::finish(child, Duration::from_secs(120));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -155,32 +109,32 @@ fn a_late_file_is_one_error_and_no_restart_redoes_posed_frames() {
     check("an idle exit", 40);
 
     let mut child = daemon().spawn().unwrap();
-    wait_ready(&out, &mut child);
+    common::wait_ready(&out, &mut child);
     let kids = common::children_of(child.id());
-    kill9(child.id());
-    kids.into_iter().for_each(kill9);
+    common::kill9(child.id());
+    kids.into_iter().for_each(common::kill9);
     let _ = child.wait();
     check("kill -9 of the daemon", 40);
 
     let long = || common::daemon(&cam, &m, &out, 30.0, &[]);
     let mut child = long().spawn().unwrap();
-    wait_ready(&out, &mut child);
+    common::wait_ready(&out, &mut child);
     // To a wrapper of the built-in stage: the same numbers, so the trajectory stays exact.
     let wrapper = common::recording_stage(d.path(), "my-cnn", &d.path().join("ran.txt"));
     let o = swap(&out, "cnn", &wrapper);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    wait_ready(&out, &mut child);
+    common::wait_ready(&out, &mut child);
     check("a swap", 40);
-    kill9(common::stage_pid(child.id(), "cnn"));
+    common::kill9(common::stage_pid(child.id(), "cnn"));
     let start = Instant::now();
     while common::status(&out).restarts == 0 {
         assert!(start.elapsed() < Duration::from_secs(60), "no restart seen");
         std::thread::sleep(Duration::from_millis(20));
     }
-    wait_ready(&out, &mut child);
+    common::wait_ready(&out, &mut child);
     check("a CNN crash", 40);
     std::fs::copy(all.join(frame_name(40)), cam.join(frame_name(40))).unwrap();
-    wait_lines(&out, 41, &mut child);
+    common::wait_lines(&out, 41, &mut child);
     // SAFETY: kill(2) on the daemon we started: a drain, then exit 0.
     unsafe {
         libc::kill(child.id() as i32, libc::SIGTERM);
@@ -188,10 +142,7 @@ fn a_late_file_is_one_error_and_no_restart_redoes_posed_frames() {
     let o = common::finish(child, Duration::from_secs(60));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     check("a frame after them", 41);
-    assert_eq!(
-        std::fs::read_to_string(&out).unwrap(),
-        std::fs::read_to_string(&reference).unwrap()
-    );
+    common::assert_same_text(&out, &reference);
 }
 
 /// A stage implementation that never connects: after --start-timeout the swap fails, the
@@ -209,9 +160,9 @@ fn a_stage_that_never_becomes_ready_fails_its_swap_after_the_start_timeout() {
     let mut child = common::daemon(&cam, &m, &out, 2.0, &["--start-timeout", "2"])
         .spawn()
         .unwrap();
-    wait_lines(&out, 20, &mut child);
+    common::wait_lines(&out, 20, &mut child);
     let sleeper = d.path().join("sleeper.sh");
-    executable(&sleeper, "#!/bin/sh\nexec sleep 1000\n");
+    common::executable(&sleeper, "#!/bin/sh\nexec sleep 1000\n");
     let o = swap(&out, "lstm", &sleeper);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "{err}");
@@ -221,10 +172,7 @@ fn a_stage_that_never_becomes_ready_fails_its_swap_after_the_start_timeout() {
     );
     let o = common::finish(child, Duration::from_secs(120));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(
-        std::fs::read_to_string(&out).unwrap(),
-        std::fs::read_to_string(&reference).unwrap()
-    );
+    common::assert_same_text(&out, &reference);
 }
 
 /// More cameras than the contract carries: refused at the command line, naming the limit.
@@ -290,7 +238,7 @@ fn a_refused_swap_names_the_stage_asked_for() {
     common::write_frames(&common::drive(128, 64, 60, 31), &cam);
     let out = d.path().join("traj.txt");
     let mut child = common::daemon(&cam, &m, &out, 1.0, &[]).spawn().unwrap();
-    wait_ready(&out, &mut child);
+    common::wait_ready(&out, &mut child);
     // Past the client's own check (it refuses this at once): straight into the control folder.
     let rt = vo_daemon::runtime::RuntimeDir::open().unwrap();
     let (dir, _) = vo_daemon::control::find(&rt, Some(&out)).unwrap();
@@ -348,7 +296,7 @@ fn a_swap_target_spoilt_during_the_drain_fails_the_swap_not_the_daemon() {
     common::vo_infer(&m, &cam, &reference);
     let out = d.path().join("traj.txt");
     let mut child = common::daemon(&cam, &m, &out, 2.0, &[]).spawn().unwrap();
-    wait_lines(&out, 20, &mut child);
+    common::wait_lines(&out, 20, &mut child);
     let target = common::recording_stage(d.path(), "my-lstm", &d.path().join("ran.txt"));
     let lstm = common::stage_pid(child.id(), "lstm");
     // SAFETY: signals to a stage of the daemon we started.
@@ -378,10 +326,7 @@ fn a_swap_target_spoilt_during_the_drain_fails_the_swap_not_the_daemon() {
     let e = failed.error.as_deref().unwrap();
     assert!(e.contains("not executable") && e.contains("stays on f32"), "{e}");
     assert!(!d.path().join("ran.txt").exists(), "the spoilt target never ran");
-    assert_eq!(
-        std::fs::read_to_string(&out).unwrap(),
-        std::fs::read_to_string(&reference).unwrap()
-    );
+    common::assert_same_text(&out, &reference);
 }
 
 /// The low findings, one run each: a late file while no daemon ran gets its record (and the
@@ -411,7 +356,7 @@ fn the_low_findings() {
     assert_eq!(common::status(&out).cameras[0].lag_files, 0);
     // Both names of one file, and two outputs sharing traj.state, while a daemon runs.
     let mut child = common::daemon(&cam, &m, &out, 30.0, &[]).spawn().unwrap();
-    wait_ready(&out, &mut child);
+    common::wait_ready(&out, &mut child);
     let link = d.path().join("other.txt");
     std::fs::hard_link(&out, &link).unwrap();
     let o = common::daemon(&cam, &m, &link, 0.5, &[]).output().unwrap();
@@ -462,7 +407,7 @@ fn a_signal_while_a_stage_is_starting_stops_the_daemon_at_once() {
     let cam = d.path().join("cam");
     common::write_frames(&common::drive(128, 64, 5, 40), &cam);
     let sleeper = d.path().join("sleeper.sh");
-    executable(&sleeper, "#!/bin/sh\nexec sleep 1000\n");
+    common::executable(&sleeper, "#!/bin/sh\nexec sleep 1000\n");
     let out = d.path().join("traj.txt");
     let mut child = common::daemon(&cam, &m, &out, 30.0, &["--cnn-impl", sleeper.to_str().unwrap()])
         .spawn()

@@ -6,28 +6,11 @@
 mod common;
 
 use std::path::Path;
-use std::process::Child;
 use std::time::{Duration, Instant};
 use vo_synth::frame_name;
 
-fn kill9(pid: u32) {
-    // SAFETY: kill(2) on a pid we started.
-    unsafe {
-        libc::kill(pid as i32, libc::SIGKILL);
-    }
-}
-
 fn alive(pid: u32) -> bool {
     vo_daemon::control::alive(pid)
-}
-
-fn wait_lines(out: &Path, n: usize, child: &mut Child) {
-    let start = Instant::now();
-    while common::lines(out) < n {
-        assert!(start.elapsed() < Duration::from_secs(120), "no progress to {n} poses");
-        assert!(child.try_wait().unwrap().is_none(), "daemon ended early");
-        std::thread::sleep(Duration::from_millis(5));
-    }
 }
 
 fn text(p: &Path) -> String {
@@ -44,7 +27,7 @@ fn a_second_daemon_on_one_output_is_refused_and_one_camera_may_feed_two_outputs(
     common::vo_infer(&m, &cam, &reference);
     let out = d.path().join("traj.txt");
     let mut first = common::daemon(&cam, &m, &out, 2.0, &[]).spawn().unwrap();
-    wait_lines(&out, 10, &mut first);
+    common::wait_lines(&out, 10, &mut first);
     let second = common::daemon(&cam, &m, &out, 2.0, &[]).output().unwrap();
     let err = String::from_utf8_lossy(&second.stderr);
     assert_eq!(second.status.code(), Some(1), "{err}");
@@ -72,10 +55,10 @@ fn kill_9_of_the_daemon_takes_its_stages_with_it() {
     common::write_frames(&common::drive(128, 64, 200, 4), &cam);
     let out = d.path().join("traj.txt");
     let mut child = common::daemon(&cam, &m, &out, 5.0, &[]).spawn().unwrap();
-    wait_lines(&out, 10, &mut child);
+    common::wait_lines(&out, 10, &mut child);
     let stages = common::children_of(child.id());
     assert_eq!(stages.len(), 3, "three stage processes");
-    kill9(child.id());
+    common::kill9(child.id());
     let _ = child.wait();
     std::thread::sleep(Duration::from_secs(1));
     let left: Vec<u32> = stages.into_iter().filter(|p| alive(*p)).collect();
@@ -125,10 +108,10 @@ fn a_ring_buffer_camera_survives_stage_crashes_a_swap_and_a_daemon_restart() {
     let wrapper = common::recording_stage(d.path(), "my-cnn", &marker);
     let mut child = common::daemon(&cam, &m, &out, 3.0, &[]).spawn().unwrap();
     for (what, at) in [("cnn", 12), ("lstm", 24), ("decode", 36)] {
-        wait_lines(&out, at, &mut child);
-        kill9(common::stage_pid(child.id(), what));
+        common::wait_lines(&out, at, &mut child);
+        common::kill9(common::stage_pid(child.id(), what));
     }
-    wait_lines(&out, 48, &mut child);
+    common::wait_lines(&out, 48, &mut child);
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
         .args(["swap", "cnn", "--impl"])
         .arg(&wrapper)
@@ -137,8 +120,8 @@ fn a_ring_buffer_camera_survives_stage_crashes_a_swap_and_a_daemon_restart() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    wait_lines(&out, 62, &mut child);
-    kill9(child.id());
+    common::wait_lines(&out, 62, &mut child);
+    common::kill9(child.id());
     let _ = child.wait();
     // The next run continues from the state folder: the frames it needs were deleted already.
     let child = common::daemon(&cam, &m, &out, 3.0, &[]).spawn().unwrap();
@@ -296,7 +279,7 @@ fn a_file_out_of_capture_order_is_refused_by_name_and_a_paused_writer_loses_noth
     }
     let out = d.path().join("traj.txt");
     let mut child = common::daemon(&cam, &m, &out, 2.0, &[]).spawn().unwrap();
-    wait_lines(&out, 6, &mut child);
+    common::wait_lines(&out, 6, &mut child);
     // Named before frames already posed: refused with a record, not posed late.
     std::fs::copy(staging.join(frame_name(6)), cam.join("000002b.png")).unwrap();
     // Written in place with a pause four times the settle time in the middle.
@@ -373,7 +356,7 @@ fn a_stopped_stage_shows_in_status_and_a_second_signal_forces_the_exit() {
     common::write_frames(&common::drive(128, 64, 400, 20), &cam);
     let out = d.path().join("traj.txt");
     let mut child = common::daemon(&cam, &m, &out, 30.0, &[]).spawn().unwrap();
-    wait_lines(&out, 10, &mut child);
+    common::wait_lines(&out, 10, &mut child);
     let cnn = common::stage_pid(child.id(), "cnn");
     let stages = common::children_of(child.id());
     // SAFETY: signals to processes we started.

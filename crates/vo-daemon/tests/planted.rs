@@ -7,7 +7,7 @@ mod common;
 use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 fn is_root() -> bool {
     // SAFETY: no preconditions.
@@ -30,15 +30,6 @@ fn as_nobody(script: &str) {
 fn open_dir(p: &Path, mode: u32) {
     std::fs::create_dir_all(p).unwrap();
     std::fs::set_permissions(p, std::fs::Permissions::from_mode(mode)).unwrap();
-}
-
-fn wait_lines(out: &Path, n: usize, child: &mut std::process::Child) {
-    let start = Instant::now();
-    while common::lines(out) < n {
-        assert!(start.elapsed() < Duration::from_secs(120), "no progress to {n} poses");
-        assert!(child.try_wait().unwrap().is_none(), "daemon ended early");
-        std::thread::sleep(Duration::from_millis(5));
-    }
 }
 
 #[test]
@@ -73,7 +64,7 @@ fn a_swap_path_through_another_users_link_or_folder_is_refused() {
 
     let out = d.path().join("traj.txt");
     let mut child = common::daemon(&cam, &m, &out, 2.0, &[]).spawn().unwrap();
-    wait_lines(&out, 20, &mut child);
+    common::wait_lines(&out, 20, &mut child);
     let swap = |imp: &Path| {
         Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
             .args(["swap", "lstm", "--impl"])
@@ -97,10 +88,7 @@ fn a_swap_path_through_another_users_link_or_folder_is_refused() {
     let o = common::finish(child, Duration::from_secs(120));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(std::fs::read_to_string(&marker).unwrap().trim(), "root-lstm");
-    assert_eq!(
-        std::fs::read_to_string(&out).unwrap(),
-        std::fs::read_to_string(&reference).unwrap()
-    );
+    common::assert_same_text(&out, &reference);
 }
 
 #[test]

@@ -12,12 +12,6 @@ fn daemon(cam: &Path, m: &Path, out: &Path) -> Command {
     common::daemon(cam, m, out, 2.0, &[])
 }
 
-fn kill9(pid: u32) {
-    unsafe {
-        libc::kill(pid as i32, libc::SIGKILL);
-    }
-}
-
 #[test]
 fn kill_9_everything_then_restart_loses_and_repeats_nothing() {
     let d = tempfile::tempdir().unwrap();
@@ -48,9 +42,9 @@ fn kill_9_everything_then_restart_loses_and_repeats_nothing() {
         }
         let kids = common::children_of(child.id());
         assert_eq!(kids.len(), 3, "three stage processes");
-        kill9(child.id());
+        common::kill9(child.id());
         for k in kids {
-            kill9(k);
+            common::kill9(k);
         }
         let _ = child.wait();
         kills += 1;
@@ -71,10 +65,7 @@ fn kill_9_everything_then_restart_loses_and_repeats_nothing() {
         log.contains("resuming after frame") && log.contains("torn last line"),
         "{log}"
     );
-    assert_eq!(
-        std::fs::read_to_string(&out).unwrap(),
-        std::fs::read_to_string(&reference).unwrap()
-    );
+    common::assert_same_text(&out, &reference);
     let ev = common::events(&out);
     let frames: Vec<u64> = ev.iter().map(|e| e.frame).collect();
     assert_eq!(frames, (0..=n as u64).collect::<Vec<_>>(), "every frame once, in order");

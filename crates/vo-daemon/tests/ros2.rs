@@ -73,6 +73,22 @@ fn wait_line(stdout: std::process::ChildStdout, want: &str) -> std::io::BufReade
     }
 }
 
+/// Whether a message's position `t` and quaternion `q` are the camera-axes pose `row` in ROS
+/// axes, to 1e-6 (q and -q are the same rotation).
+fn is_pose(t: [f64; 3], q: [f64; 4], row: &Se3) -> bool {
+    let want = Axes::Ros.from_camera(row);
+    let w = Quat::from_matrix(&want.r);
+    let dt = (0..3).map(|i| (t[i] - want.t[i]).abs()).fold(0.0, f64::max);
+    let worst = |v: [f64; 4]| v.iter().map(|c| c.abs()).fold(0.0, f64::max);
+    let dq = worst([q[0] - w.x, q[1] - w.y, q[2] - w.z, q[3] - w.w]).min(worst([
+        q[0] + w.x,
+        q[1] + w.y,
+        q[2] + w.z,
+        q[3] + w.w,
+    ]));
+    dt <= 1e-6 && dq <= 1e-6
+}
+
 fn mtime_ns(p: &Path) -> u64 {
     std::fs::metadata(p)
         .unwrap()
@@ -149,15 +165,7 @@ fn check(received: &[Received], reference: &Path, cam: &Path, n: usize) {
         let msgs: Vec<&Received> = received.iter().filter(|r| r.kind == kind).collect();
         assert_eq!(msgs.len(), n, "{kind} messages");
         for (k, (m, row)) in msgs.iter().zip(&rows).enumerate() {
-            let want: Se3 = Axes::Ros.from_camera(row);
-            let q = Quat::from_matrix(&want.r);
-            let dt = (0..3).map(|i| (m.t[i] - want.t[i]).abs()).fold(0.0, f64::max);
-            let same = [m.q[0] - q.x, m.q[1] - q.y, m.q[2] - q.z, m.q[3] - q.w];
-            let flip = [m.q[0] + q.x, m.q[1] + q.y, m.q[2] + q.z, m.q[3] + q.w];
-            let worst = |v: [f64; 4]| v.iter().map(|c| c.abs()).fold(0.0, f64::max);
-            // q and -q are the same rotation.
-            let dq = worst(same).min(worst(flip));
-            assert!(dt <= 1e-6 && dq <= 1e-6, "{kind} {k}: {m:?} vs {want:?}");
+            assert!(is_pose(m.t, m.q, row), "{kind} {k}: {m:?} vs {row:?}");
             assert_eq!(m.stamp_ns, mtime_ns(&cam.join(frame_name(k))), "{kind} {k} stamp");
             assert_eq!((m.frame_id.as_str(), m.child_frame_id.as_str()), ("odom", "cam0"));
         }
@@ -319,10 +327,7 @@ fn topic_camera(tag: &str, compressed: Option<&str>, kill: Option<&str>) {
         "{log}"
     );
     let out = outs.join("front.txt");
-    assert_eq!(
-        std::fs::read_to_string(&out).unwrap(),
-        std::fs::read_to_string(&reference).unwrap()
-    );
+    common::assert_same_text(&out, &reference);
     let errors = common::errors(&out);
     assert_eq!(errors.len(), 1, "{errors:?}");
     let want = if compressed.is_some() { "tiff" } else { "truncated" };
@@ -430,23 +435,10 @@ fn mcap_recordings_decode_equal_the_trajectory_and_survive_kill_9() {
     let stamps: Vec<u64> = (0..n).map(|k| mtime_ns(&cam.join(frame_name(k)))).collect();
     // Files written within one clock tick share an mtime: a message is matched to its frame
     // by stamp and pose together, and each frame's message appears once per topic.
-    let close = |r: &Recorded, k: usize| {
-        let want = Axes::Ros.from_camera(&rows[k]);
-        let q = Quat::from_matrix(&want.r);
-        let dt = (0..3).map(|i| (r.t[i] - want.t[i]).abs()).fold(0.0, f64::max);
-        let worst = |v: [f64; 4]| v.iter().map(|c| c.abs()).fold(0.0, f64::max);
-        let dq = worst([r.q[0] - q.x, r.q[1] - q.y, r.q[2] - q.z, r.q[3] - q.w]).min(worst([
-            r.q[0] + q.x,
-            r.q[1] + q.y,
-            r.q[2] + q.z,
-            r.q[3] + q.w,
-        ]));
-        dt <= 1e-6 && dq <= 1e-6
-    };
     let mut seen = std::collections::HashSet::new();
     for r in cut.iter().chain(&rest) {
         let k = (0..n)
-            .find(|&k| stamps[k] == r.stamp_ns && close(r, k))
+            .find(|&k| stamps[k] == r.stamp_ns && is_pose(r.t, r.q, &rows[k]))
             .unwrap_or_else(|| panic!("{r:?} is no frame's pose at its stamp"));
         assert!(
             seen.insert((r.topic.clone(), k)),

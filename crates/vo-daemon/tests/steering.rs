@@ -177,10 +177,7 @@ fn control_requests_from_others_are_refused_and_links_are_not_followed() {
     assert!(!marker.exists(), "the request's executable never ran");
     assert_eq!(std::fs::read(&victim).unwrap(), b"keep");
     assert!(!std::fs::symlink_metadata(&st).unwrap().file_type().is_symlink());
-    assert_eq!(
-        std::fs::read_to_string(&out).unwrap(),
-        std::fs::read_to_string(&reference).unwrap()
-    );
+    common::assert_same_text(&out, &reference);
 }
 
 #[test]
@@ -254,10 +251,7 @@ fn swaps_that_may_not_run_or_fail_to_start_leave_the_stream_exact() {
             .iter()
             .any(|s| s.error.as_deref().is_some_and(|e| e.contains("stays on fast")))
     );
-    assert_eq!(
-        std::fs::read_to_string(&out).unwrap(),
-        std::fs::read_to_string(&reference).unwrap()
-    );
+    common::assert_same_text(&out, &reference);
     let frames: Vec<u64> = common::events(&out).iter().map(|e| e.frame).collect();
     assert_eq!(frames, (0..n as u64).collect::<Vec<_>>());
 }
@@ -303,10 +297,7 @@ fn another_user_can_run_after_root() {
         .output()
         .unwrap();
     assert!(o.status.success(), "as nobody: {}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(
-        std::fs::read_to_string(&out).unwrap(),
-        std::fs::read_to_string(&reference).unwrap()
-    );
+    common::assert_same_text(&out, &reference);
     assert_eq!(
         std::fs::metadata(tmp.join(format!("deepvo-{NOBODY}"))).unwrap().uid(),
         NOBODY

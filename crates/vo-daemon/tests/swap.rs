@@ -88,10 +88,7 @@ fn swap_cnn_then_lstm_to_external_stages_changes_no_digit() {
     let ran = std::fs::read_to_string(&marker).unwrap();
     assert_eq!(ran.lines().filter(|l| l.contains(" cnn ")).count(), 2, "{ran}");
     assert_eq!(ran.lines().filter(|l| l.contains(" lstm ")).count(), 1, "{ran}");
-    assert_eq!(
-        std::fs::read_to_string(&out).unwrap(),
-        std::fs::read_to_string(&reference).unwrap()
-    );
+    common::assert_same_text(&out, &reference);
     let ev = common::events(&out);
     let frames: Vec<u64> = ev.iter().map(|e| e.frame).collect();
     assert_eq!(frames, (0..n as u64).collect::<Vec<_>>());

@@ -64,16 +64,20 @@ fn domain() -> Result<u16> {
 
 type Publishers = (Node, Vec<Option<Publisher<Odometry>>>, Option<Publisher<TfMessage>>);
 
+/// A node `name` of its own DDS participant in `ROS_DOMAIN_ID`.
+fn node(name: &str) -> Result<Node> {
+    domain_context()?
+        .new_node(
+            NodeName::new("/", name).map_err(|e| anyhow!("{e:?}"))?,
+            NodeOptions::new().enable_rosout(false),
+        )
+        .map_err(|e| anyhow!("cannot create the ROS 2 node: {e:?}"))
+}
+
 /// The node and the publishers `opt` asks for.
 fn publishers(opt: &Ros2Options, cameras: &[String]) -> Result<Publishers> {
     let domain = domain()?;
-    let ctx = domain_context()?;
-    let mut node = ctx
-        .new_node(
-            NodeName::new("/", "vo_daemon").map_err(|e| anyhow!("{e:?}"))?,
-            NodeOptions::new().enable_rosout(false),
-        )
-        .map_err(|e| anyhow!("cannot create the ROS 2 node: {e:?}"))?;
+    let mut node = node("vo_daemon")?;
     let mut odom = Vec::new();
     for c in cameras {
         odom.push(match opt.odom_topic(c, cameras.len()) {
@@ -203,13 +207,7 @@ fn domain_context() -> Result<Context> {
 /// daemon's lifetime.
 pub fn subscribe(topic: &crate::camera::Topic, dir: &std::path::Path) -> Result<()> {
     use super::msgs::{CompressedImage, Image};
-    let ctx = domain_context()?;
-    let mut node = ctx
-        .new_node(
-            NodeName::new("/", "vo_daemon_camera").map_err(|e| anyhow!("{e:?}"))?,
-            NodeOptions::new().enable_rosout(false),
-        )
-        .map_err(|e| anyhow!("cannot create the ROS 2 node: {e:?}"))?;
+    let mut node = node("vo_daemon_camera")?;
     let qos = QosProfile::subscription_default()
         .reliability_best_effort()
         .history(ros2_client::qos::History::KeepLast { depth: 100 });

@@ -165,3 +165,56 @@ pub fn recording_stage(dir: &Path, name: &str, marker: &Path) -> PathBuf {
     std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
     p
 }
+
+/// kill -9 of `pid` (a daemon or stage this test started).
+pub fn kill9(pid: u32) {
+    // SAFETY: kill(2) on a pid the test started (or its child).
+    unsafe {
+        libc::kill(pid as i32, libc::SIGKILL);
+    }
+}
+
+/// Waits until `out` has `n` rows, failing if the daemon ends first or nothing moves.
+pub fn wait_lines(out: &Path, n: usize, child: &mut Child) {
+    let start = Instant::now();
+    while lines(out) < n {
+        assert!(start.elapsed() < Duration::from_secs(120), "no progress to {n} poses");
+        assert!(child.try_wait().unwrap().is_none(), "daemon ended early");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// Waits until every stage of the daemon `child` writing `out` is connected.
+pub fn wait_ready(out: &Path, child: &mut Child) {
+    let start = Instant::now();
+    loop {
+        assert!(child.try_wait().unwrap().is_none(), "daemon ended early");
+        let o = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
+            .args(["status", "--json", "--out"])
+            .arg(out)
+            .output()
+            .unwrap();
+        if let Ok(st) = serde_json::from_slice::<vo_daemon::records::Status>(&o.stdout)
+            && st.running
+            && st.pid == child.id()
+            && st.stages.iter().all(|s| s.state == "running")
+        {
+            return;
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "stages never ready");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// An executable script at `p`.
+pub fn executable(p: &Path, text: &str) {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::write(p, text).unwrap();
+    std::fs::set_permissions(p, std::fs::Permissions::from_mode(0o755)).unwrap();
+}
+
+/// The files at `a` and `b` hold the same text (a trajectory against its reference).
+#[track_caller]
+pub fn assert_same_text(a: &Path, b: &Path) {
+    assert_eq!(std::fs::read_to_string(a).unwrap(), std::fs::read_to_string(b).unwrap());
+}
