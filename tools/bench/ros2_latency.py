@@ -98,7 +98,7 @@ def latency_run(kind, a, work, pngs, model, domain):
             os.rename(tmp, os.path.join(cam, f"{k:06}.png"))
         sent += 1
     end = time.time() + 15
-    while len(lat) < sent - 1 and time.time() < end:
+    while len(lat) < sent and time.time() < end:
         for m in odom.take(N=100):
             lat.append(time.time_ns() - (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec))
         time.sleep(0.001)
