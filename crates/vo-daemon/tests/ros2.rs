@@ -89,6 +89,12 @@ fn is_pose(t: [f64; 3], q: [f64; 4], row: &Se3) -> bool {
     dt <= 1e-6 && dq <= 1e-6
 }
 
+/// A DDS domain of test `slot`'s own (ROS_DOMAIN_ID 10..100), so the tests of this binary,
+/// which run in parallel, never meet, and two runs of it rarely do.
+fn domain_for(slot: u32) -> u32 {
+    10 * slot + std::process::id() % 10
+}
+
 fn mtime_ns(p: &Path) -> u64 {
     std::fs::metadata(p)
         .unwrap()
@@ -116,7 +122,7 @@ fn run_against_listener(tag: &str, netns: Option<(&str, &str)>) {
     let out = d.path().join("traj.txt");
     let got = d.path().join("received.jsonl");
     // A domain of this test's own, so parallel runs and other tests do not meet.
-    let domain = 100 + (std::process::id() % 50) * 2 + u32::from(netns.is_some());
+    let domain = domain_for(if netns.is_some() { 2 } else { 1 });
     let mut daemon = match netns {
         Some((ns, _)) => {
             let mut c = Command::new("ip");
@@ -268,7 +274,7 @@ fn topic_camera(tag: &str, compressed: Option<&str>, kill: Option<&str>) {
         })
         .collect();
     let outs = d.path().join("outs");
-    let domain = 150 + (std::process::id() % 20) * 4 + u32::from(compressed.is_some()) + 2 * u32::from(kill.is_some());
+    let domain = domain_for(3 + u32::from(compressed.is_some()) + 2 * u32::from(kill.is_some()));
     let source = match compressed {
         Some(_) => "front=ros2-compressed:/cam/image",
         None => "front=ros2:/cam/image_raw",
@@ -454,5 +460,183 @@ fn mcap_recordings_decode_equal_the_trajectory_and_survive_kill_9() {
     assert!(
         odom_cut + odom_after >= n - 1 && odom_cut + odom_after <= n,
         "{odom_cut} + {odom_after} of {n}"
+    );
+}
+
+/// Two topic cameras (rgb8 `Image` and jpeg `CompressedImage`) beside a folder camera, one
+/// set of stages: each trajectory is `vo-infer`'s on that camera's own files.
+#[test]
+fn two_topic_cameras_beside_a_folder_camera() {
+    let Some(py) = vo_testkit::python_with("ros2::three_cameras", "cyclonedds") else {
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    let m = common::model(d.path(), 64, 64, 8, 57);
+    let n = 15;
+    let (a, b, c) = (d.path().join("a"), d.path().join("b"), d.path().join("c"));
+    common::write_frames(&common::drive(128, 64, n, 58), &a);
+    common::write_frames(&common::drive(128, 64, n, 59), &c);
+    // Camera b: jpeg files (what its publisher sends as they are).
+    std::fs::create_dir_all(&b).unwrap();
+    let seq_b = d.path().join("b-png");
+    common::write_frames(&common::drive(128, 64, n, 60), &seq_b);
+    for k in 0..n {
+        let name = frame_name(k).replace(".png", ".jpg");
+        image::open(seq_b.join(frame_name(k)))
+            .unwrap()
+            .to_rgb8()
+            .save(b.join(name))
+            .unwrap();
+    }
+    let refs: Vec<std::path::PathBuf> = [&a, &b, &c]
+        .iter()
+        .enumerate()
+        .map(|(i, dir)| {
+            let r = d.path().join(format!("ref{i}.txt"));
+            common::vo_infer(&m, dir, &r);
+            r
+        })
+        .collect();
+    let raw: Vec<std::path::PathBuf> = (0..n)
+        .map(|k| {
+            let p = d.path().join(format!("{k}.rgb"));
+            std::fs::write(&p, image::open(a.join(frame_name(k))).unwrap().to_rgb8().into_raw()).unwrap();
+            p
+        })
+        .collect();
+    let jpgs: Vec<std::path::PathBuf> = (0..n).map(|k| b.join(frame_name(k).replace(".png", ".jpg"))).collect();
+    // The folder camera is copied in while the topics stream.
+    let cam_c = d.path().join("cam-c");
+    let outs = d.path().join("outs");
+    let domain = domain_for(7);
+    let daemon = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
+        .args([
+            "run",
+            "--camera",
+            "a=ros2:/cam/a",
+            "--camera",
+            "b=ros2-compressed:/cam/b",
+            "--camera",
+        ])
+        .arg(format!("c={}", cam_c.display()))
+        .arg("--out-dir")
+        .arg(&outs)
+        .arg("--model")
+        .arg(&m)
+        .args(["--exit-after-idle", "6"])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let publish = |topic: &str, files: &[std::path::PathBuf], compressed: bool| {
+        let mut p = Command::new(&py);
+        p.arg(vo_testkit::root().join("tools/ros2/publish.py"))
+            .args(["--topic", topic, "--width", "128", "--height", "64", "--domain"])
+            .arg(domain.to_string())
+            .arg("--files")
+            .args(files)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        if compressed {
+            p.args(["--compressed", "jpeg"]);
+        }
+        p.spawn().unwrap()
+    };
+    let (pa, pb) = (publish("/cam/a", &raw, false), publish("/cam/b", &jpgs, true));
+    std::fs::create_dir_all(&cam_c).unwrap();
+    for k in 0..n {
+        std::fs::copy(c.join(frame_name(k)), cam_c.join(frame_name(k))).unwrap();
+    }
+    for p in [pa, pb] {
+        let o = p.wait_with_output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let o = common::finish(daemon, Duration::from_secs(120));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for (name, r) in ["a", "b", "c"].iter().zip(&refs) {
+        common::assert_same_text(&outs.join(format!("{name}.txt")), r);
+    }
+}
+
+/// kill -9 of the daemon (and its stages) while a topic streams, then a restart: nothing
+/// is posed twice; what was published while it was down is simply not seen.
+#[test]
+fn kill_9_of_the_daemon_with_a_topic_camera_duplicates_nothing() {
+    let Some(py) = vo_testkit::python_with("ros2::daemon_kill", "cyclonedds") else {
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    let m = common::model(d.path(), 64, 64, 8, 61);
+    let n = 60;
+    let all = d.path().join("all");
+    common::write_frames(&common::drive(128, 64, n, 62), &all);
+    let raw: Vec<std::path::PathBuf> = (0..n)
+        .map(|k| {
+            let p = d.path().join(format!("{k}.rgb"));
+            std::fs::write(&p, image::open(all.join(frame_name(k))).unwrap().to_rgb8().into_raw()).unwrap();
+            p
+        })
+        .collect();
+    let outs = d.path().join("outs");
+    let out = outs.join("front.txt");
+    let domain = domain_for(8);
+    let daemon = || {
+        Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
+            .args(["run", "--camera", "front=ros2:/cam/k", "--out-dir"])
+            .arg(&outs)
+            .arg("--model")
+            .arg(&m)
+            .args(["--exit-after-idle", "5"])
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let mut first = daemon();
+    let publisher = Command::new(&py)
+        .arg(vo_testkit::root().join("tools/ros2/publish.py"))
+        .args([
+            "--topic", "/cam/k", "--width", "128", "--height", "64", "--rate", "10", "--domain",
+        ])
+        .arg(domain.to_string())
+        .arg("--files")
+        .args(&raw)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while common::lines(&out) < 10 {
+        if first.try_wait().unwrap().is_some() {
+            let o = first.wait_with_output().unwrap();
+            panic!("the daemon ended early: {}", String::from_utf8_lossy(&o.stderr));
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "no poses from the topic");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let kids = common::children_of(first.id());
+    common::kill9(first.id());
+    kids.into_iter().for_each(common::kill9);
+    let _ = first.wait();
+    let second = daemon();
+    let o = publisher.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = common::finish(second, Duration::from_secs(120));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ev = common::events(&out);
+    let poses: Vec<&str> = ev
+        .iter()
+        .filter(|e| e.pose().is_some())
+        .map(|e| e.file.as_str())
+        .collect();
+    let unique: std::collections::HashSet<&str> = poses.iter().copied().collect();
+    assert_eq!(unique.len(), poses.len(), "a frame posed twice: {poses:?}");
+    assert_eq!(common::lines(&out), poses.len(), "one row per posed frame");
+    let frames: Vec<u64> = ev.iter().map(|e| e.frame).collect();
+    assert!(frames.windows(2).all(|w| w[1] == w[0] + 1), "{frames:?}");
+    assert!(
+        poses.len() > 10 && poses.len() <= n,
+        "{} posed of {n} sent",
+        poses.len()
     );
 }
