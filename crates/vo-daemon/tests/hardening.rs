@@ -20,7 +20,7 @@ fn swap(out: &Path, stage: &str, imp: &Path) -> std::process::Output {
         .unwrap()
 }
 
-/// kill -9 of the CNN, then of the LSTM stage while a camera writes 20 frames a second: the
+/// kill -9 of the CNN, the LSTM, then the decode stage while a camera writes 20 frames a second: the
 /// poses go on after about a stage's start-up, not after the 3 s stop grace that the old
 /// restart waited out on a decode stage still draining into its dead neighbour. The bound
 /// asserted is that grace (a structural check: the wait is gone), the measured gap printed.
@@ -49,7 +49,7 @@ fn a_stage_crash_costs_a_restart_not_the_stop_grace() {
             }
         })
     };
-    for (stage, at) in [("cnn", 20), ("lstm", 50)] {
+    for (stage, at) in [("cnn", 20), ("lstm", 45), ("decode", 70)] {
         common::wait_lines(&out, at, &mut child);
         common::kill9(common::stage_pid(child.id(), stage));
     }
@@ -57,7 +57,7 @@ fn a_stage_crash_costs_a_restart_not_the_stop_grace() {
     let o = common::finish(child, Duration::from_secs(180));
     let log = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{log}");
-    assert_eq!(log.matches("restarting the stages").count(), 2, "{log}");
+    assert_eq!(log.matches("restarting the stages").count(), 3, "{log}");
     common::assert_same_text(&out, &reference);
     let written: Vec<u64> = common::events(&out)
         .iter()
@@ -65,7 +65,7 @@ fn a_stage_crash_costs_a_restart_not_the_stop_grace() {
         .collect();
     assert_eq!(written.len(), n);
     let gap = written.windows(2).map(|w| w[1].saturating_sub(w[0])).max().unwrap() as f64 * 1e-9;
-    eprintln!("largest gap between two poses, kill -9 of cnn and lstm at 20 Hz: {gap:.3} s");
+    eprintln!("largest gap between two poses, kill -9 of cnn, lstm and decode at 20 Hz: {gap:.3} s");
     assert!(gap < 2.5, "poses stalled {gap:.3} s after a stage crash");
 }
 
@@ -426,4 +426,81 @@ fn a_signal_while_a_stage_is_starting_stops_the_daemon_at_once() {
     assert!(o.status.success(), "{log}");
     assert!(log.contains("stopped while a stage was starting"), "{log}");
     assert_eq!(common::lines(&out), 0);
+}
+
+/// More cameras than the open-file limit allows (a hard limit of 200, 100 cameras): a clear
+/// error naming the limit, before anything runs.
+#[test]
+fn cameras_past_the_open_file_limit_are_a_clear_error() {
+    use std::os::unix::process::CommandExt;
+    let d = tempfile::tempdir().unwrap();
+    let m = common::model(d.path(), 64, 64, 8, 41);
+    let mut c = Command::new(env!("CARGO_BIN_EXE_vo-daemon"));
+    c.args(["run", "--model"])
+        .arg(&m)
+        .arg("--out-dir")
+        .arg(d.path().join("outs"));
+    for k in 0..100 {
+        c.arg("--camera")
+            .arg(format!("c{k}={}", d.path().join(format!("c{k}")).display()));
+    }
+    // SAFETY: setrlimit between fork and exec, async-signal-safe.
+    unsafe {
+        c.pre_exec(|| {
+            let lim = libc::rlimit {
+                rlim_cur: 200,
+                rlim_max: 200,
+            };
+            if libc::setrlimit(libc::RLIMIT_NOFILE, &lim) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let o = c.output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("100 cameras need about") && err.contains("the limit is 200"),
+        "{err}"
+    );
+}
+
+/// `swap --impl ./x` names the client's `./x`, not one in the daemon's folder.
+#[test]
+fn a_relative_impl_is_the_clients_file() {
+    let d = tempfile::tempdir().unwrap();
+    let m = common::model(d.path(), 64, 64, 8, 42);
+    let cam = d.path().join("cam");
+    let n = 120;
+    common::write_frames(&common::drive(128, 64, n, 43), &cam);
+    let reference = d.path().join("ref.txt");
+    common::vo_infer(&m, &cam, &reference);
+    let (daemon_dir, client_dir) = (d.path().join("daemon"), d.path().join("client"));
+    std::fs::create_dir_all(&daemon_dir).unwrap();
+    std::fs::create_dir_all(&client_dir).unwrap();
+    let marker = d.path().join("ran.txt");
+    common::recording_stage(&client_dir, "x", &marker);
+    // A decoy of the same name where the daemon runs: it must not be the one that runs.
+    common::executable(
+        &daemon_dir.join("x"),
+        &format!("#!/bin/sh\necho decoy >> '{}'\nexit 1\n", marker.display()),
+    );
+    let out = d.path().join("traj.txt");
+    let mut child = common::daemon(&cam, &m, &out, 2.0, &[])
+        .current_dir(&daemon_dir)
+        .spawn()
+        .unwrap();
+    common::wait_lines(&out, 20, &mut child);
+    let o = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
+        .args(["swap", "cnn", "--impl", "./x", "--out"])
+        .arg(&out)
+        .current_dir(&client_dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = common::finish(child, Duration::from_secs(120));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read_to_string(&marker).unwrap().trim(), "x");
+    common::assert_same_text(&out, &reference);
 }
