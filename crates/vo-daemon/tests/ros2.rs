@@ -3,7 +3,9 @@
 //! `nav_msgs/msg/Odometry` and `/tf` with ROS 2's naming. Every pose received equals
 //! `vo-infer`'s on the same frames (in ROS axes, ≤ 1e-6 through the quaternion), stamps are
 //! the frames' capture times, counts and frame ids as configured. Once on one host, once with
-//! the daemon and the listener in two network namespaces joined by a veth pair (root only).
+//! the daemon and the listener in two network namespaces joined by a veth pair. Every DDS
+//! participant of these tests runs in a network namespace the test made (loopback only, or
+//! the veth pair), so no discovery traffic leaves links they made; they need root, as CI has.
 #![cfg(feature = "ros2")]
 
 mod common;
@@ -28,23 +30,10 @@ struct Received {
     cov0: Option<f64>,
 }
 
-/// Starts the listener (in `netns` if given) and waits for it to match our publishers.
-fn listener(
-    py: &Path,
-    out: &Path,
-    count: usize,
-    domain: u32,
-    netns: Option<&str>,
-) -> (Child, std::process::ChildStdout) {
+/// Starts the listener in namespace `ns`; the caller waits for its `matched`.
+fn listener(py: &Path, out: &Path, count: usize, domain: u32, ns: &str) -> (Child, std::process::ChildStdout) {
     let script = vo_testkit::root().join("tools/ros2/listen.py");
-    let mut c = match netns {
-        Some(ns) => {
-            let mut c = Command::new("ip");
-            c.args(["netns", "exec", ns]).arg(py);
-            c
-        }
-        None => Command::new(py),
-    };
+    let mut c = in_ns(ns, py);
     c.arg(script)
         .args(["--odom-topic", "/vo/odom", "--tf", "--timeout", "150", "--count"])
         .arg(count.to_string())
@@ -106,10 +95,12 @@ fn mtime_ns(p: &Path) -> u64 {
 }
 
 /// One run: frames into an empty camera folder once the listener matched, then the checks.
-fn run_against_listener(tag: &str, netns: Option<(&str, &str)>) {
+/// `netns`: the daemon's namespace and the listener's (the same one for one host).
+fn run_against_listener(tag: &str, netns: (&str, &str)) {
     let Some(py) = vo_testkit::python_with(&format!("ros2::{tag}"), "cyclonedds") else {
         return;
     };
+    let two_hosts = netns.0 != netns.1;
     let d = tempfile::tempdir().unwrap();
     let m = common::model(d.path(), 64, 64, 8, 51);
     let n = 25;
@@ -122,15 +113,8 @@ fn run_against_listener(tag: &str, netns: Option<(&str, &str)>) {
     let out = d.path().join("traj.txt");
     let got = d.path().join("received.jsonl");
     // A domain of this test's own, so parallel runs and other tests do not meet.
-    let domain = domain_for(if netns.is_some() { 2 } else { 1 });
-    let mut daemon = match netns {
-        Some((ns, _)) => {
-            let mut c = Command::new("ip");
-            c.args(["netns", "exec", ns]).arg(env!("CARGO_BIN_EXE_vo-daemon"));
-            c
-        }
-        None => Command::new(env!("CARGO_BIN_EXE_vo-daemon")),
-    };
+    let domain = domain_for(if two_hosts { 2 } else { 1 });
+    let mut daemon = in_ns(netns.0, env!("CARGO_BIN_EXE_vo-daemon"));
     daemon
         .args(["run", "--camera-dir"])
         .arg(&cam)
@@ -143,7 +127,7 @@ fn run_against_listener(tag: &str, netns: Option<(&str, &str)>) {
         .env("ROS_DOMAIN_ID", domain.to_string())
         .stderr(Stdio::piped());
     let daemon = daemon.spawn().unwrap();
-    let (mut peer, stdout) = listener(&py, &got, n, domain, netns.map(|(_, b)| b));
+    let (mut peer, stdout) = listener(&py, &got, n, domain, netns.1);
     let _rest = wait_line(stdout, "matched");
     for k in 0..n {
         let tmp = cam.join(format!(".{}", frame_name(k)));
@@ -183,21 +167,20 @@ fn check(received: &[Received], reference: &Path, cam: &Path, n: usize) {
 
 #[test]
 fn odometry_and_tf_reach_a_cyclone_dds_peer_equal_to_vo_infer() {
-    run_against_listener("one_host", None);
+    let Some(ns) = Ns::new("one_host") else { return };
+    run_against_listener("one_host", (&ns.0, &ns.0));
 }
 
 /// Two network namespaces joined by a veth pair (addresses on that link only), the daemon
 /// in one and the listener in the other: DDS discovery across the link.
 #[test]
 fn the_listener_on_another_host() {
-    // SAFETY: no preconditions.
-    if unsafe { libc::geteuid() } != 0 {
-        vo_testkit::skip("ros2::two_hosts", "needs root to create network namespaces");
+    if !is_root("two_hosts") {
         return;
     }
     let tag = format!("vo{}", std::process::id() % 100_000);
     let net = Netns::new(&tag);
-    run_against_listener("two_hosts", Some((&net.a, &net.b)));
+    run_against_listener("two_hosts", (&net.a, &net.b));
 }
 
 /// Two namespaces `TAG-a`, `TAG-b` and a veth pair 10.213.0.1/30 ↔ .2 between them (multicast
@@ -239,6 +222,49 @@ impl Netns {
     }
 }
 
+fn is_root(tag: &str) -> bool {
+    // SAFETY: no preconditions.
+    let root = unsafe { libc::geteuid() } == 0;
+    if !root {
+        vo_testkit::skip(
+            &format!("ros2::{tag}"),
+            "needs root to make the network namespace DDS stays in",
+        );
+    }
+    root
+}
+
+/// `program` run inside namespace `ns`.
+fn in_ns(ns: &str, program: impl AsRef<std::ffi::OsStr>) -> Command {
+    let mut c = Command::new("ip");
+    c.args(["netns", "exec", ns]).arg(program);
+    c
+}
+
+/// A namespace of one test's own with loopback only (multicast routed over it), so DDS
+/// discovery and data between the daemon and the peers never leave it. Deleted when dropped.
+struct Ns(String);
+
+impl Ns {
+    fn new(tag: &str) -> Option<Self> {
+        if !is_root(tag) {
+            return None;
+        }
+        let name = format!("vo{}-{tag}", std::process::id() % 100_000);
+        ip(&["netns", "add", &name]);
+        let ns = Ns(name);
+        ip(&["-n", &ns.0, "link", "set", "lo", "up", "multicast", "on"]);
+        ip(&["-n", &ns.0, "route", "add", "224.0.0.0/4", "dev", "lo"]);
+        Some(ns)
+    }
+}
+
+impl Drop for Ns {
+    fn drop(&mut self) {
+        let _ = Command::new("ip").args(["netns", "delete", &self.0]).output();
+    }
+}
+
 impl Drop for Netns {
     fn drop(&mut self) {
         for ns in [&self.a, &self.b] {
@@ -274,12 +300,13 @@ fn topic_camera(tag: &str, compressed: Option<&str>, kill: Option<&str>) {
         })
         .collect();
     let outs = d.path().join("outs");
+    let Some(ns) = Ns::new(tag) else { return };
     let domain = domain_for(3 + u32::from(compressed.is_some()) + 2 * u32::from(kill.is_some()));
     let source = match compressed {
         Some(_) => "front=ros2-compressed:/cam/image",
         None => "front=ros2:/cam/image_raw",
     };
-    let daemon = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
+    let daemon = in_ns(&ns.0, env!("CARGO_BIN_EXE_vo-daemon"))
         .args(["run", "--camera", source, "--out-dir"])
         .arg(&outs)
         .arg("--model")
@@ -289,7 +316,7 @@ fn topic_camera(tag: &str, compressed: Option<&str>, kill: Option<&str>) {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let mut p = Command::new(&py);
+    let mut p = in_ns(&ns.0, &py);
     p.arg(vo_testkit::root().join("tools/ros2/publish.py"))
         .args([
             "--topic",
@@ -508,8 +535,9 @@ fn two_topic_cameras_beside_a_folder_camera() {
     // The folder camera is copied in while the topics stream.
     let cam_c = d.path().join("cam-c");
     let outs = d.path().join("outs");
+    let Some(ns) = Ns::new("three_cameras") else { return };
     let domain = domain_for(7);
-    let daemon = Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
+    let daemon = in_ns(&ns.0, env!("CARGO_BIN_EXE_vo-daemon"))
         .args([
             "run",
             "--camera",
@@ -529,7 +557,7 @@ fn two_topic_cameras_beside_a_folder_camera() {
         .spawn()
         .unwrap();
     let publish = |topic: &str, files: &[std::path::PathBuf], compressed: bool| {
-        let mut p = Command::new(&py);
+        let mut p = in_ns(&ns.0, &py);
         p.arg(vo_testkit::root().join("tools/ros2/publish.py"))
             .args(["--topic", topic, "--width", "128", "--height", "64", "--domain"])
             .arg(domain.to_string())
@@ -579,9 +607,10 @@ fn kill_9_of_the_daemon_with_a_topic_camera_duplicates_nothing() {
         .collect();
     let outs = d.path().join("outs");
     let out = outs.join("front.txt");
+    let Some(ns) = Ns::new("daemon_kill") else { return };
     let domain = domain_for(8);
     let daemon = || {
-        Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
+        in_ns(&ns.0, env!("CARGO_BIN_EXE_vo-daemon"))
             .args(["run", "--camera", "front=ros2:/cam/k", "--out-dir"])
             .arg(&outs)
             .arg("--model")
@@ -593,7 +622,7 @@ fn kill_9_of_the_daemon_with_a_topic_camera_duplicates_nothing() {
             .unwrap()
     };
     let mut first = daemon();
-    let publisher = Command::new(&py)
+    let publisher = in_ns(&ns.0, &py)
         .arg(vo_testkit::root().join("tools/ros2/publish.py"))
         .args([
             "--topic", "/cam/k", "--width", "128", "--height", "64", "--rate", "10", "--domain",
