@@ -70,6 +70,9 @@ pub struct CameraSink {
     pub last_pose: Option<std::time::Instant>,
     metrics: Arc<Metrics>,
     view: Option<Arc<vo_view::Viewer>>,
+    /// The trajectory's absolute path, as the status file names it (so `--out` from any
+    /// folder finds this daemon, and only it).
+    pub out_abs: String,
     /// The ROS 2 publishers and this camera's index among them.
     ros2: Option<(Arc<crate::ros2::Ros2Out>, usize)>,
     /// The view failed once (reported once; the trajectory never waits for it).
@@ -112,6 +115,10 @@ impl CameraSink {
             metrics,
             view,
             ros2,
+            out_abs: crate::control::absolute(&cam.out)
+                .unwrap_or_else(|_| cam.out.clone())
+                .display()
+                .to_string(),
             view_failed: false,
             cam: cam.clone(),
         })

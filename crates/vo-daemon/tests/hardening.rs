@@ -10,16 +10,6 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 use vo_synth::frame_name;
 
-fn swap(out: &Path, stage: &str, imp: &Path) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
-        .args(["swap", stage, "--impl"])
-        .arg(imp)
-        .arg("--out")
-        .arg(out)
-        .output()
-        .unwrap()
-}
-
 /// kill -9 of the CNN, the LSTM, then the decode stage while a camera writes 20 frames a second: the
 /// poses go on after about a stage's start-up, not after the 3 s stop grace that the old
 /// restart waited out on a decode stage still draining into its dead neighbour. The bound
@@ -121,7 +111,7 @@ fn a_late_file_is_one_error_and_no_restart_redoes_posed_frames() {
     common::wait_ready(&out, &mut child);
     // To a wrapper of the built-in stage: the same numbers, so the trajectory stays exact.
     let wrapper = common::recording_stage(d.path(), "my-cnn", &d.path().join("ran.txt"));
-    let o = swap(&out, "cnn", &wrapper);
+    let o = common::swap(&out, "cnn", &wrapper);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     common::wait_ready(&out, &mut child);
     check("a swap", 40);
@@ -163,7 +153,7 @@ fn a_stage_that_never_becomes_ready_fails_its_swap_after_the_start_timeout() {
     common::wait_lines(&out, 20, &mut child);
     let sleeper = d.path().join("sleeper.sh");
     common::executable(&sleeper, "#!/bin/sh\nexec sleep 1000\n");
-    let o = swap(&out, "lstm", &sleeper);
+    let o = common::swap(&out, "lstm", &sleeper);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "{err}");
     assert!(

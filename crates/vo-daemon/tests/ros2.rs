@@ -84,6 +84,17 @@ fn domain_for(slot: u32) -> u32 {
     10 * slot + std::process::id() % 10
 }
 
+/// Frames `0..n` of `dir` as raw rgb8 files (what an `Image` publisher sends).
+fn raw_frames(dir: &Path, work: &Path, n: usize) -> Vec<std::path::PathBuf> {
+    (0..n)
+        .map(|k| {
+            let p = work.join(format!("{k}.rgb"));
+            std::fs::write(&p, image::open(dir.join(frame_name(k))).unwrap().to_rgb8().into_raw()).unwrap();
+            p
+        })
+        .collect()
+}
+
 fn mtime_ns(p: &Path) -> u64 {
     std::fs::metadata(p)
         .unwrap()
@@ -288,17 +299,10 @@ fn topic_camera(tag: &str, compressed: Option<&str>, kill: Option<&str>) {
     common::write_frames(&common::drive(128, 64, n, 54), &all);
     let reference = d.path().join("ref.txt");
     common::vo_infer(&m, &all, &reference);
-    let files: Vec<std::path::PathBuf> = (0..n)
-        .map(|k| {
-            let png = all.join(frame_name(k));
-            if compressed.is_some() {
-                return png;
-            }
-            let raw = d.path().join(format!("{k}.rgb"));
-            std::fs::write(&raw, image::open(&png).unwrap().to_rgb8().into_raw()).unwrap();
-            raw
-        })
-        .collect();
+    let files: Vec<std::path::PathBuf> = match compressed {
+        Some(_) => (0..n).map(|k| all.join(frame_name(k))).collect(),
+        None => raw_frames(&all, d.path(), n),
+    };
     let outs = d.path().join("outs");
     let Some(ns) = Ns::new(tag) else { return };
     let domain = domain_for(3 + u32::from(compressed.is_some()) + 2 * u32::from(kill.is_some()));
@@ -524,13 +528,7 @@ fn two_topic_cameras_beside_a_folder_camera() {
             r
         })
         .collect();
-    let raw: Vec<std::path::PathBuf> = (0..n)
-        .map(|k| {
-            let p = d.path().join(format!("{k}.rgb"));
-            std::fs::write(&p, image::open(a.join(frame_name(k))).unwrap().to_rgb8().into_raw()).unwrap();
-            p
-        })
-        .collect();
+    let raw = raw_frames(&a, d.path(), n);
     let jpgs: Vec<std::path::PathBuf> = (0..n).map(|k| b.join(frame_name(k).replace(".png", ".jpg"))).collect();
     // The folder camera is copied in while the topics stream.
     let cam_c = d.path().join("cam-c");
@@ -598,13 +596,7 @@ fn kill_9_of_the_daemon_with_a_topic_camera_duplicates_nothing() {
     let n = 60;
     let all = d.path().join("all");
     common::write_frames(&common::drive(128, 64, n, 62), &all);
-    let raw: Vec<std::path::PathBuf> = (0..n)
-        .map(|k| {
-            let p = d.path().join(format!("{k}.rgb"));
-            std::fs::write(&p, image::open(all.join(frame_name(k))).unwrap().to_rgb8().into_raw()).unwrap();
-            p
-        })
-        .collect();
+    let raw = raw_frames(&all, d.path(), n);
     let outs = d.path().join("outs");
     let out = outs.join("front.txt");
     let Some(ns) = Ns::new("daemon_kill") else { return };

@@ -9,7 +9,6 @@ mod common;
 
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// The built-in stage executable next to the daemon.
@@ -31,16 +30,6 @@ fn wrapper(dir: &Path, name: &str, marker: &Path) -> PathBuf {
     .unwrap();
     std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
     p
-}
-
-fn swap(out: &Path, stage: &str, imp: &Path) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
-        .args(["swap", stage, "--impl"])
-        .arg(imp)
-        .arg("--out")
-        .arg(out)
-        .output()
-        .unwrap()
 }
 
 #[test]
@@ -68,14 +57,14 @@ fn swap_cnn_then_lstm_to_external_stages_changes_no_digit() {
             );
             std::thread::sleep(Duration::from_millis(5));
         }
-        let bad = swap(&out, stage, &not_exe);
+        let bad = common::swap(&out, stage, &not_exe);
         assert!(!bad.status.success(), "a non-executable file is refused");
         assert!(
             String::from_utf8_lossy(&bad.stderr).contains("not executable"),
             "{}",
             String::from_utf8_lossy(&bad.stderr)
         );
-        let o = swap(&out, stage, imp);
+        let o = common::swap(&out, stage, imp);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         assert!(String::from_utf8_lossy(&o.stdout).contains("now runs"));
         let st = common::status(&out);
@@ -134,7 +123,7 @@ fn swap_builtin_mid_stream(stage: &str, from: &str, to: &str) {
         assert!(start.elapsed() < Duration::from_secs(120), "no progress");
         std::thread::sleep(Duration::from_millis(5));
     }
-    let o = swap(&out, stage, Path::new(to));
+    let o = common::swap(&out, stage, Path::new(to));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let o = common::finish(child, Duration::from_secs(240));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

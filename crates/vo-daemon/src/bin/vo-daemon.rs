@@ -226,7 +226,6 @@ fn cameras(a: &RunArgs) -> Result<Vec<Camera>> {
     }
     let out_dir = a.out_dir.as_ref().context("--camera needs --out-dir")?;
     std::fs::create_dir_all(out_dir).with_context(|| format!("cannot create {}", out_dir.display()))?;
-    vo_daemon::camera::check_count(a.cameras.len()).map_err(anyhow::Error::msg)?;
     let mut cams: Vec<Camera> = Vec::new();
     for c in &a.cameras {
         let bytes = c.as_bytes();

@@ -21,11 +21,7 @@ impl Supervisor<'_> {
         CameraStatus {
             name: s.cam.name.clone(),
             camera_dir: s.cam.dir.display().to_string(),
-            // Absolute, so that `--out` from any folder finds this daemon, and only it.
-            out: crate::control::absolute(&s.cam.out)
-                .unwrap_or_else(|_| s.cam.out.clone())
-                .display()
-                .to_string(),
+            out: s.out_abs.clone(),
             frames_written: s.poses,
             errors: s.errors,
             frames_per_s: s.latency.count as f64 / elapsed,

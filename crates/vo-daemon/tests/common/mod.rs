@@ -218,3 +218,14 @@ pub fn executable(p: &Path, text: &str) {
 pub fn assert_same_text(a: &Path, b: &Path) {
     assert_eq!(std::fs::read_to_string(a).unwrap(), std::fs::read_to_string(b).unwrap());
 }
+
+/// `vo-daemon swap STAGE --impl IMP --out OUT`, waiting for the answer.
+pub fn swap(out: &Path, stage: &str, imp: &Path) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_vo-daemon"))
+        .args(["swap", stage, "--impl"])
+        .arg(imp)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
