@@ -14,6 +14,7 @@
 pub mod camera;
 pub mod contract;
 pub mod control;
+#[cfg(feature = "demo")]
 pub mod demo;
 pub mod durable;
 pub mod http;

@@ -15,6 +15,7 @@ pub mod ape;
 pub mod devkit;
 pub mod error;
 pub mod kitti;
+#[cfg(feature = "plot")]
 pub mod plot;
 pub mod rpe;
 pub mod stats;

@@ -12,6 +12,7 @@
 
 #[cfg(not(feature = "rerun"))]
 mod absent;
+#[cfg(feature = "cli")]
 mod args;
 mod at;
 mod error;
@@ -27,6 +28,7 @@ mod viewer;
 
 #[cfg(not(feature = "rerun"))]
 pub use absent::Viewer;
+#[cfg(feature = "cli")]
 pub use args::ViewArgs;
 pub use at::At;
 pub use error::ViewError;

@@ -393,6 +393,13 @@ fn status(out: Option<PathBuf>, json: bool) -> Result<()> {
     Ok(())
 }
 
+/// Without the `demo` feature (a deployed daemon) the subcommand says how to get it.
+#[cfg(not(feature = "demo"))]
+fn demo(_: PathBuf, _: Option<PathBuf>, _: usize, _: u64, _: f64, _: usize) -> Result<()> {
+    anyhow::bail!("this vo-daemon was built without the demo (build it with `--features demo`, the default)")
+}
+
+#[cfg(feature = "demo")]
 fn demo(out: PathBuf, model: Option<PathBuf>, frames: usize, seed: u64, rate: f64, threads: usize) -> Result<()> {
     use std::io::IsTerminal;
     let r = vo_daemon::demo::run(&vo_daemon::demo::DemoOptions {
