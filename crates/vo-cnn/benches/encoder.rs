@@ -76,8 +76,6 @@ fn main() {
     }
     let mut reference = ReferenceEncoder::new(enc);
     let shapes = reference.encoder().shapes();
-    let (mut out_r, mut out_f) = (vec![0.0; reference.feature_len()], vec![0.0; reference.feature_len()]);
-    let gf = flops(h, w) / 1e9;
     let mut layer_flops = Vec::new();
     let mut cin = 6;
     for (spec, (c, oh, ow)) in vo_cnn::TABLE_I.iter().zip(&shapes) {
@@ -85,55 +83,68 @@ fn main() {
         cin = *c;
     }
     for &th in &threads {
-        let mut per = vec![[Vec::new(), Vec::new()]; 9];
-        let mut totals = [Vec::new(), Vec::new()];
-        for rep in 0..12 {
-            let t0 = Instant::now();
-            reference.encode(&input, &mut out_r, th).unwrap();
-            let tr = t0.elapsed().as_secs_f64();
-            let t0 = Instant::now();
-            fast.encode_each(&input, &mut out_f, th, |i, s, _| per[i][1].push(s))
-                .unwrap();
-            let tf = t0.elapsed().as_secs_f64();
-            if rep >= 2 {
-                totals[0].push(tr * 1e3);
-                totals[1].push(tf * 1e3);
-            }
+        table(&mut reference, &mut fast, &input, &layer_flops, (w, h, th));
+    }
+}
+
+/// One thread count: per-layer medians of both encoders, then the totals and their difference.
+fn table(
+    reference: &mut ReferenceEncoder,
+    fast: &mut FastEncoder,
+    input: &[f32],
+    layer_flops: &[f64],
+    (w, h, th): (usize, usize, usize),
+) {
+    let gf = flops(h, w) / 1e9;
+    let (mut out_r, mut out_f) = (vec![0.0; reference.feature_len()], vec![0.0; reference.feature_len()]);
+    let mut per = vec![[Vec::new(), Vec::new()]; 9];
+    let mut totals = [Vec::new(), Vec::new()];
+    for rep in 0..12 {
+        let t0 = Instant::now();
+        reference.encode(input, &mut out_r, th).unwrap();
+        let tr = t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        fast.encode_each(input, &mut out_f, th, |i, s, _| per[i][1].push(s))
+            .unwrap();
+        let tf = t0.elapsed().as_secs_f64();
+        if rep >= 2 {
+            totals[0].push(tr * 1e3);
+            totals[1].push(tf * 1e3);
         }
-        for (i, t) in reference
-            .encoder()
-            .forward_timed(&input, &mut out_r, &mut reference_scratch(&reference), th)
-            .unwrap()
-            .iter()
-            .enumerate()
-        {
-            per[i][0].push(t.as_secs_f64());
-        }
-        println!("{w}x{h}, {th} thread(s): layer      reference ms  GFLOP/s      fast ms  GFLOP/s");
-        for (i, spec) in vo_cnn::TABLE_I.iter().enumerate() {
-            let (r, f) = (median(per[i][0].clone()) * 1e3, median(per[i][1].clone()) * 1e3);
-            println!(
-                "  {:>8}  {r:>12.2} {:>8.1} {f:>12.2} {:>8.1}",
-                spec.name,
-                layer_flops[i] / r / 1e6,
-                layer_flops[i] / f / 1e6
-            );
-        }
-        let (r, f) = (median(totals[0].clone()), median(totals[1].clone()));
-        let scale = out_r.iter().map(|v| v.abs()).fold(0.0f32, f32::max) as f64;
-        let diff = out_r
-            .iter()
-            .zip(&out_f)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0f32, f32::max) as f64;
+    }
+    for (i, t) in reference
+        .encoder()
+        .forward_timed(input, &mut out_r, &mut reference_scratch(reference), th)
+        .unwrap()
+        .iter()
+        .enumerate()
+    {
+        per[i][0].push(t.as_secs_f64());
+    }
+    println!("{w}x{h}, {th} thread(s): layer      reference ms  GFLOP/s      fast ms  GFLOP/s");
+    for (i, spec) in vo_cnn::TABLE_I.iter().enumerate() {
+        let (r, f) = (median(per[i][0].clone()) * 1e3, median(per[i][1].clone()) * 1e3);
         println!(
-            "encoder {w}x{h} threads {th}: reference {r:.2} ms ({:.0} GFLOP/s), fast {f:.2} ms ({:.0} effective GFLOP/s), fast/reference {:.2}, max|fast-ref|/max|ref| {:.1e}",
-            gf / r * 1e3,
-            gf / f * 1e3,
-            f / r,
-            diff / scale
+            "  {:>8}  {r:>12.2} {:>8.1} {f:>12.2} {:>8.1}",
+            spec.name,
+            layer_flops[i] / r / 1e6,
+            layer_flops[i] / f / 1e6
         );
     }
+    let (r, f) = (median(totals[0].clone()), median(totals[1].clone()));
+    let scale = out_r.iter().map(|v| v.abs()).fold(0.0f32, f32::max) as f64;
+    let diff = out_r
+        .iter()
+        .zip(&out_f)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max) as f64;
+    println!(
+        "encoder {w}x{h} threads {th}: reference {r:.2} ms ({:.0} GFLOP/s), fast {f:.2} ms ({:.0} effective GFLOP/s), fast/reference {:.2}, max|fast-ref|/max|ref| {:.1e}",
+        gf / r * 1e3,
+        gf / f * 1e3,
+        f / r,
+        diff / scale
+    );
 }
 
 /// Throughput of `fast` with two pairs in flight, one thread each (two encoders), against one

@@ -4,6 +4,37 @@
 use std::time::Instant;
 use vo_cnn::kernels::{Epilogue, Isa, PackedA, gemm, gemm::b_len, pack_b_rows};
 
+/// GEMMs `ts` of a Winograd block: `c + (t - ts.start) · m · n` is matrix t's output.
+///
+/// SAFETY: `c` holds `ts.len()` matrices of `m x n` that no other thread writes.
+unsafe fn gemms(
+    isa: Isa,
+    us: &[PackedA],
+    vs: &[Vec<f32>],
+    (m, n): (usize, usize),
+    c: *mut f32,
+    ts: std::ops::Range<usize>,
+) {
+    for t in ts.clone() {
+        // SAFETY: as the caller promised.
+        unsafe {
+            let out = c.add((t - ts.start) * m * n);
+            gemm(isa, &us[t], &vs[t], n, out, n, 0..us[t].panels(), Epilogue::None)
+        };
+    }
+}
+
+/// The best of `reps` timings of `f`, in seconds.
+fn best(reps: usize, mut f: impl FnMut()) -> f64 {
+    (0..reps)
+        .map(|_| {
+            let t0 = Instant::now();
+            f();
+            t0.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// 36 GEMMs with 36 different A (as a Winograd block does): the weights come from memory.
 fn cold(m: usize, k: usize, n: usize) {
     let isa = Isa::selected();
@@ -16,84 +47,34 @@ fn cold(m: usize, k: usize, n: usize) {
     let mut c = vec![0.0f32; 36 * m * n];
     let flops = 36.0 * 2.0 * (m * k * n) as f64;
     let reps = 15;
-    let mut dt = f64::INFINITY;
-    for _ in 0..reps {
-        let t0 = Instant::now();
-        for t in 0..36 {
-            // SAFETY: c holds 36 m x n.
-            unsafe {
-                gemm(
-                    isa,
-                    &us[t],
-                    &vs[t],
-                    n,
-                    c.as_mut_ptr().add(t * m * n),
-                    n,
-                    0..us[t].panels(),
-                    Epilogue::None,
-                )
-            };
-        }
-        dt = dt.min(t0.elapsed().as_secs_f64());
-    }
+    // SAFETY: c holds 36 m x n.
+    let dt = best(reps, || unsafe { gemms(isa, &us, &vs, (m, n), c.as_mut_ptr(), 0..36) });
     // The same, the 36 split between two threads.
     let cp = c.as_mut_ptr() as usize;
-    let mut dt2 = f64::INFINITY;
-    for _ in 0..reps {
-        let t0 = Instant::now();
+    let dt2 = best(reps, || {
         std::thread::scope(|s| {
             for half in 0..2 {
                 let (us, vs) = (&us, &vs);
-                s.spawn(move || {
-                    for t in (half * 18)..(half * 18 + 18) {
-                        // SAFETY: each thread writes its own 18 matrices of c.
-                        unsafe {
-                            gemm(
-                                isa,
-                                &us[t],
-                                &vs[t],
-                                n,
-                                (cp as *mut f32).add(t * m * n),
-                                n,
-                                0..us[t].panels(),
-                                Epilogue::None,
-                            )
-                        };
-                    }
-                });
+                let ts = half * 18..half * 18 + 18;
+                // SAFETY: each thread writes its own 18 matrices of c.
+                let c = unsafe { (cp as *mut f32).add(ts.start * m * n) } as usize;
+                s.spawn(move || unsafe { gemms(isa, us, vs, (m, n), c as *mut f32, ts) });
             }
-        });
-        dt2 = dt2.min(t0.elapsed().as_secs_f64());
-    }
+        })
+    });
     // Two threads, each with its own copy of the operands (nothing shared between cores).
     let copies: Vec<(Vec<PackedA>, Vec<Vec<f32>>)> = (0..2).map(|_| (us.clone(), vs.clone())).collect();
-    let mut dt3 = f64::INFINITY;
-    for _ in 0..reps {
-        let t0 = Instant::now();
+    let dt3 = best(reps, || {
         std::thread::scope(|s| {
             for (half, (us, vs)) in copies.iter().enumerate() {
                 s.spawn(move || {
                     let mut c = vec![0.0f32; 18 * m * n];
-                    for t in (half * 18)..(half * 18 + 18) {
-                        // SAFETY: c holds 18 m x n.
-                        unsafe {
-                            gemm(
-                                isa,
-                                &us[t],
-                                &vs[t],
-                                n,
-                                c.as_mut_ptr().add((t - half * 18) * m * n),
-                                n,
-                                0..us[t].panels(),
-                                Epilogue::None,
-                            )
-                        };
-                    }
+                    // SAFETY: c holds 18 m x n.
+                    unsafe { gemms(isa, us, vs, (m, n), c.as_mut_ptr(), half * 18..half * 18 + 18) };
                 });
             }
-        });
-        dt3 = dt3.min(t0.elapsed().as_secs_f64());
-    }
+        })
+    });
     println!(
         "  36 cold GEMMs {m}x{k}x{n}, 2 threads with private copies: {:.2} ms ({:.0} GFLOP/s)",
         dt3 * 1e3,
@@ -130,64 +111,69 @@ fn main() {
             .unwrap_or_default()
     );
     for (name, m, k, n) in shapes {
-        let a: Vec<f32> = (0..m * k).map(|i| (i % 7) as f32 * 0.1).collect();
-        let b: Vec<f32> = (0..k * n).map(|i| (i % 5) as f32 * 0.1).collect();
-        let pa = PackedA::new(&a, m, k);
-        let mut pb = vec![0.0; b_len(k, n)];
-        pack_b_rows(&b, k, n, n, &mut pb);
-        let mut c = vec![0.0f32; m * n];
-        let flops = 2.0 * (m * k * n) as f64;
-        let mut line = format!("{name:>26} {m}x{k}x{n}:");
-        for isa in [Isa::Generic, Isa::Avx2, Isa::Avx512]
-            .into_iter()
-            .filter(|i| i.available())
-        {
-            let reps = ((2e9 / flops) as usize).max(3);
-            let t0 = Instant::now();
-            for _ in 0..reps {
-                // SAFETY: c holds m x n.
-                unsafe { gemm(isa, &pa, &pb, n, c.as_mut_ptr(), n, 0..pa.panels(), Epilogue::None) };
-            }
-            line += &format!(
-                "  {} {:.0}",
-                isa.name(),
-                flops * reps as f64 / t0.elapsed().as_secs_f64() / 1e9
-            );
-        }
-        let (fa, fb) = (
-            faer::MatRef::from_row_major_slice(&a, m, k),
-            faer::MatRef::from_row_major_slice(&b, k, n),
-        );
+        shape(name, m, k, n);
+    }
+}
+
+/// One shape: GFLOP/s of the packed GEMM per ISA, of faer, and of two threads at once.
+fn shape(name: &str, m: usize, k: usize, n: usize) {
+    let a: Vec<f32> = (0..m * k).map(|i| (i % 7) as f32 * 0.1).collect();
+    let b: Vec<f32> = (0..k * n).map(|i| (i % 5) as f32 * 0.1).collect();
+    let pa = PackedA::new(&a, m, k);
+    let mut pb = vec![0.0; b_len(k, n)];
+    pack_b_rows(&b, k, n, n, &mut pb);
+    let mut c = vec![0.0f32; m * n];
+    let flops = 2.0 * (m * k * n) as f64;
+    let mut line = format!("{name:>26} {m}x{k}x{n}:");
+    for isa in [Isa::Generic, Isa::Avx2, Isa::Avx512]
+        .into_iter()
+        .filter(|i| i.available())
+    {
         let reps = ((2e9 / flops) as usize).max(3);
         let t0 = Instant::now();
         for _ in 0..reps {
-            let fc = faer::MatMut::from_row_major_slice_mut(&mut c, m, n);
-            faer::linalg::matmul::matmul(fc, faer::Accum::Replace, fa, fb, 1.0f32, faer::Par::Seq);
+            // SAFETY: c holds m x n.
+            unsafe { gemm(isa, &pa, &pb, n, c.as_mut_ptr(), n, 0..pa.panels(), Epilogue::None) };
         }
         line += &format!(
-            "  faer {:.0} GFLOP/s",
+            "  {} {:.0}",
+            isa.name(),
             flops * reps as f64 / t0.elapsed().as_secs_f64() / 1e9
         );
-        // Two threads, each its own C (and the same A, B): does the machine scale?
-        let isa = Isa::selected();
-        let reps = ((2e9 / flops) as usize).max(3);
-        let t0 = Instant::now();
-        std::thread::scope(|s| {
-            for _ in 0..2 {
-                let (pa, pb) = (&pa, &pb);
-                s.spawn(move || {
-                    let mut c = vec![0.0f32; m * n];
-                    for _ in 0..reps {
-                        // SAFETY: c holds m x n.
-                        unsafe { gemm(isa, pa, pb, n, c.as_mut_ptr(), n, 0..pa.panels(), Epilogue::None) };
-                    }
-                });
-            }
-        });
-        line += &format!(
-            "  2 threads {:.0} GFLOP/s in all",
-            2.0 * flops * reps as f64 / t0.elapsed().as_secs_f64() / 1e9
-        );
-        println!("{line}");
     }
+    let (fa, fb) = (
+        faer::MatRef::from_row_major_slice(&a, m, k),
+        faer::MatRef::from_row_major_slice(&b, k, n),
+    );
+    let reps = ((2e9 / flops) as usize).max(3);
+    let t0 = Instant::now();
+    for _ in 0..reps {
+        let fc = faer::MatMut::from_row_major_slice_mut(&mut c, m, n);
+        faer::linalg::matmul::matmul(fc, faer::Accum::Replace, fa, fb, 1.0f32, faer::Par::Seq);
+    }
+    line += &format!(
+        "  faer {:.0} GFLOP/s",
+        flops * reps as f64 / t0.elapsed().as_secs_f64() / 1e9
+    );
+    // Two threads, each its own C (and the same A, B): does the machine scale?
+    let isa = Isa::selected();
+    let reps = ((2e9 / flops) as usize).max(3);
+    let t0 = Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..2 {
+            let (pa, pb) = (&pa, &pb);
+            s.spawn(move || {
+                let mut c = vec![0.0f32; m * n];
+                for _ in 0..reps {
+                    // SAFETY: c holds m x n.
+                    unsafe { gemm(isa, pa, pb, n, c.as_mut_ptr(), n, 0..pa.panels(), Epilogue::None) };
+                }
+            });
+        }
+    });
+    line += &format!(
+        "  2 threads {:.0} GFLOP/s in all",
+        2.0 * flops * reps as f64 / t0.elapsed().as_secs_f64() / 1e9
+    );
+    println!("{line}");
 }

@@ -80,27 +80,7 @@ fn main() {
     let ring = std::env::args().any(|a| a == "ring");
     common::daemon_exe();
     let d = tempfile::tempdir().unwrap();
-    let mut cfg = ModelConfig::new(Preset::Paper, 64, 64, 16);
-    cfg.channels = Some(vo_cnn::TABLE_I_CHANNELS.map(|c| c / 8));
-    let mdir = d.path().join("model");
-    ModelDir::write(&mdir, &cfg, &DeepVo::init_tensors(&cfg, 1, false), StoreAs::F32).unwrap();
-    // 500 distinct frames, written over and over under new names: the pipeline sees an
-    // endless drive (with a jump every 500 frames, which does not matter here).
-    let distinct = 500.min(n);
-    let drive = Drive::generate(SynthConfig {
-        width: 64,
-        height: 64,
-        frames: distinct,
-        seed: 9,
-    })
-    .unwrap();
-    let pngs: Vec<Vec<u8>> = (0..distinct)
-        .map(|k| {
-            let p = d.path().join("frame.png");
-            drive.write_png(k, &p, &mut Vec::new()).unwrap();
-            std::fs::read(&p).unwrap()
-        })
-        .collect();
+    let (mdir, pngs) = inputs(d.path(), n);
     let cam = d.path().join("cam");
     std::fs::create_dir_all(&cam).unwrap();
     let out = d.path().join("traj.txt");
@@ -112,30 +92,7 @@ fn main() {
         .spawn()
         .unwrap();
     let pid = child.id();
-    // Feeder: write-then-rename at full speed, never more than 1000 frames ahead of the
-    // poses (the camera directory is the buffer; this bounds the disk, not the daemon).
-    let (cam2, out2) = (cam.clone(), out.clone());
-    let feeder = std::thread::spawn(move || {
-        let (mut posed, mut deleted) = (0, 0);
-        for k in 0..n {
-            // Counting the trajectory's lines costs a read of it: only every 250 frames.
-            while k >= posed + 1000 || (k % 250 == 0 && k > 0) {
-                posed = lines(&out2);
-                if k < posed + 1000 {
-                    break;
-                }
-                std::thread::sleep(Duration::from_millis(20));
-            }
-            // Keep the last posed frame: a restart would decode it again as context.
-            while ring && deleted + 1 < posed {
-                std::fs::remove_file(cam2.join(frame_name(deleted))).unwrap();
-                deleted += 1;
-            }
-            let tmp = cam2.join(format!(".{k}.tmp"));
-            std::fs::write(&tmp, &pngs[k % distinct]).unwrap();
-            std::fs::rename(&tmp, cam2.join(frame_name(k))).unwrap();
-        }
-    });
+    let feeder = feeder(cam.clone(), out.clone(), pngs, n, ring);
     // Under target/, so that a run leaves nothing in the source tree.
     let csv_path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("soak-rss.csv");
     let mut csv = std::fs::File::create(&csv_path).unwrap();
@@ -174,7 +131,80 @@ fn main() {
         }
     );
     assert_eq!((poses, events), (n, n), "every frame exactly once");
-    // Throughput in the first and last quarter of the run (poses per second).
+    summary(&progress, &samples, n);
+    let leaked: Vec<String> = ipc_footprint().difference(&before).cloned().collect();
+    println!(
+        "left in /dev/shm and iceoryx2's folders after exit: {}",
+        if leaked.is_empty() {
+            "nothing".to_string()
+        } else {
+            format!("{leaked:?}")
+        }
+    );
+    println!("RSS samples: {}", csv_path.display());
+}
+
+/// The model and the 500 distinct frames (PNG bytes) the soak writes over and over.
+fn inputs(dir: &Path, n: usize) -> (std::path::PathBuf, Vec<Vec<u8>>) {
+    let mut cfg = ModelConfig::new(Preset::Paper, 64, 64, 16);
+    cfg.channels = Some(vo_cnn::TABLE_I_CHANNELS.map(|c| c / 8));
+    let mdir = dir.join("model");
+    ModelDir::write(&mdir, &cfg, &DeepVo::init_tensors(&cfg, 1, false), StoreAs::F32).unwrap();
+    // 500 distinct frames, written over and over under new names: the pipeline sees an
+    // endless drive (with a jump every 500 frames, which does not matter here).
+    let distinct = 500.min(n);
+    let drive = Drive::generate(SynthConfig {
+        width: 64,
+        height: 64,
+        frames: distinct,
+        seed: 9,
+    })
+    .unwrap();
+    let pngs: Vec<Vec<u8>> = (0..distinct)
+        .map(|k| {
+            let p = dir.join("frame.png");
+            drive.write_png(k, &p, &mut Vec::new()).unwrap();
+            std::fs::read(&p).unwrap()
+        })
+        .collect();
+    (mdir, pngs)
+}
+
+/// Feeder: write-then-rename at full speed, never more than 1000 frames ahead of the poses
+/// (the camera directory is the buffer; this bounds the disk, not the daemon).
+fn feeder(
+    cam: std::path::PathBuf,
+    out: std::path::PathBuf,
+    pngs: Vec<Vec<u8>>,
+    n: usize,
+    ring: bool,
+) -> std::thread::JoinHandle<()> {
+    let distinct = pngs.len();
+    std::thread::spawn(move || {
+        let (mut posed, mut deleted) = (0, 0);
+        for k in 0..n {
+            // Counting the trajectory's lines costs a read of it: only every 250 frames.
+            while k >= posed + 1000 || (k % 250 == 0 && k > 0) {
+                posed = lines(&out);
+                if k < posed + 1000 {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            // Keep the last posed frame: a restart would decode it again as context.
+            while ring && deleted + 1 < posed {
+                std::fs::remove_file(cam.join(frame_name(deleted))).unwrap();
+                deleted += 1;
+            }
+            let tmp = cam.join(format!(".{k}.tmp"));
+            std::fs::write(&tmp, &pngs[k % distinct]).unwrap();
+            std::fs::rename(&tmp, cam.join(frame_name(k))).unwrap();
+        }
+    })
+}
+
+/// Throughput in the first and last quarter of the run, and each process's RSS over it.
+fn summary(progress: &[(f64, usize)], samples: &BTreeMap<String, Vec<(f64, u64)>>, n: usize) {
     let q = progress.len() / 4;
     if q >= 2 {
         let rate = |a: &[(f64, usize)]| (a[a.len() - 1].1 - a[0].1) as f64 / (a[a.len() - 1].0 - a[0].0);
@@ -189,7 +219,7 @@ fn main() {
         }
     }
     println!("process   RSS MiB: first quarter median   last quarter median   max   growth");
-    for (name, s) in &samples {
+    for (name, s) in samples {
         let med = |v: &[(f64, u64)]| {
             let mut x: Vec<u64> = v.iter().map(|p| p.1).collect();
             x.sort();
@@ -200,14 +230,4 @@ fn main() {
         let max = s.iter().map(|p| p.1).max().unwrap_or(0) as f64 / 1024.0;
         println!("  {name:<8} {a:28.1} {b:21.1} {max:6.1} {:+7.1} %", 100.0 * (b - a) / a);
     }
-    let leaked: Vec<String> = ipc_footprint().difference(&before).cloned().collect();
-    println!(
-        "left in /dev/shm and iceoryx2's folders after exit: {}",
-        if leaked.is_empty() {
-            "nothing".to_string()
-        } else {
-            format!("{leaked:?}")
-        }
-    );
-    println!("RSS samples: {}", csv_path.display());
 }

@@ -168,6 +168,30 @@ fn encode_chunk(
     )?)
 }
 
+/// One encoder per thread, all sharing the weights of `cnn`.
+fn forked(cnn: Box<dyn PairEncoder>, threads: usize) -> Vec<Mutex<Box<dyn PairEncoder>>> {
+    let mut encoders = vec![cnn];
+    while encoders.len() < threads {
+        encoders.push(encoders[0].fork());
+    }
+    encoders.into_iter().map(Mutex::new).collect()
+}
+
+/// Frame `k` from the decoding thread, checked to be the network's size.
+fn next_frame(rx: &Receiver<Result<Vec<f32>>>, k: usize, frame_len: usize) -> Result<Vec<f32>> {
+    let frame = rx
+        .recv()
+        .map_err(|_| Error::Thread("the decoding thread stopped".into()))??;
+    if frame.len() != frame_len {
+        return Err(Error::FrameLen {
+            frame: k as u64,
+            expected: frame_len,
+            found: frame.len(),
+        });
+    }
+    Ok(frame)
+}
+
 /// Runs every image through the network with the LSTM state carried across the sequence;
 /// `progress` is called once per frame.
 pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<Inferred> {
@@ -178,11 +202,7 @@ pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<In
     let threads = run.threads.max(1);
     let (fl, n) = (cnn.feature_len(), run.images.len());
     let frame_len = cnn.input_len() / 2;
-    let mut encoders = vec![cnn];
-    while encoders.len() < threads {
-        encoders.push(encoders[0].fork());
-    }
-    let encoders: Vec<Mutex<Box<dyn PairEncoder>>> = encoders.into_iter().map(Mutex::new).collect();
+    let encoders = forked(cnn, threads);
     let apart = encoders.len() > 1 && n > 2 && crate::apart::choose(&encoders, threads)?;
     let lstm = run.lstm.build(lstm)?;
     let mut state = lstm.zero_state();
@@ -207,17 +227,8 @@ pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<In
         let p = &mut out.profile;
         for k in 0..n {
             let t0 = Instant::now();
-            let frame = rx
-                .recv()
-                .map_err(|_| Error::Thread("the decoding thread stopped".into()))??;
+            let frame = next_frame(&rx, k, frame_len)?;
             p.decode_wait += t0.elapsed();
-            if frame.len() != frame_len {
-                return Err(Error::FrameLen {
-                    frame: k as u64,
-                    expected: frame_len,
-                    found: frame.len(),
-                });
-            }
             chunk.push(&frame);
             let _ = back.try_send(frame);
             if k == 0 {

@@ -146,39 +146,53 @@ impl PhasedConv {
             // SAFETY: row buffer t is thread t's alone.
             let buf = unsafe { std::slice::from_raw_parts_mut(rows_buf.0.add(t * row_len), row_len) };
             items.each(oh * blocks, 1, |item| {
-                let (y, b) = (item / blocks, item % blocks);
-                let (co0, taps) = (b * self.block, self.cin * self.k * self.k);
-                let cos = self.block.min(self.cout - co0);
-                let row = phased::Row {
-                    planes,
-                    ph,
-                    pw,
-                    cin: self.cin,
-                    k: self.k,
-                    weights: &self.weights[co0 * taps..(co0 + self.block) * taps],
-                    bias: &self.bias[co0..co0 + self.block],
-                    cos,
-                    act: self.act,
-                    y,
-                    ow,
-                };
-                #[cfg(target_arch = "x86_64")]
-                if isa == Isa::Avx512 {
-                    // SAFETY: the planes are as the kernel needs (`plane_hw`); the block's
-                    // weights start on a cache line (blocks of CO_WIDE x taps floats in an
-                    // aligned buffer); row y of the block's `cos` channels is this item's.
-                    unsafe { phased::row_channels_avx512(&row, o.0.add((co0 * oh + y) * ow), oh * ow, buf) };
-                } else {
-                    let rows: [*mut f32; CO] =
-                        std::array::from_fn(|c| unsafe { o.0.add(((co0 + c.min(cos - 1)) * oh + y) * ow) });
-                    // SAFETY: as above, for the AVX2 kernel's 8-channel block.
-                    unsafe { phased::row_avx2(&row, rows) };
-                }
-                #[cfg(not(target_arch = "x86_64"))]
-                let _ = row;
+                self.row(isa, planes, (ph, pw), (oh, ow), (item / blocks, item % blocks), o, buf);
             });
             crate::kernels::fence();
         });
+    }
+
+    /// Output row `y` of channel block `b`, from the input's phase planes.
+    #[allow(clippy::too_many_arguments)]
+    fn row(
+        &self,
+        isa: Isa,
+        planes: &[f32],
+        (ph, pw): (usize, usize),
+        (oh, ow): (usize, usize),
+        (y, b): (usize, usize),
+        o: &Out,
+        buf: &mut [f32],
+    ) {
+        let (co0, taps) = (b * self.block, self.cin * self.k * self.k);
+        let cos = self.block.min(self.cout - co0);
+        let row = phased::Row {
+            planes,
+            ph,
+            pw,
+            cin: self.cin,
+            k: self.k,
+            weights: &self.weights[co0 * taps..(co0 + self.block) * taps],
+            bias: &self.bias[co0..co0 + self.block],
+            cos,
+            act: self.act,
+            y,
+            ow,
+        };
+        #[cfg(target_arch = "x86_64")]
+        if isa == Isa::Avx512 {
+            // SAFETY: the planes are as the kernel needs (`plane_hw`); the block's
+            // weights start on a cache line (blocks of CO_WIDE x taps floats in an
+            // aligned buffer); row y of the block's `cos` channels is this item's.
+            unsafe { phased::row_channels_avx512(&row, o.0.add((co0 * oh + y) * ow), oh * ow, buf) };
+        } else {
+            let rows: [*mut f32; CO] =
+                std::array::from_fn(|c| unsafe { o.0.add(((co0 + c.min(cos - 1)) * oh + y) * ow) });
+            // SAFETY: as above, for the AVX2 kernel's 8-channel block.
+            unsafe { phased::row_avx2(&row, rows) };
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = row;
     }
 }
 

@@ -32,40 +32,11 @@ struct Cnn {
     held: Vec<f32>,
 }
 
+/// A received frame sample (its payload is the decoded frame).
+type FrameSample = iceoryx2::sample::Sample<iceoryx2::service::ipc::Service, [f32], FrameHeader>;
+
 pub fn run(node: &Node, names: &Names, args: &CnnArgs) -> Result<()> {
-    let (config, encoder) = vo_engine::load_encoder(&args.model)?;
-    let cnn = args.implementation.unwrap_or_default().build(encoder);
-    let (c, h, w) = cnn.feature_shape();
-    tracing::info!(
-        "cnn: {} on {}x{} → conv6 {c}x{h}x{w}, {} threads",
-        cnn.name(),
-        config.width,
-        config.height,
-        args.threads
-    );
-    let mut input = Input::<f32>::open(node, names, Link::Frames)?;
-    let out = Output::<f32>::open(node, names, Link::Features, cnn.feature_len())?;
-    out.wait_ready(node, CONNECT_TIMEOUT)?;
-    let frame_len = cnn.input_len() / 2;
-    let mut encoders = vec![cnn];
-    while encoders.len() < args.threads.clamp(1, 2) {
-        encoders.push(encoders[0].fork());
-    }
-    let name = encoders[0].name();
-    let mut encoders: Vec<_> = encoders.into_iter().map(Mutex::new).collect();
-    if encoders.len() > 1 && !vo_engine::apart::choose(&encoders, args.threads)? {
-        encoders.truncate(1);
-    }
-    let mut s = Cnn {
-        name,
-        encoders,
-        threads: args.threads,
-        shape: [c as u32, h as u32, w as u32, 0],
-        out,
-        pairings: Vec::new(),
-        frame_len,
-        held: vec![0.0; 2 * frame_len],
-    };
+    let (mut s, mut input) = Cnn::open(node, names, args)?;
     let mut waiting = None;
     loop {
         let Some(sample) = waiting
@@ -77,39 +48,7 @@ pub fn run(node: &Node, names: &Names, args: &CnnArgs) -> Result<()> {
         let mut hdr: FrameHeader = *sample.user_header();
         let cam = s.camera(&hdr)?;
         match hdr.kind() {
-            Some(Kind::Data) => {
-                let t0 = Instant::now();
-                if !s.pairings[cam].has_prev() {
-                    s.pairings[cam].push(sample.payload(), hdr.frame)?;
-                    hdr.shape = [0; 4];
-                    hdr.stamp(Stage::Cnn, s.name, t0.elapsed().as_nanos() as u64);
-                    send_marker(&s.out, hdr)?;
-                    continue;
-                }
-                let pair = s.pairings[cam]
-                    .push(sample.payload(), hdr.frame)?
-                    .expect("a previous frame");
-                s.held.copy_from_slice(pair);
-                drop(sample);
-                let next = if s.encoders.len() > 1 {
-                    input.next(Duration::ZERO)?
-                } else {
-                    None
-                };
-                match next {
-                    Some(n) if s.pairs_with(n.user_header()) => {
-                        let h2: FrameHeader = *n.user_header();
-                        let cam2 = s.camera(&h2)?;
-                        s.pairings[cam2].push(n.payload(), h2.frame)?;
-                        drop(n);
-                        s.two([hdr, h2], cam2, t0)?;
-                    }
-                    n => {
-                        waiting = n;
-                        s.one(hdr, t0)?;
-                    }
-                }
-            }
+            Some(Kind::Data) => waiting = s.data(&mut input, sample, hdr, cam)?,
             Some(Kind::Context) => {
                 s.pairings[cam].set_context(sample.payload(), hdr.frame)?;
             }
@@ -126,6 +65,87 @@ pub fn run(node: &Node, names: &Names, args: &CnnArgs) -> Result<()> {
 }
 
 impl Cnn {
+    /// Loads the encoder (forked when two pairs apart are faster) and opens the links.
+    fn open(node: &Node, names: &Names, args: &CnnArgs) -> Result<(Cnn, Input<f32>)> {
+        let (config, encoder) = vo_engine::load_encoder(&args.model)?;
+        let cnn = args.implementation.unwrap_or_default().build(encoder);
+        let (c, h, w) = cnn.feature_shape();
+        tracing::info!(
+            "cnn: {} on {}x{} → conv6 {c}x{h}x{w}, {} threads",
+            cnn.name(),
+            config.width,
+            config.height,
+            args.threads
+        );
+        let input = Input::<f32>::open(node, names, Link::Frames)?;
+        let out = Output::<f32>::open(node, names, Link::Features, cnn.feature_len())?;
+        out.wait_ready(node, CONNECT_TIMEOUT)?;
+        let frame_len = cnn.input_len() / 2;
+        let mut encoders = vec![cnn];
+        while encoders.len() < args.threads.clamp(1, 2) {
+            encoders.push(encoders[0].fork());
+        }
+        let name = encoders[0].name();
+        let mut encoders: Vec<_> = encoders.into_iter().map(Mutex::new).collect();
+        if encoders.len() > 1 && !vo_engine::apart::choose(&encoders, args.threads)? {
+            encoders.truncate(1);
+        }
+        let s = Cnn {
+            name,
+            encoders,
+            threads: args.threads,
+            shape: [c as u32, h as u32, w as u32, 0],
+            out,
+            pairings: Vec::new(),
+            frame_len,
+            held: vec![0.0; 2 * frame_len],
+        };
+        Ok((s, input))
+    }
+
+    /// A good frame: a marker for a camera's first, else its pair's feature — two pairs at
+    /// once when the next sample waiting pairs too. Returns the sample taken and not used.
+    fn data(
+        &mut self,
+        input: &mut Input<f32>,
+        sample: FrameSample,
+        mut hdr: FrameHeader,
+        cam: usize,
+    ) -> Result<Option<FrameSample>> {
+        let t0 = Instant::now();
+        if !self.pairings[cam].has_prev() {
+            self.pairings[cam].push(sample.payload(), hdr.frame)?;
+            hdr.shape = [0; 4];
+            hdr.stamp(Stage::Cnn, self.name, t0.elapsed().as_nanos() as u64);
+            send_marker(&self.out, hdr)?;
+            return Ok(None);
+        }
+        let pair = self.pairings[cam]
+            .push(sample.payload(), hdr.frame)?
+            .expect("a previous frame");
+        self.held.copy_from_slice(pair);
+        drop(sample);
+        let next = if self.encoders.len() > 1 {
+            input.next(Duration::ZERO)?
+        } else {
+            None
+        };
+        match next {
+            Some(n) if self.pairs_with(n.user_header()) => {
+                let h2: FrameHeader = *n.user_header();
+                let cam2 = self.camera(&h2)?;
+                self.pairings[cam2].push(n.payload(), h2.frame)?;
+                drop(n);
+                self.two([hdr, h2], cam2, t0)?;
+                Ok(None)
+            }
+            n => {
+                self.one(hdr, t0)?;
+                Ok(n)
+            }
+        }
+    }
+
     /// The frame's camera, with a pairing for it.
     fn camera(&mut self, hdr: &FrameHeader) -> Result<usize> {
         let cam = hdr.camera as usize;

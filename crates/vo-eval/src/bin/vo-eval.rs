@@ -361,10 +361,25 @@ fn cmd_table(
         .map(|per| kitti::combine(&per.iter().collect::<Vec<_>>()).expect("at least one sequence"))
         .collect();
     if json {
-        let v: Vec<serde_json::Value> = names
+        print_table_json(&names, seqs, &results, &combined)
+    } else {
+        print_table(&names, seqs, &results, &combined);
+        println!("\nalignment: {mode}; t_rel, r_rel over 100..800 m segments (KITTI devkit)");
+        Ok(())
+    }
+}
+
+/// The table as JSON: per method its sequences and their combination.
+fn print_table_json(
+    names: &[String],
+    seqs: &[String],
+    results: &[Vec<KittiResult>],
+    combined: &[kitti::MultiSequence],
+) -> Result<()> {
+    let v: Vec<serde_json::Value> = names
             .iter()
-            .zip(&results)
-            .zip(&combined)
+            .zip(results)
+            .zip(combined)
             .map(|((n, per), c)| {
                 serde_json::json!({
                     "name": n,
@@ -375,19 +390,22 @@ fn cmd_table(
                 })
             })
             .collect();
-        println!("{}", serde_json::to_string_pretty(&v)?);
-        return Ok(());
-    }
+    println!("{}", serde_json::to_string_pretty(&v)?);
+    Ok(())
+}
+
+/// The table as markdown: a row per sequence, then the mean and the pooled (devkit) rows.
+fn print_table(names: &[String], seqs: &[String], results: &[Vec<KittiResult>], combined: &[kitti::MultiSequence]) {
     let mut head = String::from("| Seq |");
     let mut rule = String::from("|---|");
-    for n in &names {
+    for n in names {
         head.push_str(&format!(" {n} t_rel (%) | {n} r_rel (deg/100m) |"));
         rule.push_str("---:|---:|");
     }
     println!("{head}\n{rule}");
     for (k, s) in seqs.iter().enumerate() {
         let mut row = format!("| {s} |");
-        for per in &results {
+        for per in results {
             row.push_str(&format!(
                 " {:.2} | {:.2} |",
                 per[k].t_rel_pct, per[k].r_rel_deg_per_100m
@@ -397,7 +415,7 @@ fn cmd_table(
     }
     let mut mean = String::from("| Mean (of sequences) |");
     let mut pooled = String::from("| Pooled (devkit stats.txt) |");
-    for c in &combined {
+    for c in combined {
         mean.push_str(&format!(
             " {:.2} | {:.2} |",
             c.mean_t_rel_pct, c.mean_r_rel_deg_per_100m
@@ -408,6 +426,4 @@ fn cmd_table(
         ));
     }
     println!("{mean}\n{pooled}");
-    println!("\nalignment: {mode}; t_rel, r_rel over 100..800 m segments (KITTI devkit)");
-    Ok(())
 }

@@ -5,7 +5,7 @@ use faer::{Accum, MatMut, MatRef, Par};
 use vo_cnn::{Activation, Conv2d, ConvScratch, Encoder};
 use vo_io::rng::SplitMix64;
 use vo_io::tensors::{Tensor, TensorMap};
-use vo_lstm::{LstmState, PoseLstm};
+use vo_lstm::{LstmLayer, LstmState, PoseLstm};
 
 /// The trainable network: the encoder's convolutions and the pose LSTM, plus the loss weights.
 #[derive(Clone)]
@@ -217,11 +217,8 @@ impl TrainNet {
     }
 
     /// [`TrainNet::loss`] starting from the LSTM state `carry`, which it replaces with the
-    /// state after the last step.
-    ///
-    /// Long on purpose: the forward pass fills the caches the backward pass reads in reverse
-    /// order, step by step and layer by layer; kept as one piece of math, it reads like the
-    /// equations (the central-difference test checks it as a whole).
+    /// state after the last step. The forward pass fills the caches the backward pass reads
+    /// in reverse order (the central-difference test checks the whole).
     pub fn loss_carried(
         &self,
         frames: &[&[f32]],
@@ -261,28 +258,8 @@ impl TrainNet {
         for t in 0..t_len {
             let mut x = acts[t].last().expect("conv6").clone();
             for (l, layer) in self.lstm.layers.iter().enumerate() {
-                let mut a = vec![0.0f32; 4 * hs];
-                matvec(&layer.w_ih, 4 * hs, layer.input, &x, &mut a, Accum::Replace);
-                matvec(&layer.w_hh, 4 * hs, hs, &h[l], &mut a, Accum::Add);
-                let mut gates = vec![0.0f32; 4 * hs];
-                let mut cn = vec![0.0f32; hs];
-                for j in 0..hs {
-                    let pre = |k: usize| a[k * hs + j] + layer.b_ih[k * hs + j] + layer.b_hh[k * hs + j];
-                    let (i, f, g, o) = (sigmoid(pre(0)), sigmoid(pre(1)), pre(2).tanh(), sigmoid(pre(3)));
-                    gates[j] = i;
-                    gates[hs + j] = f;
-                    gates[2 * hs + j] = g;
-                    gates[3 * hs + j] = o;
-                    cn[j] = f * c[l][j] + i * g;
-                }
-                let hn: Vec<f32> = (0..hs).map(|j| gates[3 * hs + j] * cn[j].tanh()).collect();
-                caches[l].push(LstmCache {
-                    x: std::mem::take(&mut x),
-                    h_prev: std::mem::replace(&mut h[l], hn.clone()),
-                    c_prev: std::mem::replace(&mut c[l], cn.clone()),
-                    gates,
-                    c: cn,
-                });
+                let (cache, hn) = cell_forward(layer, std::mem::take(&mut x), &mut h[l], &mut c[l]);
+                caches[l].push(cache);
                 x = hn;
             }
             let mask: Vec<f32> = match rng.as_deref_mut() {
@@ -292,14 +269,7 @@ impl TrainNet {
                 _ => vec![1.0; hs],
             };
             let hd: Vec<f32> = x.iter().zip(&mask).map(|(a, m)| a * m).collect();
-            let mut dy = [0.0f32; 6];
-            for r in 0..6 {
-                let y = self.lstm.linear_b[r] + (0..hs).map(|q| self.lstm.linear_w[r * hs + q] * hd[q]).sum::<f32>();
-                let e = y - targets[t][r];
-                let wgt = if r < 3 { self.kappa } else { 1.0 };
-                loss += (wgt * e * e) as f64 / 3.0;
-                dy[r] = 2.0 * wgt * e / (3.0 * t_len as f32);
-            }
+            let dy = self.head_loss(&hd, &targets[t], t_len, &mut loss);
             masks.push(mask);
             dys.push(dy);
             if let Some(g) = grads.as_deref_mut() {
@@ -312,14 +282,46 @@ impl TrainNet {
         *carry = LstmState { h, c };
         let Some(grads) = grads else { return loss };
         // d loss / d h of the top layer at each step, through the head and the dropout mask.
-        let mut dh_above: Vec<Vec<f32>> = (0..t_len)
+        let dh_top: Vec<Vec<f32>> = (0..t_len)
             .map(|t| {
                 (0..hs)
                     .map(|q| (0..6).map(|r| dys[t][r] * self.lstm.linear_w[r * hs + q]).sum::<f32>() * masks[t][q])
                     .collect()
             })
             .collect();
-        for l in (0..nl).rev() {
+        let mut dfeat = self.lstm_backward(&caches, dh_top, grads);
+        for t in 0..t_len {
+            self.cnn_backward(&pairs[t], &acts[t], std::mem::take(&mut dfeat[t]), grads);
+        }
+        loss
+    }
+
+    /// The head's pose for the (dropped-out) top state `hd`: its eq. (5) terms added into
+    /// `loss`, and d loss / d y returned (the mean over `t_len` steps).
+    fn head_loss(&self, hd: &[f32], target: &[f32; 6], t_len: usize, loss: &mut f64) -> [f32; 6] {
+        let hs = self.lstm.hidden();
+        let mut dy = [0.0f32; 6];
+        for r in 0..6 {
+            let y = self.lstm.linear_b[r] + (0..hs).map(|q| self.lstm.linear_w[r * hs + q] * hd[q]).sum::<f32>();
+            let e = y - target[r];
+            let wgt = if r < 3 { self.kappa } else { 1.0 };
+            *loss += (wgt * e * e) as f64 / 3.0;
+            dy[r] = 2.0 * wgt * e / (3.0 * t_len as f32);
+        }
+        dy
+    }
+
+    /// Backpropagation through time over the window, top layer first: the LSTM weights'
+    /// gradients added into `grads`, d loss / d feature of every step returned.
+    fn lstm_backward(
+        &self,
+        caches: &[Vec<LstmCache>],
+        mut dh_above: Vec<Vec<f32>>,
+        grads: &mut Grads,
+    ) -> Vec<Vec<f32>> {
+        let hs = self.lstm.hidden();
+        let t_len = dh_above.len();
+        for l in (0..self.lstm.layers.len()).rev() {
             let layer = &self.lstm.layers[l];
             let base = 2 * self.convs.len() + 4 * l;
             let mut dh_next = vec![0.0f32; hs];
@@ -327,23 +329,7 @@ impl TrainNet {
             let mut dx_all = vec![Vec::new(); t_len];
             for t in (0..t_len).rev() {
                 let cc = &caches[l][t];
-                let mut da = vec![0.0f32; 4 * hs];
-                for j in 0..hs {
-                    let (i, f, g, o) = (
-                        cc.gates[j],
-                        cc.gates[hs + j],
-                        cc.gates[2 * hs + j],
-                        cc.gates[3 * hs + j],
-                    );
-                    let tc = cc.c[j].tanh();
-                    let dh = dh_above[t][j] + dh_next[j];
-                    let dc = dc_next[j] + dh * o * (1.0 - tc * tc);
-                    da[j] = dc * g * i * (1.0 - i);
-                    da[hs + j] = dc * cc.c_prev[j] * f * (1.0 - f);
-                    da[2 * hs + j] = dc * i * (1.0 - g * g);
-                    da[3 * hs + j] = dh * tc * o * (1.0 - o);
-                    dc_next[j] = dc * f;
-                }
+                let da = cell_backward(cc, &dh_above[t], &dh_next, &mut dc_next);
                 outer_add(&mut grads.0[base], &da, &cc.x);
                 outer_add(&mut grads.0[base + 1], &da, &cc.h_prev);
                 for (k, v) in da.iter().enumerate() {
@@ -357,11 +343,61 @@ impl TrainNet {
             }
             dh_above = dx_all;
         }
-        for t in 0..t_len {
-            self.cnn_backward(&pairs[t], &acts[t], std::mem::take(&mut dh_above[t]), grads);
-        }
-        loss
+        dh_above
     }
+}
+
+/// One LSTM cell step: `h` and `c` replaced by the new state, the cache for the backward pass
+/// and the new `h` returned.
+fn cell_forward(layer: &LstmLayer, x: Vec<f32>, h: &mut Vec<f32>, c: &mut Vec<f32>) -> (LstmCache, Vec<f32>) {
+    let hs = h.len();
+    let mut a = vec![0.0f32; 4 * hs];
+    matvec(&layer.w_ih, 4 * hs, layer.input, &x, &mut a, Accum::Replace);
+    matvec(&layer.w_hh, 4 * hs, hs, h, &mut a, Accum::Add);
+    let mut gates = vec![0.0f32; 4 * hs];
+    let mut cn = vec![0.0f32; hs];
+    for j in 0..hs {
+        let pre = |k: usize| a[k * hs + j] + layer.b_ih[k * hs + j] + layer.b_hh[k * hs + j];
+        let (i, f, g, o) = (sigmoid(pre(0)), sigmoid(pre(1)), pre(2).tanh(), sigmoid(pre(3)));
+        gates[j] = i;
+        gates[hs + j] = f;
+        gates[2 * hs + j] = g;
+        gates[3 * hs + j] = o;
+        cn[j] = f * c[j] + i * g;
+    }
+    let hn: Vec<f32> = (0..hs).map(|j| gates[3 * hs + j] * cn[j].tanh()).collect();
+    let cache = LstmCache {
+        x,
+        h_prev: std::mem::replace(h, hn.clone()),
+        c_prev: std::mem::replace(c, cn.clone()),
+        gates,
+        c: cn,
+    };
+    (cache, hn)
+}
+
+/// The gates' gradient of one cell step from d loss / d h (from above and from the next
+/// step); `dc_next` becomes this step's d loss / d c_prev.
+fn cell_backward(cc: &LstmCache, dh_above: &[f32], dh_next: &[f32], dc_next: &mut [f32]) -> Vec<f32> {
+    let hs = dh_next.len();
+    let mut da = vec![0.0f32; 4 * hs];
+    for j in 0..hs {
+        let (i, f, g, o) = (
+            cc.gates[j],
+            cc.gates[hs + j],
+            cc.gates[2 * hs + j],
+            cc.gates[3 * hs + j],
+        );
+        let tc = cc.c[j].tanh();
+        let dh = dh_above[j] + dh_next[j];
+        let dc = dc_next[j] + dh * o * (1.0 - tc * tc);
+        da[j] = dc * g * i * (1.0 - i);
+        da[hs + j] = dc * cc.c_prev[j] * f * (1.0 - f);
+        da[2 * hs + j] = dc * i * (1.0 - g * g);
+        da[3 * hs + j] = dh * tc * o * (1.0 - o);
+        dc_next[j] = dc * f;
+    }
+    da
 }
 
 fn matvec(a: &[f32], rows: usize, cols: usize, x: &[f32], y: &mut [f32], acc: Accum) {
@@ -400,95 +436,4 @@ fn outer_add(g: &mut [f32], u: &[f32], v: &[f32]) {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use vo_engine::DeepVo;
-    use vo_io::model::ModelConfig;
-    use vo_io::model::Preset;
-
-    fn tiny(hidden: usize, seed: u64) -> TrainNet {
-        let cfg = ModelConfig::new(Preset::Paper, 64, 64, hidden);
-        let mut t = DeepVo::init_tensors(&cfg, seed, true);
-        let m = DeepVo::from_tensors(cfg, &mut t).unwrap();
-        TrainNet::new(m.encoder, m.lstm, 100.0, 0.0)
-    }
-
-    fn data(rng: &mut SplitMix64, t: usize) -> (Vec<Vec<f32>>, Vec<[f32; 6]>) {
-        let frames = (0..=t)
-            .map(|_| (0..3 * 64 * 64).map(|_| rng.range(-1.0, 1.0) as f32).collect())
-            .collect();
-        let targets = (0..t)
-            .map(|_| std::array::from_fn(|_| rng.range(-0.1, 0.1) as f32))
-            .collect();
-        (frames, targets)
-    }
-
-    /// Central differences in f32 on a handful of coordinates of every parameter tensor.
-    /// ε = 1e-2: measured on this model, the central difference agrees with the analytic
-    /// gradient to < 0.1 % there, while smaller ε is swamped by the f32 rounding of the loss
-    /// (≈ 1e-6 of a loss ≈ 10, divided by 2ε); 5 % is the tolerance.
-    /// Whole tiny model (T = 3 steps, both LSTM layers, head, every conv). ReLU's kink makes a
-    /// finite difference wrong whenever ±ε moves a pre-activation across zero, which a bias
-    /// shared by a whole channel always does; so the convolutions are made linear here, and
-    /// the ReLU mask is checked on its own in `relu_layer_gradient`.
-    #[test]
-    fn gradients_match_finite_differences_for_the_whole_tiny_model() {
-        let mut net = tiny(6, 1);
-        for c in &mut net.convs {
-            c.activation = Activation::None;
-            c.weight.iter_mut().for_each(|w| *w *= 0.7);
-        }
-        let mut rng = SplitMix64::new(2);
-        let (frames, targets) = data(&mut rng, 3);
-        let fr: Vec<&[f32]> = frames.iter().map(|f| f.as_slice()).collect();
-        let mut g = net.zero_grads();
-        net.loss(&fr, &targets, Some(&mut g), None);
-        let names: Vec<String> = net.params().iter().map(|(n, _, _)| n.clone()).collect();
-        let mut checked = 0;
-        let mut worst: f64 = 0.0;
-        for (pi, name) in names.iter().enumerate() {
-            let len = net.params_mut()[pi].len();
-            for trial in 0..3 {
-                let idx = (trial * 7919 + pi * 104729) % len;
-                let ana = g.0[pi][idx] as f64;
-                let orig = net.params_mut()[pi][idx];
-                let eps = 1e-2f32;
-                net.params_mut()[pi][idx] = orig + eps;
-                let lp = net.loss(&fr, &targets, None, None);
-                net.params_mut()[pi][idx] = orig - eps;
-                let lm = net.loss(&fr, &targets, None, None);
-                net.params_mut()[pi][idx] = orig;
-                let num = (lp - lm) / (2.0 * eps as f64);
-                let scale = ana.abs().max(num.abs());
-                // 2e-4: the f32 rounding floor of the difference quotient (see above).
-                assert!(
-                    (ana - num).abs() <= 5e-2 * scale + 2e-4,
-                    "{name}[{idx}]: analytic {ana:.6e} numeric {num:.6e}"
-                );
-                if scale > 4e-3 {
-                    worst = worst.max((ana - num).abs() / scale);
-                    checked += 1;
-                }
-            }
-        }
-        println!("checked {checked} coordinates, worst relative difference {worst:.2e}");
-        assert!(checked > 15, "only {checked} coordinates above the noise floor");
-    }
-
-    /// Two windows that share their boundary frame, with the state carried, compute what one
-    /// long window does: stateful training sees exactly the stream inference sees.
-    #[test]
-    fn carried_windows_equal_one_long_window() {
-        let net = tiny(5, 3);
-        let mut rng = SplitMix64::new(4);
-        let (frames, targets) = data(&mut rng, 6);
-        let fr: Vec<&[f32]> = frames.iter().map(|f| f.as_slice()).collect();
-        let whole = net.loss(&fr, &targets, None, None);
-        let mut carry = net.zero_carry();
-        let a = net.loss_carried(&fr[..4], &targets[..3], None, None, &mut carry);
-        let b = net.loss_carried(&fr[3..], &targets[3..], None, None, &mut carry);
-        assert!(((a + b) / 2.0 - whole).abs() <= 1e-6 * whole, "{a} + {b} vs {whole}");
-        let c = net.loss(&fr[3..], &targets[3..], None, None);
-        assert!((b - c).abs() > 1e-6 * c, "the carried state must matter");
-    }
-}
+mod tests;
