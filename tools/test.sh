@@ -4,7 +4,7 @@
 # missing, fail instead when CI is set, and are listed in the summary at the end.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import evo, numpy, onnx, onnxruntime, safetensors, rerun, cyclonedds, mcap, mcap_ros2" 2>/dev/null; then
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import evo, numpy, onnx, onnxruntime, safetensors, rerun, cyclonedds, mcap, mcap_ros2, PIL" 2>/dev/null; then
   echo "setting up .venv with the Python reference tools (evo, numpy, onnx, onnxruntime, safetensors, rerun-sdk, cyclonedds, mcap)"
   python3 -m venv .venv
   .venv/bin/pip install --quiet --disable-pip-version-check -r tools/requirements-oracles.txt

@@ -214,7 +214,7 @@ impl CameraSink {
             let _ = std::fs::remove_file(self.cam.state.lstm_snapshot(p));
         }
         if let Some((r, i)) = &self.ros2 {
-            r.publish(*i, hdr.capture_ns, &camera_pose);
+            r.publish(*i, hdr.capture_ns, &camera_pose, &self.cam.dir.join(hdr.name()));
         }
         self.unspool(hdr);
         self.view(hdr, &camera_pose, &times);

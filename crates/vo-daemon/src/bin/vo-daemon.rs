@@ -195,6 +195,11 @@ struct RunArgs {
     /// one that exists is kept and FILE.N.mcap started. Needs a build with `--features ros2`.
     #[arg(long, value_name = "FILE")]
     mcap: Option<PathBuf>,
+    /// With --mcap: also each posed frame, shrunk to at most 320 px on its longer side, as a
+    /// JPEG sensor_msgs/msg/CompressedImage on /vo/image/compressed (/vo/NAME/image/compressed
+    /// with several cameras), stamped as its pose.
+    #[arg(long, requires = "mcap")]
+    mcap_images: bool,
 }
 
 fn main() {
@@ -276,6 +281,7 @@ fn run(cli: Cli) -> Result<()> {
                     odom_frame: a.ros2_frames.0.clone(),
                     child_frame: a.ros2_frames.1.clone(),
                     mcap: a.mcap.clone(),
+                    mcap_images: a.mcap_images,
                 },
             })
         }

@@ -12,7 +12,7 @@ impl Ros2Out {
         )
     }
 
-    pub fn publish(&self, _: usize, _: u64, _: &Se3) {}
+    pub fn publish(&self, _: usize, _: u64, _: &Se3, _: &std::path::Path) {}
 }
 
 /// Without ROS 2 there is no topic to subscribe to.

@@ -135,7 +135,11 @@ impl Ros2Out {
                     .iter()
                     .map(|c| with.odom_topic(c, cameras.len()).expect("a topic"))
                     .collect();
-                Some(Mutex::new(super::recording::Recording::create(p, &topics)?))
+                let images: Vec<String> = match opt.mcap_images {
+                    true => cameras.iter().map(|c| opt.image_topic(c, cameras.len())).collect(),
+                    false => Vec::new(),
+                };
+                Some(Mutex::new(super::recording::Recording::create(p, &topics, &images)?))
             }
             None => None,
         };
@@ -151,9 +155,9 @@ impl Ros2Out {
         })
     }
 
-    /// Publishes camera `camera`'s pose (camera axes) stamped `stamp_ns`; a failure is logged
-    /// once and never stops the trajectory.
-    pub fn publish(&self, camera: usize, stamp_ns: u64, pose: &Se3) {
+    /// Publishes camera `camera`'s pose (camera axes) stamped `stamp_ns`, posed from the image
+    /// file `frame`; a failure is logged once and never stops the trajectory.
+    pub fn publish(&self, camera: usize, stamp_ns: u64, pose: &Se3, frame: &std::path::Path) {
         let n = self.cameras.len();
         let Some(name) = self.cameras.get(camera) else { return };
         let child = self.opt.child_frame(name, n);
@@ -168,10 +172,27 @@ impl Ros2Out {
         let tf = TfMessage {
             transforms: vec![super::transform(stamp_ns, pose, &self.opt.odom_frame, &child)],
         };
-        if let Some(r) = &self.recording
-            && let Err(e) = r.lock().expect("not poisoned").record(camera, stamp_ns, &odom, &tf)
-        {
-            errors.push(format!("recording: {e:#}"));
+        if let Some(r) = &self.recording {
+            let mut r = r.lock().expect("not poisoned");
+            let image = r.has_images().then(|| super::image::thumbnail(frame, 320));
+            let image = match image {
+                Some(Ok(data)) => Some(super::msgs::CompressedImage {
+                    header: super::msgs::Header {
+                        stamp: super::msgs::Time::from_ns(stamp_ns),
+                        frame_id: child.clone(),
+                    },
+                    format: "jpeg".into(),
+                    data,
+                }),
+                Some(Err(e)) => {
+                    errors.push(format!("recording {}: {e}", frame.display()));
+                    None
+                }
+                None => None,
+            };
+            if let Err(e) = r.record(camera, stamp_ns, (&odom, &tf), image.as_ref()) {
+                errors.push(format!("recording: {e:#}"));
+            }
         }
         if let Some(p) = &self.odom[camera]
             && let Err(e) = p.publish(odom)

@@ -38,6 +38,8 @@ pub struct Ros2Options {
     pub child_frame: String,
     /// Record every Odometry and TF message into this MCAP file.
     pub mcap: Option<std::path::PathBuf>,
+    /// Record each posed frame too, as a small CompressedImage.
+    pub mcap_images: bool,
 }
 
 impl Ros2Options {
@@ -56,6 +58,20 @@ impl Ros2Options {
             Some((dir, last)) => format!("{dir}/{name}/{last}"),
             None => format!("{name}/{t}"),
         })
+    }
+
+    /// Camera `name`'s recorded images: beside its odometry topic (`/vo/odom` →
+    /// `/vo/image/compressed`; `/vo/odom` is the topic when none is published).
+    pub fn image_topic(&self, name: &str, cameras: usize) -> String {
+        let with = Ros2Options {
+            odom: self.odom.clone().or_else(|| Some("/vo/odom".into())),
+            ..self.clone()
+        };
+        let odom = with.odom_topic(name, cameras).expect("a topic");
+        match odom.rsplit_once('/') {
+            Some((dir, _)) => format!("{dir}/image/compressed"),
+            None => "image/compressed".into(),
+        }
     }
 
     /// Camera `name`'s child frame: the given one with one camera, else `CHILD_NAME`.
@@ -93,7 +109,10 @@ mod tests {
             odom_frame: "odom".into(),
             child_frame: "camera".into(),
             mcap: None,
+            mcap_images: false,
         };
+        assert_eq!(o.image_topic("front", 1), "/vo/image/compressed");
+        assert_eq!(o.image_topic("front", 2), "/vo/front/image/compressed");
         assert_eq!(o.odom_topic("front", 1).unwrap(), "/vo/odom");
         assert_eq!(o.odom_topic("front", 2).unwrap(), "/vo/front/odom");
         assert_eq!(o.child_frame("front", 2), "camera_front");

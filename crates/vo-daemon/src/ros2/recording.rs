@@ -1,9 +1,10 @@
-//! `--mcap FILE`: every Odometry and TF message, as ROS 2 CDR with `ros2msg` schemas, so
+//! `--mcap FILE`: every Odometry and TF message (and with `--mcap-images` each posed frame
+//! as a small CompressedImage), as ROS 2 CDR with `ros2msg` schemas, so
 //! `ros2 bag play`, Foxglove and the `mcap` CLI read it. Each pose ends a chunk (flushed to
 //! the file), so a kill -9 leaves a file readers open up to its last pose; a clean exit
 //! writes the summary. A restart never appends to a recording: it starts `FILE.N.mcap`.
 
-use super::msgs::{Odometry, TfMessage};
+use super::msgs::{CompressedImage, Odometry, TfMessage};
 use anyhow::{Context, Result, anyhow};
 use std::collections::BTreeMap;
 use std::io::BufWriter;
@@ -46,6 +47,10 @@ fn tf_schema() -> String {
     .join(SEP)
 }
 
+fn compressed_image_schema() -> String {
+    ["std_msgs/Header header\nstring format\nuint8[] data\n", HEADER, TIME].join(SEP)
+}
+
 /// A message as ROS 2 CDR: the little-endian encapsulation header, then the fields.
 fn cdr<T: serde::Serialize>(m: &T) -> Result<Vec<u8>> {
     let mut v = vec![0u8, 1, 0, 0];
@@ -69,13 +74,16 @@ pub struct Recording {
     w: mcap::Writer<BufWriter<std::fs::File>>,
     odom: Vec<u16>,
     tf: u16,
+    /// Each camera's image channel, with `--mcap-images`.
+    images: Vec<u16>,
     seq: u32,
     pub path: PathBuf,
 }
 
 impl Recording {
-    /// A new recording at `path` (or `FILE.N.mcap`), one odometry channel per topic.
-    pub fn create(path: &Path, odom_topics: &[String]) -> Result<Self> {
+    /// A new recording at `path` (or `FILE.N.mcap`), one odometry channel per topic, and an
+    /// image channel per topic in `image_topics` (none without `--mcap-images`).
+    pub fn create(path: &Path, odom_topics: &[String], image_topics: &[String]) -> Result<Self> {
         let path = fresh(path);
         let f = std::fs::File::create_new(&path).with_context(|| format!("cannot create {}", path.display()))?;
         let mut w = mcap::WriteOptions::new()
@@ -91,20 +99,50 @@ impl Recording {
             .map(|t| w.add_channel(os, t, "cdr", &none))
             .collect::<Result<Vec<_>, _>>()?;
         let tf = w.add_channel(ts, "/tf", "cdr", &none)?;
+        let images = if image_topics.is_empty() {
+            Vec::new()
+        } else {
+            let is = w.add_schema(
+                "sensor_msgs/msg/CompressedImage",
+                "ros2msg",
+                compressed_image_schema().as_bytes(),
+            )?;
+            image_topics
+                .iter()
+                .map(|t| w.add_channel(is, t, "cdr", &none))
+                .collect::<Result<Vec<_>, _>>()?
+        };
         tracing::info!("recording odometry and TF into {}", path.display());
         Ok(Self {
             w,
             odom,
             tf,
+            images,
             seq: 0,
             path,
         })
     }
 
-    /// One pose's messages, then the chunk ends on disk.
-    pub fn record(&mut self, camera: usize, stamp_ns: u64, odom: &Odometry, tf: &TfMessage) -> Result<()> {
+    /// Whether frames are recorded too.
+    pub fn has_images(&self) -> bool {
+        !self.images.is_empty()
+    }
+
+    /// One pose's messages (its frame first, when given), then the chunk ends on disk.
+    pub fn record(
+        &mut self,
+        camera: usize,
+        stamp_ns: u64,
+        (odom, tf): (&Odometry, &TfMessage),
+        image: Option<&CompressedImage>,
+    ) -> Result<()> {
         let log = crate::contract::now_ns();
-        for (channel, data) in [(self.odom[camera], cdr(odom)?), (self.tf, cdr(tf)?)] {
+        let image = match (image, self.images.get(camera)) {
+            (Some(m), Some(c)) => Some((*c, cdr(m)?)),
+            _ => None,
+        };
+        let messages = [(self.odom[camera], cdr(odom)?), (self.tf, cdr(tf)?)];
+        for (channel, data) in image.into_iter().chain(messages) {
             self.seq += 1;
             let header = mcap::records::MessageHeader {
                 channel_id: channel,
