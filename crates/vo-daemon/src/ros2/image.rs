@@ -88,6 +88,22 @@ pub fn from_compressed(m: &CompressedImage) -> Result<(Vec<u8>, &'static str), S
     Ok((m.data.clone(), ext))
 }
 
+/// The image file at `path` shrunk to at most `max` pixels on its longer side, as JPEG (what
+/// `--mcap-images` records: enough to see the scene, small beside the poses).
+pub fn thumbnail(path: &std::path::Path, max: u32) -> Result<Vec<u8>, String> {
+    let img = image::open(path).map_err(|e| e.to_string())?;
+    let small = if img.width().max(img.height()) > max {
+        img.resize(max, max, image::imageops::FilterType::Triangle)
+    } else {
+        img
+    };
+    let mut out = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 85)
+        .encode_image(&small.to_rgb8())
+        .map_err(|e| e.to_string())?;
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -163,20 +179,4 @@ mod tests {
             .is_err()
         );
     }
-}
-
-/// The image file at `path` shrunk to at most `max` pixels on its longer side, as JPEG (what
-/// `--mcap-images` records: enough to see the scene, small beside the poses).
-pub fn thumbnail(path: &std::path::Path, max: u32) -> Result<Vec<u8>, String> {
-    let img = image::open(path).map_err(|e| e.to_string())?;
-    let small = if img.width().max(img.height()) > max {
-        img.resize(max, max, image::imageops::FilterType::Triangle)
-    } else {
-        img
-    };
-    let mut out = Vec::new();
-    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 85)
-        .encode_image(&small.to_rgb8())
-        .map_err(|e| e.to_string())?;
-    Ok(out)
 }
