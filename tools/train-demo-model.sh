@@ -1,31 +1,71 @@
 #!/usr/bin/env bash
-# Reproduces the bundled demo model models/deepvo-synth from nothing: renders 20 training
-# drives (seeds 1-20) and two validation drives (seeds 21, 22) with vo-synth, trains with
-# vo-train, and copies the best model, its loss curve and the training log into
-# models/deepvo-synth. About 25 minutes on 2 cores.   Usage: bash tools/train-demo-model.sh [WORK_DIR]
+# Reproduces the bundled demo model models/deepvo-synth from nothing: renders 20 training and
+# 2 validation drives with vo-synth, trains with vo-train, and copies the best model, its loss
+# curve and the training log into models/deepvo-synth. About 20 minutes on 2 cores.
+#
+#   bash tools/train-demo-model.sh [WORK_DIR]
+#
+# VARIANT picks the drives (the ablation of docs/training.md, "The bundled model on real
+# frames"); only the default writes models/deepvo-synth (DEST=dir writes elsewhere):
+#   grid    20 drives through the street grid (seeds 1-20; validation 21, 22), colour
+#   motion  10 grid drives (seeds 1-10) and 10 along KITTI ground truth (sequences 00, 02, 05,
+#           08, 09, two windows of 300 frames each; 06 and 01 never), colour; validation: grid
+#           seed 21 and KITTI 07
+#   looks   (default) the motion drives, each with its own randomised exposure, gamma and
+#           noise, and every other one (even seeds) grayscale as KITTI's odometry frames
+# Every drive has KITTI's intrinsics scaled to 384 x 128 (the decoder resizes to 192 x 64).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-work=${1:-target/demo-model}
-cargo build --release -p vo-io -p vo-train
+variant=${VARIANT:-looks}
+work=${1:-target/demo-model-$variant}
+poses=${KITTI_POSES:-../shared/data/kitti-poses/poses}
+cargo build --release -p vo-synth -p vo-train
 bin=${CARGO_TARGET_DIR:-target}/release
 mkdir -p "$work"
-train=""
-val=""
-for s in $(seq 1 22); do
-  # Rendered at twice the model's input, as the demo's camera does; the decoder resizes.
-  [ -f "$work/drive$s/poses.txt" ] || "$bin/vo-synth" --out "$work/drive$s" --frames 300 \
-    --width 384 --height 128 --seed "$s" --quiet
-  if [ "$s" -le 20 ]; then train="$train${train:+,}$work/drive$s"; else val="$val${val:+,}$work/drive$s"; fi
-done
+case $variant in
+  grid | motion | looks) ;;
+  *) echo "VARIANT is grid, motion or looks" >&2; exit 2 ;;
+esac
+# One drive: NAME SEED [POSES START].
+render() {
+  local name=$1 seed=$2 extra=()
+  [ $# -gt 2 ] && extra=(--poses "$poses/$3.txt" --start "$4")
+  if [ "$variant" = looks ]; then
+    extra+=(--looks "$seed")
+    [ $((seed % 2)) -eq 0 ] && extra+=(--grayscale)
+  fi
+  [ -f "$work/$name/poses.txt" ] || "$bin/vo-synth" --out "$work/$name" --frames 300 \
+    --width 384 --height 128 --seed "$seed" --quiet "${extra[@]}"
+}
+train="" val=""
+add() { if [ "$1" = train ]; then train="$train${train:+,}$work/$2"; else val="$val${val:+,}$work/$2"; fi; }
+if [ "$variant" = grid ]; then
+  for s in $(seq 1 22); do
+    render "drive$s" "$s"
+    if [ "$s" -le 20 ]; then add train "drive$s"; else add val "drive$s"; fi
+  done
+else
+  [ -d "$poses" ] || { echo "KITTI ground truth not found at $poses (set KITTI_POSES)" >&2; exit 1; }
+  for s in $(seq 1 10); do render "drive$s" "$s"; add train "drive$s"; done
+  s=10
+  for w in 00:0 00:2000 02:0 02:2500 05:0 05:1500 08:0 08:2000 09:0 09:1000; do
+    s=$((s + 1)); render "kitti${w/:/-}" "$s" "${w%%:*}" "${w##*:}"; add train "kitti${w/:/-}"
+  done
+  render drive21 21; add val drive21
+  render kitti07-0 22 07 0; add val kitti07-0
+fi
 rm -rf "$work/model"
 "$bin/vo-train" --train "$train" --val "$val" \
   --height 64 --width 192 --hidden 64 --channel-div 4 \
   --optimizer adam --lr 0.0001 --dropout 0 --batch 8 --seq-len 5-7 --stride 3 \
   --warmup-epochs 6 --carry 100 --epochs 24 --patience 6 --seed 1 \
   --out "$work/model" 2>&1 | tee "$work/train.log"
-dest=models/deepvo-synth
-mkdir -p "$dest"
-cp "$work/model/config.json" "$work/model/model.safetensors" "$work/model/loss.csv" \
-   "$work/model/loss.png" "$dest/"
-sed 's/\x1b\[[0-9;]*m//g' "$work/train.log" > "$dest/train.log"
-echo "bundled model written to $dest"
+dest=${DEST:-}
+[ -z "$dest" ] && [ "$variant" = looks ] && dest=models/deepvo-synth
+if [ -n "$dest" ]; then
+  mkdir -p "$dest"
+  cp "$work/model/config.json" "$work/model/model.safetensors" "$work/model/loss.csv" \
+     "$work/model/loss.png" "$dest/"
+  sed 's/\x1b\[[0-9;]*m//g' "$work/train.log" > "$dest/train.log"
+  echo "model written to $dest"
+fi

@@ -12,6 +12,7 @@
 
 pub mod align;
 pub mod ape;
+pub mod baselines;
 pub mod devkit;
 pub mod error;
 pub mod kitti;

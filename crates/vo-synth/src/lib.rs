@@ -3,9 +3,13 @@
 //! Deterministic per seed (the world, the path and every pixel), so the tests, the training
 //! checks and the demo stand on data the project makes itself.
 
+mod corridor;
+mod looks;
 mod noise;
 mod path;
 mod world;
+
+pub use looks::Looks;
 
 pub use path::{CAMERA_HEIGHT, FRAME_DT};
 
@@ -71,6 +75,20 @@ impl Intrinsics {
     }
 }
 
+/// A drive of at least one frame, of a size the renderer takes.
+fn check(config: &SynthConfig) -> Result<()> {
+    if config.frames == 0 {
+        return Err(Error::Invalid("a drive needs at least one frame".into()));
+    }
+    if config.width < 16 || config.height < 16 || config.width > 8192 || config.height > 8192 {
+        return Err(Error::Invalid(format!(
+            "synthetic frame size {}x{} is outside 16..=8192",
+            config.width, config.height
+        )));
+    }
+    Ok(())
+}
+
 /// A generated drive: world, intrinsics and the camera poses (first pose = identity).
 pub struct Drive {
     pub config: SynthConfig,
@@ -79,19 +97,15 @@ pub struct Drive {
     pub poses: Vec<Se3>,
     world_poses: Vec<Se3>,
     world: World,
+    /// The camera's response applied to every frame (plain by default).
+    pub looks: Looks,
+    /// Where the motion came from, for synth.json: a pose file and its first row.
+    pub motion: Option<(std::path::PathBuf, usize)>,
 }
 
 impl Drive {
     pub fn generate(config: SynthConfig) -> Result<Self> {
-        if config.width < 16 || config.height < 16 || config.width > 8192 || config.height > 8192 {
-            return Err(Error::Invalid(format!(
-                "synthetic frame size {}x{} is outside 16..=8192",
-                config.width, config.height
-            )));
-        }
-        if config.frames == 0 {
-            return Err(Error::Invalid("a drive needs at least one frame".into()));
-        }
+        check(&config)?;
         let mut rng = SplitMix64::new(config.seed);
         let pitch = rng.range(45.0, 75.0);
         let grid = Grid {
@@ -118,7 +132,62 @@ impl Drive {
             poses,
             world_poses,
             world,
+            looks: Looks::default(),
+            motion: None,
         })
+    }
+
+    /// A drive along `path` (camera-to-world poses at 10 Hz, e.g. a KITTI ground truth): the
+    /// city of `config.seed` with a road laid along the path and nothing standing on it. The
+    /// path is flattened onto the city's ground (its height dropped; its rotations kept), and
+    /// the poses written are the ones rendered.
+    pub fn along(config: SynthConfig, path: &[Se3]) -> Result<Self> {
+        check(&config)?;
+        if path.len() != config.frames {
+            return Err(Error::Invalid(format!(
+                "{} poses for a drive of {} frames",
+                path.len(),
+                config.frames
+            )));
+        }
+        let mut rng = SplitMix64::new(config.seed);
+        let pitch = rng.range(45.0, 75.0);
+        let grid = Grid {
+            pitch,
+            z0: pitch * rng.range(0.35, 0.85),
+            half_width: rng.range(6.5, 7.5),
+        };
+        let first = path[0];
+        let world_poses: Vec<Se3> = path
+            .iter()
+            .map(|p| {
+                let mut r = relative_pose(&first, p);
+                r.t[1] = 0.0;
+                r
+            })
+            .collect();
+        let ground: Vec<[f64; 2]> = world_poses.iter().map(|p| [p.t[0], p.t[2]]).collect();
+        let (mut x0, mut x1, mut z0, mut z1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for [x, z] in &ground {
+            (x0, x1, z0, z1) = (x0.min(*x), x1.max(*x), z0.min(*z), z1.max(*z));
+        }
+        let mut world = World::new(config.seed, grid, (x0, x1, z0, z1), &mut rng);
+        world.lay_road(corridor::Corridor::new(&ground, grid.half_width));
+        Ok(Self {
+            config,
+            intrinsics: Intrinsics::kitti_like(config.width, config.height),
+            poses: world_poses.clone(),
+            world_poses,
+            world,
+            looks: Looks::default(),
+            motion: None,
+        })
+    }
+
+    /// The same drive seen by a camera with `looks`.
+    pub fn with_looks(mut self, looks: Looks) -> Self {
+        self.looks = looks;
+        self
     }
 
     pub fn len(&self) -> usize {
@@ -158,6 +227,7 @@ impl Drive {
                 }
             }
         }
+        self.looks.apply(k, rgb);
     }
 
     /// Renders frame `k` into a PNG file (fast compression: decoding speed matters more).
@@ -224,6 +294,13 @@ impl Drive {
             "config": self.config,
             "frame_rate_hz": 1.0 / FRAME_DT,
         });
+        let mut meta = meta;
+        if !self.looks.is_plain() {
+            meta["looks"] = serde_json::json!(self.looks);
+        }
+        if let Some((file, start)) = &self.motion {
+            meta["motion"] = serde_json::json!({ "poses": file, "first_row": start });
+        }
         write("synth.json", serde_json::to_string_pretty(&meta).expect("json") + "\n")
     }
 }
@@ -281,5 +358,41 @@ mod tests {
         let mean = a.iter().map(|&v| v as f64).sum::<f64>() / a.len() as f64;
         let var = a.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / a.len() as f64;
         assert!(var.sqrt() > 15.0, "flat image: std {}", var.sqrt());
+    }
+
+    #[test]
+    fn a_drive_along_given_poses_renders_them_on_a_clear_road() {
+        // A curve through the city (1 m a frame, turning 1° a frame), 8 m up a hill at the end.
+        let path: Vec<Se3> = (0..40)
+            .map(|k| {
+                let yaw = (k as f64).to_radians();
+                let r = vo_io::geometry::matrix_from_euler([0.0, yaw, 0.0]);
+                let (x, z) = ((1.0 - yaw.cos()) * 57.3, yaw.sin() * 57.3);
+                Se3::new(r, [x, -0.2 * k as f64, z])
+            })
+            .collect();
+        let cfg = SynthConfig {
+            width: 96,
+            height: 32,
+            frames: 40,
+            seed: 7,
+        };
+        let d = Drive::along(cfg, &path).unwrap();
+        assert_eq!(d.len(), 40);
+        for (got, want) in d.poses.iter().zip(&path) {
+            assert!((got.t[0] - want.t[0]).abs() < 1e-9 && got.t[1] == 0.0 && (got.t[2] - want.t[2]).abs() < 1e-9);
+        }
+        // Straight ahead, just below the horizon, is open road (no box stands on it).
+        let mut rgb = vec![0; 96 * 32 * 3];
+        for k in [0, 20, 39] {
+            d.render_rgb(k, &mut rgb);
+            let o = 3 * (20 * 96 + 48);
+            let (r, g, b) = (rgb[o] as i32, rgb[o + 1] as i32, rgb[o + 2] as i32);
+            assert!(
+                (r - g).abs() < 12 && (g - b).abs() < 16 && r < 170,
+                "frame {k}: {r} {g} {b} is not asphalt"
+            );
+        }
+        assert!(Drive::along(SynthConfig { frames: 39, ..cfg }, &path).is_err());
     }
 }

@@ -1,6 +1,7 @@
 //! The procedural city: textured road grid, buildings, parked cars and poles as boxes, sky with
 //! clouds. Ray cast per pixel with a 2D walk over the grid's blocks.
 
+use super::corridor::Corridor;
 use super::noise::{band, fbm, hash2, interval, value2};
 use super::path::{CAMERA_HEIGHT, Grid};
 use vo_io::rng::SplitMix64;
@@ -35,6 +36,8 @@ pub struct World {
     sky_top: [f32; 3],
     sky_horizon: [f32; 3],
     grass: [f32; 3],
+    /// The road of a given trajectory (`Drive::along`), when there is one.
+    corridor: Option<Corridor>,
 }
 
 pub struct Hit {
@@ -72,7 +75,17 @@ impl World {
             sky_top: [0.30 + tint, 0.48, 0.80 - tint],
             sky_horizon: [0.78, 0.84 + tint, 0.92],
             grass: [0.28 + tint, 0.38, 0.18],
+            corridor: None,
         }
+    }
+
+    /// Lays the road of `corridor` through the city: every box on it or its sidewalks goes.
+    pub fn lay_road(&mut self, corridor: Corridor) {
+        let clear = corridor.half_width + SIDEWALK;
+        for blocks in &mut self.cells {
+            blocks.retain(|b| !corridor.near((b.min[0], b.max[0]), (b.min[2], b.max[2]), clear));
+        }
+        self.corridor = Some(corridor);
     }
 
     fn cell(&self, i: i64, j: i64) -> Option<&[Block]> {
@@ -129,6 +142,12 @@ impl World {
     }
 
     fn ground(&self, x: f64, z: f64, fw: f64) -> [f32; 3] {
+        if let Some(c) = &self.corridor {
+            let d = c.distance(x, z);
+            if d < c.half_width + SIDEWALK {
+                return self.corridor_ground(x, z, d, fw);
+            }
+        }
         let g = &self.grid;
         let p = g.pitch;
         let lx = x - (x / p).round() * p; // lateral offset from the nearest street along z
@@ -171,6 +190,21 @@ impl World {
         let soil = [0.42f32, 0.34, 0.24];
         let base = mix(self.grass, soil, (patch - 0.35).clamp(0.0, 0.6));
         scale(base, 0.7 + 0.6 * grain)
+    }
+
+    /// The trajectory's road at distance `d` from its centre line: asphalt with edge lines,
+    /// then the sidewalk.
+    fn corridor_ground(&self, x: f64, z: f64, d: f64, fw: f64) -> [f32; 3] {
+        let w = self.corridor.as_ref().map_or(7.0, |c| c.half_width);
+        let grain = fbm(self.seed ^ 0xA5, x, z, 1.5, 6, fw);
+        if d < w {
+            let asphalt = 0.24 + 0.16 * grain + 0.05 * value2(self.seed ^ 0x77, x * 0.08, z * 0.08);
+            let paint = interval(d, w - 0.5, w - 0.35, fw) * 0.85;
+            return mix([asphalt, asphalt, asphalt * 1.03], [0.92, 0.92, 0.88], paint);
+        }
+        let tiles = band(x, 0.0, 0.05, 1.0, fw).max(band(z, 0.0, 0.05, 1.0, fw));
+        let v = 0.55 + 0.12 * grain - 0.2 * tiles;
+        [v, v * 0.98, v * 0.94]
     }
 
     /// Walks the blocks the ray crosses on the ground plane (Amanatides-Woo) and returns the

@@ -66,6 +66,19 @@ enum Cmd {
         #[arg(long)]
         rotation: bool,
     },
+    /// A short real clip: each estimate's distance travelled and APE (none and Sim(3)) beside
+    /// the ground truth's and two image-blind baselines (standing still; straight ahead at the
+    /// true mean speed). Trajectories in KITTI format, row k = frame k.
+    Baselines {
+        /// Ground truth; only its first rows are used when the estimates are shorter.
+        #[arg(long)]
+        gt: PathBuf,
+        /// Estimates as NAME=FILE (repeated or comma-separated); a bare FILE is named by it.
+        #[arg(long, value_delimiter = ',', required = true)]
+        est: Vec<String>,
+        #[arg(long)]
+        json: bool,
+    },
     /// Markdown table like DeepVO's Table II: t_rel / r_rel per sequence, then the mean.
     Table {
         /// Folder with ground truth NN.txt files.
@@ -192,6 +205,7 @@ fn run(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
+        Cmd::Baselines { gt, est, json } => cmd_baselines(&gt, &est, json),
         Cmd::Table {
             gt_dir,
             est_dir,
@@ -426,4 +440,40 @@ fn print_table(names: &[String], seqs: &[String], results: &[Vec<KittiResult>], 
         ));
     }
     println!("{mean}\n{pooled}");
+}
+
+fn cmd_baselines(gt: &Path, est: &[String], json: bool) -> Result<()> {
+    let mut estimates = Vec::new();
+    for e in est {
+        let (name, file) = e.split_once('=').unwrap_or((e, e));
+        let poses = vo_io::poses::read_kitti(Path::new(file))?.poses;
+        estimates.push((name.to_string(), poses));
+    }
+    let n = estimates.iter().map(|(_, p)| p.len()).min().unwrap_or(0);
+    let all = vo_io::poses::read_kitti(gt)?.poses;
+    if n < 2 || all.len() < n {
+        bail!("{}: {} poses; the estimates have {n}", gt.display(), all.len());
+    }
+    let first = all[0];
+    let g: Vec<_> = all[..n]
+        .iter()
+        .map(|p| vo_io::geometry::relative_pose(&first, p))
+        .collect();
+    for (name, p) in &mut estimates {
+        if p.len() != n {
+            bail!("{name}: {} poses where the others have {n}", p.len());
+        }
+    }
+    let rows = vo_eval::baselines::table(&g, &estimates)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(());
+    }
+    println!("| estimate ({n} frames) | distance travelled | APE, no alignment | APE, Sim(3) |");
+    println!("| --- | ---: | ---: | ---: |");
+    for r in rows {
+        let sim3 = r.ape_sim3_m.map_or("n/a".into(), |v| format!("{v:.2} m"));
+        println!("| {} | {:.1} m | {:.2} m | {sim3} |", r.name, r.distance_m, r.ape_m);
+    }
+    Ok(())
 }

@@ -4,10 +4,12 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use std::path::PathBuf;
 use std::time::Instant;
-use vo_synth::{Drive, SynthConfig};
+use vo_synth::{Drive, Looks, SynthConfig};
 
 /// Render a synthetic drive (camera on a car through a procedural city) into DIR:
 /// image_2/000000.png..., poses.txt (KITTI, first pose identity), times.txt (10 Hz), calib.txt.
+/// The camera has KITTI's intrinsics scaled to the image size. With --poses the car follows a
+/// given trajectory (e.g. a KITTI ground truth) on a road laid through the city.
 #[derive(Parser, Debug)]
 #[command(version, about, long_about = None)]
 struct Args {
@@ -29,6 +31,19 @@ struct Args {
     /// Render threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// Drive along these poses (KITTI rows, 10 Hz), rows --start .. --start + --frames; the
+    /// path is flattened onto the ground and the poses written are the ones rendered.
+    #[arg(long, value_name = "FILE")]
+    poses: Option<PathBuf>,
+    /// First row of --poses.
+    #[arg(long, default_value_t = 0, requires = "poses")]
+    start: usize,
+    /// Grayscale frames (R = G = B), as KITTI's odometry cameras give.
+    #[arg(long)]
+    grayscale: bool,
+    /// Randomised looks drawn from this seed: exposure gain, gamma, sensor noise.
+    #[arg(long, value_name = "SEED")]
+    looks: Option<u64>,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -44,7 +59,18 @@ fn main() -> Result<()> {
         seed: args.seed,
     };
     let start = Instant::now();
-    let drive = Drive::generate(cfg).context("cannot generate the drive")?;
+    let drive = match &args.poses {
+        None => Drive::generate(cfg).context("cannot generate the drive")?,
+        Some(file) => along(&args, cfg, file)?,
+    };
+    let drive = match (args.looks, args.grayscale) {
+        (Some(seed), g) => drive.with_looks(Looks::random(seed, g)),
+        (None, true) => drive.with_looks(Looks {
+            grayscale: true,
+            ..Looks::default()
+        }),
+        (None, false) => drive,
+    };
     let threads = args
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
@@ -79,4 +105,21 @@ fn main() -> Result<()> {
         threads
     );
     Ok(())
+}
+
+/// The drive along rows `--start ..` of a KITTI pose file.
+fn along(args: &Args, cfg: SynthConfig, file: &std::path::Path) -> Result<Drive> {
+    let all = vo_io::poses::read_kitti(file)?.poses;
+    let rows = all.get(args.start..args.start + cfg.frames).with_context(|| {
+        format!(
+            "{}: {} poses, rows {}..{} asked for",
+            file.display(),
+            all.len(),
+            args.start,
+            args.start + cfg.frames
+        )
+    })?;
+    let mut d = Drive::along(cfg, rows).context("cannot generate the drive")?;
+    d.motion = Some((file.to_owned(), args.start));
+    Ok(d)
 }
