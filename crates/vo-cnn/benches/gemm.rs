@@ -151,6 +151,19 @@ fn shape(name: &str, m: usize, k: usize, n: usize) {
         let fc = faer::MatMut::from_row_major_slice_mut(&mut c, m, n);
         faer::linalg::matmul::matmul(fc, faer::Accum::Replace, fa, fb, 1.0f32, faer::Par::Seq);
     }
+    let bf = vo_cnn::kernels::bf16::Bf16Kernel::Avx512Bf16;
+    if bf.available() {
+        let (qa, qb) = (
+            vo_cnn::kernels::bf16::PackedA16::new(&a, m, k),
+            vo_cnn::kernels::bf16::PackedB16::new(&b, k, n),
+        );
+        let reps = ((2e9 / flops) as usize).max(3);
+        let t0 = Instant::now();
+        for _ in 0..reps {
+            bf.gemm(&qa, &qb, &mut c);
+        }
+        line += &format!("  bf16 {:.0}", flops * reps as f64 / t0.elapsed().as_secs_f64() / 1e9);
+    }
     line += &format!(
         "  faer {:.0} GFLOP/s",
         flops * reps as f64 / t0.elapsed().as_secs_f64() / 1e9

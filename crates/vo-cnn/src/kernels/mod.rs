@@ -8,6 +8,7 @@ pub mod aligned;
 mod avx2;
 #[cfg(target_arch = "x86_64")]
 mod avx512;
+pub mod bf16;
 pub mod gemm;
 mod generic;
 pub mod im2col;

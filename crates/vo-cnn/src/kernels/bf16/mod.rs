@@ -1,0 +1,128 @@
+//! bf16 GEMM: weights and inputs rounded to bf16 (nearest even), products summed in f32.
+//!
+//! The arithmetic is fixed by the hardware's dot product of bf16 pairs (`VDPBF16PS`, and the
+//! AMX tiles' `TDPBF16PS` are built on the same pairs): an output is the sum over k in pairs
+//! (2p, 2p + 1), in order of p, each pair added as `(acc + a[2p+1]·b[2p+1]) + a[2p]·b[2p]`,
+//! every addition rounded to f32 (the products of two bf16 are exact in f32). [`reference`]
+//! is that in plain Rust, for every CPU; [`avx512`] gives its bits with `VDPBF16PS` wherever
+//! the values stay out of f32's subnormal range (where the instruction flushes to zero).
+//!
+//! Layouts: A (weights, `m x k`) as one u32 per row and k pair (even k in the low half), k
+//! padded to even with zero; B (`k x n`) as one u32 per k pair and column ("VNNI" order), so
+//! one vector load gives 16 columns' pairs.
+
+#[cfg(target_arch = "x86_64")]
+pub mod avx512;
+pub mod reference;
+
+/// The bf16 bits of `x`, rounded to nearest, ties to even (a NaN stays a quiet NaN).
+pub fn round(x: f32) -> u16 {
+    let b = x.to_bits();
+    if x.is_nan() {
+        return ((b >> 16) | 0x40) as u16;
+    }
+    ((b + 0x7fff + ((b >> 16) & 1)) >> 16) as u16
+}
+
+/// The f32 a bf16 stands for (exact).
+pub fn widen(h: u16) -> f32 {
+    f32::from_bits((h as u32) << 16)
+}
+
+/// Two bf16 as one pair: `lo` in the low half (the even k), `hi` in the high half.
+fn pair(lo: f32, hi: f32) -> u32 {
+    round(lo) as u32 | (round(hi) as u32) << 16
+}
+
+/// A packed for the bf16 GEMM: row r's pairs are `pairs[r * kp .. (r + 1) * kp]`.
+#[derive(Clone, Debug)]
+pub struct PackedA16 {
+    pub m: usize,
+    pub k: usize,
+    /// Pairs per row: `ceil(k / 2)`.
+    pub kp: usize,
+    pub pairs: Vec<u32>,
+}
+
+impl PackedA16 {
+    /// Rounds row-major `a` (`m x k`) to bf16 pairs.
+    pub fn new(a: &[f32], m: usize, k: usize) -> Self {
+        assert_eq!(a.len(), m * k, "A is m x k");
+        let kp = k.div_ceil(2);
+        let at = |r: usize, c: usize| if c < k { a[r * k + c] } else { 0.0 };
+        let pairs = (0..m)
+            .flat_map(|r| (0..kp).map(move |p| (r, p)))
+            .map(|(r, p)| pair(at(r, 2 * p), at(r, 2 * p + 1)))
+            .collect();
+        Self { m, k, kp, pairs }
+    }
+}
+
+/// B packed for the bf16 GEMM: the pair of k's (2p, 2p + 1) of column c is `pairs[p * n + c]`.
+#[derive(Clone, Debug)]
+pub struct PackedB16 {
+    pub k: usize,
+    pub n: usize,
+    pub pairs: Vec<u32>,
+}
+
+impl PackedB16 {
+    /// Rounds row-major `b` (`k x n`) to bf16 pairs.
+    pub fn new(b: &[f32], k: usize, n: usize) -> Self {
+        assert_eq!(b.len(), k * n, "B is k x n");
+        let at = |r: usize, c: usize| if r < k { b[r * n + c] } else { 0.0 };
+        let pairs = (0..k.div_ceil(2))
+            .flat_map(|p| (0..n).map(move |c| (p, c)))
+            .map(|(p, c)| pair(at(2 * p, c), at(2 * p + 1, c)))
+            .collect();
+        Self { k, n, pairs }
+    }
+}
+
+/// The kernels: the portable one everywhere, `VDPBF16PS` where the CPU has AVX512-BF16.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Bf16Kernel {
+    Reference,
+    Avx512Bf16,
+}
+
+impl Bf16Kernel {
+    /// The fastest this CPU has.
+    pub fn best() -> Self {
+        if Self::Avx512Bf16.available() {
+            Self::Avx512Bf16
+        } else {
+            Self::Reference
+        }
+    }
+
+    pub fn available(self) -> bool {
+        match self {
+            Self::Reference => true,
+            #[cfg(target_arch = "x86_64")]
+            Self::Avx512Bf16 => std::arch::is_x86_feature_detected!("avx512bf16"),
+            #[cfg(not(target_arch = "x86_64"))]
+            Self::Avx512Bf16 => false,
+        }
+    }
+
+    /// `c = A · B` (`m x n`, row-major, replaced).
+    pub fn gemm(self, a: &PackedA16, b: &PackedB16, c: &mut [f32]) {
+        assert_eq!(a.kp, b.k.div_ceil(2), "A's k is B's");
+        assert_eq!(c.len(), a.m * b.n, "C is m x n");
+        match self {
+            Self::Reference => reference::gemm(a, b, c),
+            #[cfg(target_arch = "x86_64")]
+            Self::Avx512Bf16 => {
+                assert!(self.available(), "this CPU has no AVX512-BF16");
+                // SAFETY: the CPU has AVX512-BF16 (and AVX-512F with it); shapes checked.
+                unsafe { avx512::gemm(a, b, c) }
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            Self::Avx512Bf16 => unreachable!("not an x86_64 CPU"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

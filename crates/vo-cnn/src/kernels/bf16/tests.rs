@@ -1,0 +1,72 @@
+use super::*;
+use proptest::prelude::*;
+
+#[test]
+fn rounding_is_to_nearest_even() {
+    assert_eq!(round(1.0), 0x3f80);
+    // Halfway between 0x3f80 and 0x3f81: to the even one; between 0x3f81 and 0x3f82: up.
+    assert_eq!(round(f32::from_bits(0x3f80_8000)), 0x3f80);
+    assert_eq!(round(f32::from_bits(0x3f81_8000)), 0x3f82);
+    assert_eq!(round(f32::from_bits(0x3f80_8001)), 0x3f81);
+    assert_eq!(round(-2.5), 0xc020);
+    assert_eq!(round(f32::MAX), 0x7f80, "past bf16's largest: infinity");
+    assert!(widen(round(f32::NAN)).is_nan());
+    for h in [0x0000u16, 0x8000, 0x3f80, 0x4049, 0x7f7f, 0x0080] {
+        assert_eq!(round(widen(h)), h, "a bf16 rounds to itself");
+    }
+}
+
+/// A matrix of `len` values in 0.01..4 in magnitude (no value near f32's subnormal range).
+fn values(len: usize) -> impl Strategy<Value = Vec<f32>> {
+    prop::collection::vec((0.01f32..4.0, any::<bool>()), len)
+        .prop_map(|v| v.into_iter().map(|(x, s)| if s { -x } else { x }).collect())
+}
+
+fn shapes() -> impl Strategy<Value = (usize, usize, usize)> {
+    (1usize..11, 1usize..75, 1usize..75)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The reference is f32 GEMM of the rounded operands to f32's rounding error.
+    #[test]
+    fn the_reference_is_the_rounded_operands_product((m, k, n) in shapes(), seed in any::<u64>()) {
+        let mut r = vo_core::rng::SplitMix64::new(seed);
+        let a: Vec<f32> = (0..m * k).map(|_| r.range(-2.0, 2.0) as f32).collect();
+        let b: Vec<f32> = (0..k * n).map(|_| r.range(-2.0, 2.0) as f32).collect();
+        let (pa, pb) = (PackedA16::new(&a, m, k), PackedB16::new(&b, k, n));
+        let mut c = vec![0.0; m * n];
+        Bf16Kernel::Reference.gemm(&pa, &pb, &mut c);
+        for i in 0..m {
+            for j in 0..n {
+                let (mut exact, mut mag) = (0.0f64, 0.0f64);
+                for q in 0..k {
+                    let p = widen(round(a[i * k + q])) as f64 * widen(round(b[q * n + j])) as f64;
+                    exact += p;
+                    mag += p.abs();
+                }
+                let bound = k as f64 * f32::EPSILON as f64 * mag + 1e-30;
+                prop_assert!((c[i * n + j] as f64 - exact).abs() <= bound, "{} vs {exact}", c[i * n + j]);
+                // And bf16 rounding of the inputs costs about 2^-8 of each product, no more.
+                let f: f64 = (0..k).map(|q| a[i * k + q] as f64 * b[q * n + j] as f64).sum();
+                prop_assert!((exact - f).abs() <= 2.0 * 2f64.powi(-8) * mag + 1e-12);
+            }
+        }
+    }
+
+    /// VDPBF16PS gives the reference's bits, odd sizes and tails included.
+    #[test]
+    fn avx512_bf16_gives_the_references_bits((m, k, n) in shapes(), a in values(10 * 74), b in values(74 * 74)) {
+        if !Bf16Kernel::Avx512Bf16.available() {
+            vo_testkit::cpu_lacks("bf16::avx512_bf16_gives_the_references_bits", "AVX512-BF16");
+            return Ok(());
+        }
+        let (pa, pb) = (PackedA16::new(&a[..m * k], m, k), PackedB16::new(&b[..k * n], k, n));
+        let (mut want, mut got) = (vec![0.0; m * n], vec![f32::NAN; m * n]);
+        Bf16Kernel::Reference.gemm(&pa, &pb, &mut want);
+        Bf16Kernel::Avx512Bf16.gemm(&pa, &pb, &mut got);
+        let (w, g): (Vec<u32>, Vec<u32>) = (want.iter().map(|v| v.to_bits()).collect(), got.iter().map(|v| v.to_bits()).collect());
+        prop_assert_eq!(w, g);
+    }
+}
