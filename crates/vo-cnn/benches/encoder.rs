@@ -84,7 +84,33 @@ fn main() {
     }
     for &th in &threads {
         table(&mut reference, &mut fast, &input, &layer_flops, (w, h, th));
+        bf16_line(reference.encoder(), &mut fast, &input, (w, h, th));
     }
+}
+
+/// The bf16 encoder (where the CPU has AVX512-BF16) against `fast`, alternated, medians.
+fn bf16_line(enc: &vo_cnn::Encoder, fast: &mut FastEncoder, input: &[f32], (w, h, th): (usize, usize, usize)) {
+    let Ok(mut b) = vo_cnn::Bf16Encoder::new(enc, vo_cnn::kernels::bf16::Bf16Kernel::best()) else {
+        println!("bf16: this CPU has no AVX512-BF16");
+        return;
+    };
+    let mut out = vec![0.0; fast.feature_len()];
+    let (mut tb, mut tf) = (Vec::new(), Vec::new());
+    for rep in 0..12 {
+        let t0 = Instant::now();
+        b.encode(input, &mut out, th).unwrap();
+        let t1 = Instant::now();
+        fast.encode(input, &mut out, th).unwrap();
+        if rep >= 2 {
+            tb.push(t1.duration_since(t0).as_secs_f64() * 1e3);
+            tf.push(t1.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    let (b, f) = (median(tb), median(tf));
+    println!(
+        "encoder {w}x{h} threads {th}: bf16 {b:.2} ms, fast {f:.2} ms, bf16/fast {:.2}",
+        b / f
+    );
 }
 
 /// One thread count: per-layer medians of both encoders, then the totals and their difference.

@@ -10,6 +10,8 @@ pub enum Error {
         width: usize,
         reason: &'static str,
     },
+    #[error("{what} needs {feature}, which this CPU does not have")]
+    Unsupported { what: &'static str, feature: &'static str },
     #[error("{what}: {found} floats, {expected} expected")]
     BufferLen {
         what: &'static str,

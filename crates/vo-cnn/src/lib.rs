@@ -8,6 +8,7 @@
 //!
 //! Convolution = tiled im2col + faer GEMM with a fused bias/activation epilogue ([`conv`]).
 
+pub mod bf16;
 pub mod conv;
 pub mod encoder;
 pub mod error;
@@ -16,6 +17,7 @@ pub mod kernels;
 pub mod pair_encoder;
 pub mod table;
 
+pub use bf16::Bf16Encoder;
 pub use conv::{Activation, Conv2d, ConvScratch};
 pub use encoder::{ConvStyle, Encoder, EncoderConfig, EncoderScratch};
 pub use error::{Error, Result};

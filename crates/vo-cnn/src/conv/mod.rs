@@ -62,7 +62,7 @@ fn tile_floats() -> usize {
 }
 
 /// `v = act(v + b)` over a row, the activation chosen once per row.
-fn epilogue(row: &mut [f32], b: f32, act: Activation) {
+pub(crate) fn epilogue(row: &mut [f32], b: f32, act: Activation) {
     match act {
         Activation::None => row.iter_mut().for_each(|v| *v += b),
         Activation::Relu => row.iter_mut().for_each(|v| *v = (*v + b).max(0.0)),

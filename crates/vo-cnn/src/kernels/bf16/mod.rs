@@ -69,13 +69,27 @@ pub struct PackedB16 {
 impl PackedB16 {
     /// Rounds row-major `b` (`k x n`) to bf16 pairs.
     pub fn new(b: &[f32], k: usize, n: usize) -> Self {
+        let mut p = Self {
+            k: 0,
+            n: 0,
+            pairs: Vec::new(),
+        };
+        p.fill(b, k, n);
+        p
+    }
+
+    /// [`PackedB16::new`] into this one's buffer (a layer's tiles reuse it).
+    pub fn fill(&mut self, b: &[f32], k: usize, n: usize) {
         assert_eq!(b.len(), k * n, "B is k x n");
-        let at = |r: usize, c: usize| if r < k { b[r * n + c] } else { 0.0 };
-        let pairs = (0..k.div_ceil(2))
-            .flat_map(|p| (0..n).map(move |c| (p, c)))
-            .map(|(p, c)| pair(at(2 * p, c), at(2 * p + 1, c)))
-            .collect();
-        Self { k, n, pairs }
+        (self.k, self.n) = (k, n);
+        self.pairs.clear();
+        for p in 0..k / 2 {
+            let (even, odd) = (&b[2 * p * n..(2 * p + 1) * n], &b[(2 * p + 1) * n..(2 * p + 2) * n]);
+            self.pairs.extend(even.iter().zip(odd).map(|(e, o)| pair(*e, *o)));
+        }
+        if k % 2 == 1 {
+            self.pairs.extend(b[(k - 1) * n..].iter().map(|e| pair(*e, 0.0)));
+        }
     }
 }
 

@@ -1,0 +1,262 @@
+//! `bf16`: every layer as im2col and the bf16 GEMM ([`crate::kernels::bf16`]): the weights
+//! rounded to bf16 once at load, each layer's input rounded as it is packed, f32 sums, bias
+//! and activation in f32. Tiles of [`TN`] output pixels are handed to threads from a counter;
+//! a tile is computed the same way by any thread, so the bits do not depend on the schedule,
+//! and the kernels give one another's bits, so neither on the CPU's bf16 instructions.
+
+use crate::conv::{Conv2d, epilogue};
+use crate::kernels::bf16::{Bf16Kernel, PackedA16, PackedB16};
+use crate::{Encoder, Error, PairEncoder, Result};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Output pixels per tile: the tile's packed input (k/2 x 64 pairs) stays in L2.
+const TN: usize = 64;
+
+struct Layer {
+    conv: Conv2d,
+    a: PackedA16,
+}
+
+/// One thread's buffers: the tile's columns, their bf16 pairs, its outputs.
+#[derive(Default)]
+struct Tile {
+    col: Vec<f32>,
+    b: Option<PackedB16>,
+    c: Vec<f32>,
+}
+
+pub struct Bf16Encoder {
+    layers: Arc<Vec<Layer>>,
+    height: usize,
+    width: usize,
+    kernel: Bf16Kernel,
+    acts: [Vec<f32>; 2],
+    tiles: Vec<Tile>,
+}
+
+struct Out(*mut f32);
+// SAFETY: each tile writes its own columns of the output, one thread per tile.
+unsafe impl Send for Out {}
+unsafe impl Sync for Out {}
+
+impl Bf16Encoder {
+    pub const NAME: &'static str = "bf16";
+
+    /// The encoder's weights in bf16, computed with `kernel`; refused where the CPU lacks it.
+    pub fn new(encoder: &Encoder, kernel: Bf16Kernel) -> Result<Self> {
+        if !kernel.available() {
+            return Err(Error::Unsupported {
+                what: "the bf16 CNN",
+                feature: "AVX512-BF16",
+            });
+        }
+        let layers = encoder
+            .layers
+            .iter()
+            .map(|c| Layer {
+                a: PackedA16::new(&c.weight, c.cout, c.cin * c.kernel * c.kernel),
+                conv: c.clone(),
+            })
+            .collect();
+        Ok(Self {
+            layers: Arc::new(layers),
+            height: encoder.height,
+            width: encoder.width,
+            kernel,
+            acts: [Vec::new(), Vec::new()],
+            tiles: Vec::new(),
+        })
+    }
+
+    /// The output shape of every layer.
+    fn shapes(&self) -> Vec<(usize, usize, usize)> {
+        let (mut h, mut w) = (self.height, self.width);
+        self.layers
+            .iter()
+            .map(|l| {
+                (h, w) = l.conv.out_hw(h, w);
+                (l.conv.cout, h, w)
+            })
+            .collect()
+    }
+
+    /// Layer `l` of input `h x w` into `out`, on `threads` threads.
+    fn layer(&mut self, l: usize, input: &[f32], (h, w): (usize, usize), out: &mut [f32], threads: usize) {
+        let layer = &self.layers[l];
+        let conv = &layer.conv;
+        let (oh, ow) = conv.out_hw(h, w);
+        let (n, kk) = (oh * ow, conv.cin * conv.kernel * conv.kernel);
+        let tiles = n.div_ceil(TN);
+        let threads = threads.clamp(1, tiles);
+        self.tiles.resize_with(threads.max(self.tiles.len()), Tile::default);
+        let (next, o, kernel) = (AtomicUsize::new(0), Out(out.as_mut_ptr()), self.kernel);
+        let o = &o;
+        let slots: Vec<std::sync::Mutex<&mut Tile>> = self.tiles.iter_mut().map(std::sync::Mutex::new).collect();
+        vo_threads::run(threads, &|t| {
+            let mut tile = slots[t].lock().expect("a tile per thread");
+            let Tile { col, b, c } = &mut **tile;
+            loop {
+                let ti = next.fetch_add(1, Ordering::Relaxed);
+                if ti >= tiles {
+                    break;
+                }
+                let (p0, p1) = (ti * TN, ((ti + 1) * TN).min(n));
+                let tn = p1 - p0;
+                col.resize(kk * tn, 0.0);
+                conv.im2col(input, h, w, ow, p0, p1, col);
+                let pb = b.get_or_insert_with(|| PackedB16::new(&[], 0, 0));
+                pb.fill(col, kk, tn);
+                c.resize(conv.cout * tn, 0.0);
+                kernel.gemm(&layer.a, pb, c);
+                for (co, row) in c.chunks_exact_mut(tn).enumerate() {
+                    epilogue(row, conv.bias[co], conv.activation);
+                    // SAFETY: columns p0..p1 of output row co are this tile's alone.
+                    let dst = unsafe { std::slice::from_raw_parts_mut(o.0.add(co * n + p0), tn) };
+                    dst.copy_from_slice(row);
+                }
+            }
+        });
+    }
+
+    /// [`PairEncoder::encode`], calling `each(layer, output)` after every layer (the
+    /// per-layer error against f32).
+    pub fn encode_each(
+        &mut self,
+        pair: &[f32],
+        feature: &mut [f32],
+        threads: usize,
+        mut each: impl FnMut(usize, &[f32]),
+    ) -> Result<()> {
+        let shapes = self.shapes();
+        let (c, fh, fw) = *shapes.last().expect("layers");
+        crate::encoder::check_lengths(pair.len(), self.input_len(), feature.len(), c * fh * fw)?;
+        let max = shapes.iter().map(|(c, h, w)| c * h * w).max().unwrap_or(0);
+        let mut acts = std::mem::take(&mut self.acts);
+        acts.iter_mut().for_each(|a| a.resize(max, 0.0));
+        let (mut h, mut w) = (self.height, self.width);
+        let last = shapes.len() - 1;
+        for (l, &(c, oh, ow)) in shapes.iter().enumerate() {
+            let [a, b] = &mut acts;
+            let (src, dst): (&[f32], &mut [f32]) = match (l, l % 2) {
+                (0, _) => (pair, &mut a[..c * oh * ow]),
+                (_, 1) => (&a[..], &mut b[..c * oh * ow]),
+                _ => (&b[..], &mut a[..c * oh * ow]),
+            };
+            let src = &src[..self.layers[l].conv.cin * h * w];
+            if l == last {
+                self.layer(l, src, (h, w), feature, threads);
+                each(l, feature);
+            } else {
+                self.layer(l, src, (h, w), dst, threads);
+                each(l, dst);
+            }
+            (h, w) = (oh, ow);
+        }
+        self.acts = acts;
+        Ok(())
+    }
+}
+
+impl PairEncoder for Bf16Encoder {
+    fn name(&self) -> &'static str {
+        Self::NAME
+    }
+
+    fn input_len(&self) -> usize {
+        6 * self.height * self.width
+    }
+
+    fn feature_shape(&self) -> (usize, usize, usize) {
+        *self.shapes().last().expect("layers")
+    }
+
+    fn encode(&mut self, pair: &[f32], feature: &mut [f32], threads: usize) -> Result<()> {
+        self.encode_each(pair, feature, threads, |_, _| {})
+    }
+
+    fn fork(&self) -> Box<dyn PairEncoder> {
+        Box::new(Self {
+            layers: self.layers.clone(),
+            height: self.height,
+            width: self.width,
+            kernel: self.kernel,
+            acts: [Vec::new(), Vec::new()],
+            tiles: Vec::new(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{ConvStyle, EncoderConfig, TABLE_I_CHANNELS};
+    use vo_core::rng::SplitMix64;
+    use vo_core::tensor::TensorMap;
+
+    /// Table I at a quarter of its channels, random weights, and a random pair.
+    fn small(h: usize, w: usize) -> (Encoder, Vec<f32>) {
+        let mut cfg = EncoderConfig::new(ConvStyle::Biased, h, w);
+        cfg.channels = TABLE_I_CHANNELS.map(|c| c / 4);
+        let mut t = TensorMap::new("random");
+        let mut rng = SplitMix64::new(11);
+        Encoder::init_tensors(&mut t, cfg.style, &cfg.channels, &mut rng, false);
+        let enc = Encoder::from_tensors(&mut t, &cfg).unwrap();
+        let pair = (0..enc.input_len()).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+        (enc, pair)
+    }
+
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn the_same_bits_on_any_thread_count_and_kernel() {
+        let (enc, pair) = small(64, 128);
+        let mut r = Bf16Encoder::new(&enc, Bf16Kernel::Reference).unwrap();
+        let (mut one, mut two) = (vec![0.0; r.feature_len()], vec![0.0; r.feature_len()]);
+        r.encode(&pair, &mut one, 1).unwrap();
+        r.fork().encode(&pair, &mut two, 2).unwrap();
+        assert_eq!(bits(&one), bits(&two));
+        if !Bf16Kernel::Avx512Bf16.available() {
+            vo_testkit::cpu_lacks("bf16::the_same_bits_on_any_thread_count_and_kernel", "AVX512-BF16");
+            assert!(
+                Bf16Encoder::new(&enc, Bf16Kernel::Avx512Bf16).is_err_and(|e| e.to_string().contains("AVX512-BF16"))
+            );
+            return;
+        }
+        let mut fast = Bf16Encoder::new(&enc, Bf16Kernel::Avx512Bf16).unwrap();
+        let mut three = vec![0.0; fast.feature_len()];
+        fast.encode(&pair, &mut three, 2).unwrap();
+        assert_eq!(bits(&one), bits(&three), "VDPBF16PS gives the reference's bits");
+    }
+
+    /// Per layer, the bf16 output against f32 (the reference encoder): printed, and bounded.
+    #[test]
+    fn each_layer_is_near_f32() {
+        let (enc, pair) = small(64, 128);
+        let mut f32s = Vec::new();
+        let mut scratch = enc.scratch();
+        let mut feature = vec![0.0; enc.feature_len()];
+        enc.forward_each(&pair, &mut feature, &mut scratch, 2, |_, _, out| {
+            f32s.push(out.to_vec())
+        })
+        .unwrap();
+        let mut b = Bf16Encoder::new(&enc, Bf16Kernel::best()).unwrap();
+        let mut errs = Vec::new();
+        let mut out = vec![0.0; b.feature_len()];
+        b.encode_each(&pair, &mut out, 2, |l, got| {
+            let want = &f32s[l];
+            let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+            let diff = want.iter().zip(got).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+            errs.push(diff / scale);
+        })
+        .unwrap();
+        let shown: Vec<String> = errs.iter().map(|e| format!("{e:.1e}")).collect();
+        println!("bf16 vs f32, max|Δ|/max|f32| per layer: {}", shown.join(" "));
+        assert_eq!(errs.len(), 9);
+        // bf16 keeps 8 bits: each layer's rounding is ≈ 2^-9 relative, and it compounds.
+        assert!(errs.iter().all(|e| *e < 0.02), "{errs:?}");
+        assert!(errs[0] < 0.005, "{errs:?}");
+    }
+}
