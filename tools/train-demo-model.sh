@@ -11,26 +11,28 @@
 #   motion  10 grid drives (seeds 1-10) and 10 along KITTI ground truth (sequences 00, 02, 05,
 #           08, 09, two windows of 300 frames each; 06 and 01 never), colour; validation: grid
 #           seed 21 and KITTI 07
-#   looks   (default) the motion drives, each with its own randomised exposure, gamma and
-#           noise, and every other one (even seeds) grayscale as KITTI's odometry frames
+#   looks   the motion drives, each with its own randomised exposure, gamma and noise, and
+#           every other one (even seeds) grayscale as KITTI's odometry frames
+#   mixed   the 20 grid drives of `grid` as they are, and the 10 KITTI-motion drives of
+#           `looks`; validation: grid seeds 21, 22 and KITTI 07
 # Every drive has KITTI's intrinsics scaled to 384 x 128 (the decoder resizes to 192 x 64).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-variant=${VARIANT:-looks}
+variant=${VARIANT:-grid}
 work=${1:-target/demo-model-$variant}
 poses=${KITTI_POSES:-../shared/data/kitti-poses/poses}
 cargo build --release -p vo-synth -p vo-train
 bin=${CARGO_TARGET_DIR:-target}/release
 mkdir -p "$work"
 case $variant in
-  grid | motion | looks) ;;
-  *) echo "VARIANT is grid, motion or looks" >&2; exit 2 ;;
+  grid | motion | looks | mixed) ;;
+  *) echo "VARIANT is grid, motion, looks or mixed" >&2; exit 2 ;;
 esac
 # One drive: NAME SEED [POSES START].
 render() {
   local name=$1 seed=$2 extra=()
   [ $# -gt 2 ] && extra=(--poses "$poses/$3.txt" --start "$4")
-  if [ "$variant" = looks ]; then
+  if [ "$variant" = looks ] || { [ "$variant" = mixed ] && [ $# -gt 2 ]; }; then
     extra+=(--looks "$seed")
     [ $((seed % 2)) -eq 0 ] && extra+=(--grayscale)
   fi
@@ -46,13 +48,17 @@ if [ "$variant" = grid ]; then
   done
 else
   [ -d "$poses" ] || { echo "KITTI ground truth not found at $poses (set KITTI_POSES)" >&2; exit 1; }
-  for s in $(seq 1 10); do render "drive$s" "$s"; add train "drive$s"; done
-  s=10
+  # Seeds: the KITTI-motion drives 11-20 (validation 22) beside 10 grid drives, 101-110
+  # (validation 111) beside 20, so that no city is both trained on and validated on.
+  grid=10 s=10 vs=22
+  [ "$variant" = mixed ] && grid=20 s=100 vs=111
+  for g in $(seq 1 $grid); do render "drive$g" "$g"; add train "drive$g"; done
   for w in 00:0 00:2000 02:0 02:2500 05:0 05:1500 08:0 08:2000 09:0 09:1000; do
     s=$((s + 1)); render "kitti${w/:/-}" "$s" "${w%%:*}" "${w##*:}"; add train "kitti${w/:/-}"
   done
   render drive21 21; add val drive21
-  render kitti07-0 22 07 0; add val kitti07-0
+  [ "$variant" = mixed ] && { render drive22 22; add val drive22; }
+  render kitti07-0 $vs 07 0; add val kitti07-0
 fi
 rm -rf "$work/model"
 "$bin/vo-train" --train "$train" --val "$val" \
@@ -61,7 +67,7 @@ rm -rf "$work/model"
   --warmup-epochs 6 --carry 100 --epochs 24 --patience 6 --seed 1 \
   --out "$work/model" 2>&1 | tee "$work/train.log"
 dest=${DEST:-}
-[ -z "$dest" ] && [ "$variant" = looks ] && dest=models/deepvo-synth
+[ -z "$dest" ] && [ "$variant" = grid ] && dest=models/deepvo-synth
 if [ -n "$dest" ]; then
   mkdir -p "$dest"
   cp "$work/model/config.json" "$work/model/model.safetensors" "$work/model/loss.csv" \

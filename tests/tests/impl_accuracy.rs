@@ -43,6 +43,10 @@ fn compare(what: &str, images: &Path, gt: &[Se3]) -> Vec<(String, f64)> {
     let tb = t_rel(gt, &base.poses);
     let mut out = Vec::new();
     for cnn in CnnImpl::ALL {
+        if !cnn.available() {
+            vo_testkit::cpu_lacks(&format!("impl_accuracy::{cnn}"), "AVX512-BF16");
+            continue;
+        }
         for lstm in LstmImpl::ALL {
             if (*cnn, *lstm) == (CnnImpl::Reference, LstmImpl::F32) {
                 continue;
@@ -56,7 +60,9 @@ fn compare(what: &str, images: &Path, gt: &[Se3]) -> Vec<(String, f64)> {
                 tb.map_or("n/a".into(), |v| format!("{v:.4} %"))
             );
             if let (Some(a), Some(b)) = (t, tb) {
-                assert!((a - b).abs() < 0.05, "{what} {cnn}+{lstm}: t_rel {a} vs {b}");
+                // bf16 may move t_rel by half a point (the bar); f32 kernels by 0.05.
+                let points = if *cnn == CnnImpl::Bf16 { 0.5 } else { 0.05 };
+                assert!((a - b).abs() < points, "{what} {cnn}+{lstm}: t_rel {a} vs {b}");
             }
             out.push((format!("{cnn}+{lstm}"), dv));
         }
@@ -66,7 +72,11 @@ fn compare(what: &str, images: &Path, gt: &[Se3]) -> Vec<(String, f64)> {
 
 /// f32 LSTMs differ only by the CNN's rounding; f16 weights keep 11 bits, so 10x more.
 fn bar(name: &str) -> f64 {
-    if name.ends_with("+f32") { 1e-4 } else { 1e-3 }
+    match name {
+        n if n.starts_with("bf16") => 5e-2,
+        n if n.ends_with("+f32") => 1e-4,
+        _ => 1e-3,
+    }
 }
 
 #[test]

@@ -81,7 +81,11 @@ fn check_dir(mdir: &std::path::Path, steps: usize) {
     let (ort_feat, ort_pose) = (read_f32(&fo), read_f32(&po));
     let f = model.encoder.feature_len();
     for imp in CnnImpl::ALL {
-        let mut cnn = imp.build(model.encoder.clone());
+        if !imp.available() {
+            vo_testkit::cpu_lacks(&format!("onnx_crosscheck::{imp}"), "AVX512-BF16");
+            continue;
+        }
+        let mut cnn = imp.build(model.encoder.clone()).unwrap();
         let mut feat = vec![0.0; f];
         let mut state = model.lstm.zero_state();
         let (mut worst_f, mut worst_p) = (0.0f64, 0.0f64);
@@ -96,8 +100,10 @@ fn check_dir(mdir: &std::path::Path, steps: usize) {
             worst_f = worst_f.max(df);
             worst_p = worst_p.max(dp);
         }
-        assert!(worst_f <= 1e-4, "{imp}: features differ by {worst_f:e}");
-        assert!(worst_p <= 1e-4, "{imp}: poses differ by {worst_p:e}");
+        // bf16 keeps 8 bits of each weight and input: its bar is the f32 kernels' times 300.
+        let bar = if *imp == CnnImpl::Bf16 { 3e-2 } else { 1e-4 };
+        assert!(worst_f <= bar, "{imp}: features differ by {worst_f:e}");
+        assert!(worst_p <= bar, "{imp}: poses differ by {worst_p:e}");
     }
     // Where the fast encoder's error comes from: each layer's output against the reference's
     // (which equals onnxruntime's to ≈ 1e-6), on the first pair.

@@ -10,7 +10,7 @@ pub enum Error {
         width: usize,
         reason: &'static str,
     },
-    #[error("{what} needs {feature}, which this CPU does not have")]
+    #[error("{what} needs {feature}, which this CPU does not have (or VO_ISA rules out)")]
     Unsupported { what: &'static str, feature: &'static str },
     #[error("{what}: {found} floats, {expected} expected")]
     BufferLen {

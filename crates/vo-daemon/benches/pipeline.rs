@@ -42,7 +42,7 @@ impl Recorded {
         let fl = self.frame_len;
         let n = self.frames.len() / fl;
         let pair = |k: usize| &self.frames[(k - 1) * fl..(k + 1) * fl];
-        let cnn = CnnImpl::default().build(self.model.encoder.clone());
+        let cnn = CnnImpl::default().build(self.model.encoder.clone()).unwrap();
         let (name, fe) = (cnn.name(), cnn.feature_len());
         let encoders = [std::sync::Mutex::new(cnn.fork()), std::sync::Mutex::new(cnn)];
         let mut feats = vec![0.0f32; (n - 1) * fe];

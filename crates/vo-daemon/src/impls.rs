@@ -33,6 +33,28 @@ impl std::fmt::Display for DecodeImpl {
     }
 }
 
+/// Whether a built-in implementation runs on this CPU: checked when it is chosen, so that an
+/// impossible choice is refused at once rather than failing its stage at every restart.
+pub trait RunsHere {
+    fn runs_here(&self) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+impl RunsHere for DecodeImpl {}
+impl RunsHere for LstmImpl {}
+
+impl RunsHere for CnnImpl {
+    fn runs_here(&self) -> Result<(), String> {
+        match self.available() {
+            true => Ok(()),
+            false => Err(format!(
+                "{self} needs AVX512-BF16, which this CPU does not have (or VO_ISA rules out)"
+            )),
+        }
+    }
+}
+
 /// A built-in implementation or an external executable.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Choice<B> {
@@ -40,7 +62,7 @@ pub enum Choice<B> {
     External(PathBuf),
 }
 
-impl<B: FromStr + std::fmt::Display> Choice<B>
+impl<B: FromStr + std::fmt::Display + RunsHere> Choice<B>
 where
     B::Err: std::fmt::Display,
 {
@@ -49,7 +71,10 @@ where
     /// checked, and means the same from any folder.
     pub fn parse(stage: Stage, s: &str) -> Result<Self, String> {
         match B::from_str(s) {
-            Ok(b) => Ok(Choice::Builtin(b)),
+            Ok(b) => match b.runs_here() {
+                Ok(()) => Ok(Choice::Builtin(b)),
+                Err(why) => Err(format!("refusing {s:?} as the {stage} stage: {why}")),
+            },
             Err(e) if !s.contains('/') => Err(format!(
                 "unknown {stage} implementation {s:?} ({e}; or a path to an executable)"
             )),

@@ -165,7 +165,7 @@ fn in_process(m: &Path, cam: &Path, stage: &str, imps: (&str, &str), at: usize) 
     };
     set(imps.0, &mut cnn, &mut lstm);
     let mut stream = vo_engine::Stream::new(
-        cnn.build(model.encoder.clone()),
+        cnn.build(model.encoder.clone()).unwrap(),
         lstm.build(model.lstm.clone()).unwrap(),
         2,
     );
@@ -174,7 +174,7 @@ fn in_process(m: &Path, cam: &Path, stage: &str, imps: (&str, &str), at: usize) 
     let mut rows = String::new();
     for (k, p) in vo_io::dataset::list_images(cam).unwrap().iter().enumerate() {
         if k == at {
-            stream.set_cnn(cnn.build(model.encoder.clone()));
+            stream.set_cnn(cnn.build(model.encoder.clone()).unwrap());
             stream.set_lstm(lstm.build(model.lstm.clone()).unwrap());
         }
         dec.decode_file(p, &mut frame).unwrap();
@@ -191,4 +191,30 @@ fn swap_from_reference_to_fast_cnn_changes_the_arithmetic_at_a_frame_boundary() 
 #[test]
 fn swap_from_f32_to_f16_lstm_hands_the_state_over() {
     swap_builtin_mid_stream("lstm", "f32", "f16");
+}
+
+/// f32 (`fast`) to bf16 on a running daemon: exact on both sides of the boundary. Where the
+/// CPU has no AVX512-BF16 (or `VO_ISA` rules it out), `--cnn-impl bf16` is refused at once,
+/// naming the feature.
+#[test]
+fn swap_from_fast_to_bf16_cnn_at_a_frame_boundary() {
+    let d = tempfile::tempdir().unwrap();
+    let m = common::model(d.path(), 64, 128, 16, 9);
+    let o = common::daemon(
+        &d.path().join("cam"),
+        &m,
+        &d.path().join("t.txt"),
+        3.0,
+        &["--cnn-impl", "bf16"],
+    )
+    .env("VO_ISA", "avx2")
+    .output()
+    .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("needs AVX512-BF16"), "{err}");
+    if !vo_engine::CnnImpl::Bf16.available() {
+        vo_testkit::cpu_lacks("swap::fast_to_bf16", "AVX512-BF16");
+        return;
+    }
+    swap_builtin_mid_stream("cnn", "fast", "bf16");
 }

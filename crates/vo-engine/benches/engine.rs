@@ -23,7 +23,11 @@ fn main() {
     let pair: Vec<f32> = (0..m.encoder.input_len())
         .map(|i| ((i * 7919) % 1000) as f32 / 500.0 - 1.0)
         .collect();
-    let mut cnns: Vec<_> = CnnImpl::ALL.iter().map(|i| (*i, i.build(m.encoder.clone()))).collect();
+    let mut cnns: Vec<_> = CnnImpl::ALL
+        .iter()
+        .filter(|i| i.available())
+        .map(|i| (*i, i.build(m.encoder.clone()).unwrap()))
+        .collect();
     let mut feats = vec![vec![0.0; m.encoder.feature_len()]; cnns.len()];
     let mut times = vec![Vec::new(); cnns.len()];
     for rep in 0..reps + 2 {

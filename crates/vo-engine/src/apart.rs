@@ -91,8 +91,8 @@ mod tests {
         let cfg = vo_io::model::ModelConfig::new(vo_io::model::Preset::Paper, 64, 64, 8);
         let mut t = crate::DeepVo::init_tensors(&cfg, 5, false);
         let enc = vo_cnn::Encoder::from_tensors(&mut t, &crate::model::encoder_config(&cfg)).unwrap();
-        for imp in CnnImpl::ALL {
-            let e = imp.build(enc.clone());
+        for imp in CnnImpl::ALL.iter().filter(|i| i.available()) {
+            let e = imp.build(enc.clone()).unwrap();
             let encoders = vec![Mutex::new(e.fork()), Mutex::new(e)];
             let a = measure(&encoders, 2, 2).unwrap();
             assert!(

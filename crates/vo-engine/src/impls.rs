@@ -3,7 +3,8 @@
 //! layers never see a flag.
 
 use crate::{Error, Result};
-use vo_cnn::{Encoder, FastEncoder, PairEncoder, ReferenceEncoder};
+use vo_cnn::kernels::bf16::Bf16Kernel;
+use vo_cnn::{Bf16Encoder, Encoder, FastEncoder, PairEncoder, ReferenceEncoder};
 use vo_lstm::{PoseLstm, PoseRegressor, f16};
 
 /// Names and their one parser, shared by every command line that takes them.
@@ -49,6 +50,7 @@ macro_rules! named {
 named!(CnnImpl, "CNN", {
     Reference => "reference", "tiled im2col + faer GEMM per layer (the oracle of the others)";
     Fast => "fast", "Winograd F(4x4,3x3) for 3x3 stride 1 and (space-to-depth) 5x5 stride 2, packed GEMMs elsewhere, AVX-512/AVX2 kernels";
+    Bf16 => "bf16", "weights and each layer's input rounded to bf16 (nearest even), f32 sums, bias and activation in f32: im2col + VDPBF16PS GEMMs; needs AVX512-BF16, refused without";
 });
 
 named!(LstmImpl, "LSTM", {
@@ -75,11 +77,21 @@ impl Default for LstmImpl {
 }
 
 impl CnnImpl {
-    /// The pair encoder of this implementation, built from the loaded weights.
-    pub fn build(self, encoder: Encoder) -> Box<dyn PairEncoder> {
-        match self {
+    /// The pair encoder of this implementation, built from the loaded weights; `bf16` is
+    /// refused, naming the missing feature, where the CPU cannot run it.
+    pub fn build(self, encoder: Encoder) -> Result<Box<dyn PairEncoder>> {
+        Ok(match self {
             CnnImpl::Reference => Box::new(ReferenceEncoder::new(encoder)),
             CnnImpl::Fast => Box::new(FastEncoder::new(&encoder)),
+            CnnImpl::Bf16 => Box::new(Bf16Encoder::new(&encoder, Bf16Kernel::Avx512Bf16)?),
+        })
+    }
+
+    /// Whether this CPU runs it (`bf16` needs AVX512-BF16).
+    pub fn available(self) -> bool {
+        match self {
+            CnnImpl::Bf16 => Bf16Kernel::Avx512Bf16.available(),
+            _ => true,
         }
     }
 }

@@ -198,7 +198,7 @@ pub fn infer(model: DeepVo, run: &Offline<'_>, progress: &dyn Fn()) -> Result<In
     let t_setup = Instant::now();
     let dec = model.decoder()?;
     let DeepVo { encoder, lstm, .. } = model;
-    let cnn = run.cnn.build(encoder);
+    let cnn = run.cnn.build(encoder)?;
     let threads = run.threads.max(1);
     let (fl, n) = (cnn.feature_len(), run.images.len());
     let frame_len = cnn.input_len() / 2;

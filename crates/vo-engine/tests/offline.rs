@@ -25,11 +25,15 @@ fn chunks_equal_the_frame_by_frame_stream() {
     ModelDir::write(&mdir, &cfg, &DeepVo::init_tensors(&cfg, 3, true), StoreAs::F32).unwrap();
     let images = vo_io::dataset::list_images(&d.path().join("seq/image_2")).unwrap();
     for &cnn in CnnImpl::ALL {
+        if !cnn.available() {
+            vo_testkit::cpu_lacks(&format!("offline::{cnn}"), "AVX512-BF16");
+            continue;
+        }
         for &lstm in LstmImpl::ALL {
             let model = DeepVo::load(&mdir).unwrap();
             let mut dec = model.decoder().unwrap();
             let mut stream = Stream::new(
-                cnn.build(model.encoder.clone()),
+                cnn.build(model.encoder.clone()).unwrap(),
                 lstm.build(model.lstm.clone()).unwrap(),
                 1,
             );

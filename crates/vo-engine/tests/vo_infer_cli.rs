@@ -60,7 +60,11 @@ fn runs_a_folder_and_matches_the_library() {
     // Same numbers as the library's streaming engine.
     let model = DeepVo::load(&mdir).unwrap();
     let mut dec = model.decoder().unwrap();
-    let mut stream = Stream::new(CnnImpl::default().build(model.encoder), Box::new(model.lstm), 1);
+    let mut stream = Stream::new(
+        CnnImpl::default().build(model.encoder).unwrap(),
+        Box::new(model.lstm),
+        1,
+    );
     let mut frame = vec![0.0; model.config.frame_size().unwrap().frame_len()];
     let images = vo_io::dataset::list_images(&d.path().join("seq/image_2")).unwrap();
     for (k, p) in images.iter().enumerate() {

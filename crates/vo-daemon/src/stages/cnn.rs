@@ -68,7 +68,7 @@ impl Cnn {
     /// Loads the encoder (forked when two pairs apart are faster) and opens the links.
     fn open(node: &Node, names: &Names, args: &CnnArgs) -> Result<(Cnn, Input<f32>)> {
         let (config, encoder) = vo_engine::load_encoder(&args.model)?;
-        let cnn = args.implementation.unwrap_or_default().build(encoder);
+        let cnn = args.implementation.unwrap_or_default().build(encoder)?;
         let (c, h, w) = cnn.feature_shape();
         tracing::info!(
             "cnn: {} on {}x{} → conv6 {c}x{h}x{w}, {} threads",

@@ -110,11 +110,12 @@ impl Bf16Kernel {
         }
     }
 
+    /// Whether this CPU runs it; `VO_ISA` below `avx512` rules out `VDPBF16PS` too.
     pub fn available(self) -> bool {
         match self {
             Self::Reference => true,
             #[cfg(target_arch = "x86_64")]
-            Self::Avx512Bf16 => std::arch::is_x86_feature_detected!("avx512bf16"),
+            Self::Avx512Bf16 => std::arch::is_x86_feature_detected!("avx512bf16") && vo_core::Isa::Avx512.enabled(),
             #[cfg(not(target_arch = "x86_64"))]
             Self::Avx512Bf16 => false,
         }
