@@ -5,7 +5,9 @@
 #  2. 7 unseen drives of 250 frames at 384 x 128, colour: 5 through the street grid (seeds
 #     3001-3005) and 2 along KITTI ground truth no model trains on (03 and 04 from frame 0):
 #     t_rel of each model and of the mean-motion predictor (the grid training drives' mean
-#     step, tools/eval/mean_motion.py), then the mean and the worst.
+#     step, tools/eval/mean_motion.py), then the mean and the worst;
+#  3. the demo's drive (seed 2026, 600 frames at 384 x 128, what `vo-daemon demo` renders):
+#     t_rel, as the demo prints it.
 #
 #   tools/eval/sim_to_real.sh NAME=MODEL_DIR [NAME=MODEL_DIR ...]
 set -euo pipefail
@@ -68,3 +70,10 @@ cols = list(zip(*[[float(v) for v in r[1:]] for r in rows]))
 print("| mean | " + " | ".join(f"{sum(c) / len(c):.2f}" for c in cols) + " |")
 print("| worst | " + " | ".join(f"{max(c):.2f}" for c in cols) + " |")
 PY
+demo=$work/demo-2026
+[ -f "$demo/poses.txt" ] || "$bin/vo-synth" --out "$demo" --frames 600 --width 384 --height 128 --seed 2026 --quiet >/dev/null 2>&1
+echo; echo "The demo drive (seed 2026, 600 frames), t_rel (%):"
+for m in "$@"; do
+  "$bin/vo-infer" --model "${m#*=}" --images "$demo/image_2" --out "$demo/${m%%=*}.txt" >/dev/null 2>&1
+  echo "  ${m%%=*}: $(t_rel "$demo/poses.txt" "$demo/${m%%=*}.txt")"
+done
