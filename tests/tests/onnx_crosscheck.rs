@@ -51,7 +51,7 @@ fn check_dir(mdir: &std::path::Path, steps: usize) {
     let mdir = mdir.to_path_buf();
     let model = DeepVo::load(&mdir).unwrap();
     let c = &model.config;
-    let (preset, height, width, hidden) = (c.preset, c.height, c.width, c.hidden);
+    let (preset, height, width) = (c.preset, c.height, c.width);
     let mut rng = SplitMix64::new(7);
     let n = model.encoder.input_len();
     let pairs: Vec<f32> = (0..steps * n).map(|_| rng.range(-1.5, 1.5) as f32).collect();
@@ -80,33 +80,7 @@ fn check_dir(mdir: &std::path::Path, steps: usize) {
     );
     let (ort_feat, ort_pose) = (read_f32(&fo), read_f32(&po));
     let f = model.encoder.feature_len();
-    for imp in CnnImpl::ALL {
-        if !imp.available() {
-            vo_testkit::cpu_lacks(&format!("onnx_crosscheck::{imp}"), "AVX512-BF16");
-            continue;
-        }
-        let mut cnn = imp.build(model.encoder.clone()).unwrap();
-        let mut feat = vec![0.0; f];
-        let mut state = model.lstm.zero_state();
-        let (mut worst_f, mut worst_p) = (0.0f64, 0.0f64);
-        for t in 0..steps {
-            cnn.encode(&pairs[t * n..(t + 1) * n], &mut feat, 2).unwrap();
-            let df = rel_diff(&feat, &ort_feat[t * f..(t + 1) * f]);
-            let pose = model.lstm.step(&feat, &mut state, 2).unwrap();
-            let dp = rel_diff(&pose, &ort_pose[t * 6..(t + 1) * 6]);
-            println!(
-                "{preset:?} {width}x{height} hidden {hidden} cnn {imp} step {t}: features {df:.2e}, pose {dp:.2e} (max|a-b|/max|b|); pose {pose:?}"
-            );
-            worst_f = worst_f.max(df);
-            worst_p = worst_p.max(dp);
-        }
-        // bf16 keeps 8 bits of each weight and input: measured (Zen 4) features within 1.1e-2
-        // at every size, poses within 4.9e-2 at 1280 x 384 hidden 1000 (random weights, which
-        // a 1000-unit LSTM amplifies); the bars are about twice that.
-        let (bar_f, bar_p) = if *imp == CnnImpl::Bf16 { (3e-2, 1e-1) } else { (1e-4, 1e-4) };
-        assert!(worst_f <= bar_f, "{imp}: features differ by {worst_f:e}");
-        assert!(worst_p <= bar_p, "{imp}: poses differ by {worst_p:e}");
-    }
+    every_impl_against_ort(&model, &pairs, (&ort_feat, &ort_pose), steps);
     // Where the fast encoder's error comes from: each layer's output against the reference's
     // (which equals onnxruntime's to ≈ 1e-6), on the first pair.
     let pair = &pairs[..n];
@@ -169,4 +143,42 @@ fn full_size_when_asked() {
     check(Preset::DeepVoPytorch, 184, 608, 1000, 3);
     check(Preset::Paper, 384, 1280, 1000, 2);
     check(Preset::DeepVoPytorch, 384, 1280, 1000, 2);
+}
+
+/// Each CNN implementation (the LSTM in f32) against onnxruntime's features and poses.
+fn every_impl_against_ort(model: &DeepVo, pairs: &[f32], (ort_feat, ort_pose): (&[f32], &[f32]), steps: usize) {
+    let c = &model.config;
+    let (preset, height, width, hidden) = (c.preset, c.height, c.width, c.hidden);
+    let (n, f) = (model.encoder.input_len(), model.encoder.feature_len());
+    for imp in CnnImpl::ALL {
+        if !imp.available() {
+            vo_testkit::cpu_lacks(&format!("onnx_crosscheck::{imp}"), "AVX512-BF16");
+            continue;
+        }
+        let mut cnn = imp.build(model.encoder.clone()).unwrap();
+        let mut feat = vec![0.0; f];
+        let mut state = model.lstm.zero_state();
+        let (mut worst_f, mut worst_p) = (0.0f64, 0.0f64);
+        for t in 0..steps {
+            cnn.encode(&pairs[t * n..(t + 1) * n], &mut feat, 2).unwrap();
+            let df = rel_diff(&feat, &ort_feat[t * f..(t + 1) * f]);
+            let pose = model.lstm.step(&feat, &mut state, 2).unwrap();
+            let dp = rel_diff(&pose, &ort_pose[t * 6..(t + 1) * 6]);
+            println!(
+                "{preset:?} {width}x{height} hidden {hidden} cnn {imp} step {t}: features {df:.2e}, pose {dp:.2e} (max|a-b|/max|b|); pose {pose:?}"
+            );
+            worst_f = worst_f.max(df);
+            worst_p = worst_p.max(dp);
+        }
+        // bf16 keeps 8 bits of each weight and input: measured (Zen 4) features within 1.1e-2
+        // at every size, poses within 4.9e-2 at 1280 x 384 hidden 1000 (random weights, which
+        // a 1000-unit LSTM amplifies); the bars are about twice that.
+        let (bar_f, bar_p) = if *imp == CnnImpl::Bf16 {
+            (3e-2, 1e-1)
+        } else {
+            (1e-4, 1e-4)
+        };
+        assert!(worst_f <= bar_f, "{imp}: features differ by {worst_f:e}");
+        assert!(worst_p <= bar_p, "{imp}: poses differ by {worst_p:e}");
+    }
 }

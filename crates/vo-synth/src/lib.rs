@@ -3,6 +3,7 @@
 //! Deterministic per seed (the world, the path and every pixel), so the tests, the training
 //! checks and the demo stand on data the project makes itself.
 
+mod blocks;
 mod corridor;
 mod looks;
 mod noise;
