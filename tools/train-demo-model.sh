@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # Reproduces the bundled demo model models/deepvo-synth from nothing: renders 20 training and
 # 2 validation drives with vo-synth, trains with vo-train, and copies the best model, its loss
-# curve and the training log into models/deepvo-synth. About 20 minutes on 2 cores.
+# curve and the training log into models/deepvo-synth. About 25 minutes on 2 cores.
 #
 #   bash tools/train-demo-model.sh [WORK_DIR]
 #
 # VARIANT picks the drives (the ablation of docs/training.md, "The bundled model on real
-# frames"); only the default writes models/deepvo-synth (DEST=dir writes elsewhere):
-#   grid    20 drives through the street grid (seeds 1-20; validation 21, 22), colour
+# frames"); only the default, mixed, writes models/deepvo-synth (DEST=dir writes elsewhere):
+#   grid    20 drives through the street grid (seeds 1-20; validation 21, 22), colour (the
+#           bundled model until 2026-12-19)
 #   motion  10 grid drives (seeds 1-10) and 10 along KITTI ground truth (sequences 00, 02, 05,
 #           08, 09, two windows of 300 frames each; 06 and 01 never), colour; validation: grid
 #           seed 21 and KITTI 07
@@ -18,7 +19,7 @@
 # Every drive has KITTI's intrinsics scaled to 384 x 128 (the decoder resizes to 192 x 64).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-variant=${VARIANT:-grid}
+variant=${VARIANT:-mixed}
 work=${1:-target/demo-model-$variant}
 poses=${KITTI_POSES:-../shared/data/kitti-poses/poses}
 cargo build --release -p vo-synth -p vo-train
@@ -67,7 +68,7 @@ rm -rf "$work/model"
   --warmup-epochs 6 --carry 100 --epochs 24 --patience 6 --seed 1 \
   --out "$work/model" 2>&1 | tee "$work/train.log"
 dest=${DEST:-}
-[ -z "$dest" ] && [ "$variant" = grid ] && dest=models/deepvo-synth
+[ -z "$dest" ] && [ "$variant" = mixed ] && dest=models/deepvo-synth
 if [ -n "$dest" ]; then
   mkdir -p "$dest"
   cp "$work/model/config.json" "$work/model/model.safetensors" "$work/model/loss.csv" \
