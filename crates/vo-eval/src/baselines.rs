@@ -71,15 +71,31 @@ pub fn table(gt: &[Se3], estimates: &[(String, Vec<Se3>)]) -> Result<Vec<Row>> {
 mod tests {
     use super::*;
 
+    /// A quarter circle of radius 20 m, 21 poses, scaled by `s`.
+    fn arc(s: f64) -> Vec<Se3> {
+        (0..21)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::FRAC_PI_2 / 20.0;
+                Se3::new(Se3::IDENTITY.r, [s * 20.0 * (1.0 - a.cos()), 0.0, s * 20.0 * a.sin()])
+            })
+            .collect()
+    }
+
     #[test]
-    fn baselines_of_a_straight_drive() {
-        let gt = straight_ahead(11, 1.5);
-        let rows = table(&gt, &[("half speed".into(), straight_ahead(11, 0.75))]).unwrap();
-        assert!((rows[0].distance_m - 15.0).abs() < 1e-9 && rows[0].ape_m < 1e-12);
-        assert!((rows[1].distance_m - 7.5).abs() < 1e-9);
-        // Sim(3) recovers the scale of a straight line at half speed.
-        assert!(rows[1].ape_sim3_m.unwrap() < 1e-6 && rows[1].ape_m > 3.0);
+    fn baselines_of_a_drive() {
+        let gt = arc(1.0);
+        let rows = table(&gt, &[("half scale".into(), arc(0.5))]).unwrap();
+        let len = distance(&gt);
+        assert!((len - 31.4).abs() < 0.1, "{len}");
+        assert!(rows[0].ape_m < 1e-12 && (rows[0].distance_m - len).abs() < 1e-12);
+        assert!((rows[1].distance_m - len / 2.0).abs() < 1e-9);
+        // Sim(3) recovers the scale; unaligned, half the drive is missing.
+        assert!(rows[1].ape_sim3_m.unwrap() < 1e-6 && rows[1].ape_m > 4.0);
+        assert_eq!(rows[2].name, "standing still");
         assert_eq!(rows[2].distance_m, 0.0);
-        assert!(rows[3].ape_m < 1e-9, "straight ahead is this drive");
+        assert!(rows[2].ape_sim3_m.is_none(), "one position: Sim(3) is undefined");
+        let straight = &rows[3];
+        assert!((straight.distance_m - len).abs() < 1e-9 && straight.ape_m > 1.0);
+        assert!(straight_ahead(3, 2.0)[2].t == [0.0, 0.0, 4.0]);
     }
 }
