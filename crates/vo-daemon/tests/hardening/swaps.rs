@@ -61,6 +61,10 @@ pub(crate) fn a_swap_target_spoilt_during_the_drain_fails_the_swap_not_the_daemo
         assert!(start.elapsed() < Duration::from_secs(60), "request never taken");
         std::thread::sleep(Duration::from_millis(10));
     }
+    // The request file goes when it is read and is checked a moment later: spoil the target
+    // only once that check is surely done (the drain cannot end while the LSTM is stopped), so
+    // that it is the recheck before the new stage starts that refuses it.
+    std::thread::sleep(Duration::from_millis(500));
     std::fs::set_permissions(&target, std::fs::Permissions::from_mode(0o644)).unwrap();
     unsafe { libc::kill(lstm as i32, libc::SIGCONT) };
     let o = common::finish(child, Duration::from_secs(120));
