@@ -285,7 +285,7 @@ fn evaluate(
             )?);
             (Some(r.t_rel_pct), Some(r.r_rel_deg_per_100m), r.path_length_m)
         }
-        Err(vo_eval::Error::NoSegments { .. }) => (None, None, path_length(gt)),
+        Err(vo_eval::Error::NoSegments { .. }) => (None, None, vo_eval::baselines::distance(gt)),
         Err(e) => return Err(e.into()),
     };
     let report = DemoReport {
@@ -301,11 +301,4 @@ fn evaluate(
     let m = opt.out.join("metrics.json");
     std::fs::write(&m, serde_json::to_string_pretty(&report)? + "\n")?;
     Ok(report)
-}
-
-fn path_length(poses: &[Se3]) -> f64 {
-    poses
-        .windows(2)
-        .map(|w| (0..3).map(|i| (w[1].t[i] - w[0].t[i]).powi(2)).sum::<f64>().sqrt())
-        .sum()
 }
