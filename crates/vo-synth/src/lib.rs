@@ -76,6 +76,25 @@ impl Intrinsics {
     }
 }
 
+/// The seed's street grid (the first draws of its generator).
+fn street_grid(rng: &mut SplitMix64) -> Grid {
+    let pitch = rng.range(45.0, 75.0);
+    Grid {
+        pitch,
+        z0: pitch * rng.range(0.35, 0.85),
+        half_width: rng.range(6.5, 7.5),
+    }
+}
+
+/// The ground-plane box `(x0, x1, z0, z1)` the poses' positions span.
+fn extent(poses: &[Se3]) -> (f64, f64, f64, f64) {
+    poses
+        .iter()
+        .fold((f64::MAX, f64::MIN, f64::MAX, f64::MIN), |(x0, x1, z0, z1), p| {
+            (x0.min(p.t[0]), x1.max(p.t[0]), z0.min(p.t[2]), z1.max(p.t[2]))
+        })
+}
+
 /// A drive of at least one frame, of a size the renderer takes.
 fn check(config: &SynthConfig) -> Result<()> {
     if config.frames == 0 {
@@ -108,22 +127,10 @@ impl Drive {
     pub fn generate(config: SynthConfig) -> Result<Self> {
         check(&config)?;
         let mut rng = SplitMix64::new(config.seed);
-        let pitch = rng.range(45.0, 75.0);
-        let grid = Grid {
-            pitch,
-            z0: pitch * rng.range(0.35, 0.85),
-            half_width: rng.range(6.5, 7.5),
-        };
+        let grid = street_grid(&mut rng);
         let path = CarPath::generate(&grid, &mut rng, config.frames as f64 * 1.5 + 20.0);
         let world_poses = drive_poses(&path, config.frames, &mut rng);
-        let (mut x0, mut x1, mut z0, mut z1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-        for p in &world_poses {
-            x0 = x0.min(p.t[0]);
-            x1 = x1.max(p.t[0]);
-            z0 = z0.min(p.t[2]);
-            z1 = z1.max(p.t[2]);
-        }
-        let world = World::new(config.seed, grid, (x0, x1, z0, z1), &mut rng);
+        let world = World::new(config.seed, grid, extent(&world_poses), &mut rng);
         let first = world_poses[0];
         let mut poses: Vec<Se3> = world_poses.iter().map(|p| relative_pose(&first, p)).collect();
         poses[0] = Se3::IDENTITY;
@@ -152,12 +159,7 @@ impl Drive {
             )));
         }
         let mut rng = SplitMix64::new(config.seed);
-        let pitch = rng.range(45.0, 75.0);
-        let grid = Grid {
-            pitch,
-            z0: pitch * rng.range(0.35, 0.85),
-            half_width: rng.range(6.5, 7.5),
-        };
+        let grid = street_grid(&mut rng);
         let first = path[0];
         let world_poses: Vec<Se3> = path
             .iter()
@@ -168,11 +170,7 @@ impl Drive {
             })
             .collect();
         let ground: Vec<[f64; 2]> = world_poses.iter().map(|p| [p.t[0], p.t[2]]).collect();
-        let (mut x0, mut x1, mut z0, mut z1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-        for [x, z] in &ground {
-            (x0, x1, z0, z1) = (x0.min(*x), x1.max(*x), z0.min(*z), z1.max(*z));
-        }
-        let mut world = World::new(config.seed, grid, (x0, x1, z0, z1), &mut rng);
+        let mut world = World::new(config.seed, grid, extent(&world_poses), &mut rng);
         world.lay_road(corridor::Corridor::new(&ground, grid.half_width));
         Ok(Self {
             config,
