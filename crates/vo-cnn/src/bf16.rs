@@ -30,6 +30,8 @@ pub struct Bf16Encoder {
     layers: Arc<Vec<Layer>>,
     height: usize,
     width: usize,
+    /// Each layer's output (C, H, W), the encoder's own.
+    shapes: Arc<Vec<(usize, usize, usize)>>,
     kernel: Bf16Kernel,
     acts: [Vec<f32>; 2],
     tiles: Vec<Tile>,
@@ -63,22 +65,11 @@ impl Bf16Encoder {
             layers: Arc::new(layers),
             height: encoder.height,
             width: encoder.width,
+            shapes: Arc::new(encoder.shapes()),
             kernel,
             acts: [Vec::new(), Vec::new()],
             tiles: Vec::new(),
         })
-    }
-
-    /// The output shape of every layer.
-    fn shapes(&self) -> Vec<(usize, usize, usize)> {
-        let (mut h, mut w) = (self.height, self.width);
-        self.layers
-            .iter()
-            .map(|l| {
-                (h, w) = l.conv.out_hw(h, w);
-                (l.conv.cout, h, w)
-            })
-            .collect()
     }
 
     /// Layer `l` of input `h x w` into `out`, on `threads` threads.
@@ -128,7 +119,7 @@ impl Bf16Encoder {
         threads: usize,
         mut each: impl FnMut(usize, &[f32]),
     ) -> Result<()> {
-        let shapes = self.shapes();
+        let shapes = self.shapes.clone();
         let (c, fh, fw) = *shapes.last().expect("layers");
         crate::encoder::check_lengths(pair.len(), self.input_len(), feature.len(), c * fh * fw)?;
         let max = shapes.iter().map(|(c, h, w)| c * h * w).max().unwrap_or(0);
@@ -168,7 +159,7 @@ impl PairEncoder for Bf16Encoder {
     }
 
     fn feature_shape(&self) -> (usize, usize, usize) {
-        *self.shapes().last().expect("layers")
+        *self.shapes.last().expect("layers")
     }
 
     fn encode(&mut self, pair: &[f32], feature: &mut [f32], threads: usize) -> Result<()> {
@@ -180,6 +171,7 @@ impl PairEncoder for Bf16Encoder {
             layers: self.layers.clone(),
             height: self.height,
             width: self.width,
+            shapes: self.shapes.clone(),
             kernel: self.kernel,
             acts: [Vec::new(), Vec::new()],
             tiles: Vec::new(),
