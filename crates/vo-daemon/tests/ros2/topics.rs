@@ -28,16 +28,7 @@ pub(crate) fn topic_camera(tag: &str, compressed: Option<&str>, kill: Option<&st
         Some(_) => "front=ros2-compressed:/cam/image",
         None => "front=ros2:/cam/image_raw",
     };
-    let daemon = in_ns(&ns.0, env!("CARGO_BIN_EXE_vo-daemon"))
-        .args(["run", "--camera", source, "--out-dir"])
-        .arg(&outs)
-        .arg("--model")
-        .arg(&m)
-        .args(["--exit-after-idle", "6"])
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let daemon = topic_daemon(&ns, &[source], (&outs, &m), (domain, 6));
     let topic = if compressed.is_some() {
         "/cam/image"
     } else {
@@ -88,6 +79,30 @@ fn check_front(outs: &Path, reference: &Path, want: &str) {
         .map(|e| e.file_name())
         .collect();
     assert!(left.is_empty(), "spooled files left: {left:?}");
+}
+
+/// `vo-daemon run` in namespace `ns` on `cameras` into `outs` with model `m`, in DDS domain
+/// `domain`, exiting after `idle` seconds without an image.
+fn topic_daemon(
+    ns: &Ns,
+    cameras: &[&str],
+    (outs, m): (&Path, &Path),
+    (domain, idle): (u32, u32),
+) -> std::process::Child {
+    let mut c = in_ns(&ns.0, env!("CARGO_BIN_EXE_vo-daemon"));
+    c.arg("run");
+    for cam in cameras {
+        c.args(["--camera", cam]);
+    }
+    c.arg("--out-dir")
+        .arg(outs)
+        .arg("--model")
+        .arg(m)
+        .args(["--exit-after-idle", &idle.to_string()])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
 }
 
 /// `tools/ros2/publish.py` in namespace `ns`: `files` on `topic` of DDS domain `domain`, as
@@ -174,25 +189,9 @@ pub(crate) fn two_topic_cameras_beside_a_folder_camera() {
     let outs = d.path().join("outs");
     let Some(ns) = Ns::new("three_cameras") else { return };
     let domain = domain_for(7);
-    let daemon = in_ns(&ns.0, env!("CARGO_BIN_EXE_vo-daemon"))
-        .args([
-            "run",
-            "--camera",
-            "a=ros2:/cam/a",
-            "--camera",
-            "b=ros2-compressed:/cam/b",
-            "--camera",
-        ])
-        .arg(format!("c={}", cam_c.display()))
-        .arg("--out-dir")
-        .arg(&outs)
-        .arg("--model")
-        .arg(&m)
-        .args(["--exit-after-idle", "6"])
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let folder = format!("c={}", cam_c.display());
+    let cameras = ["a=ros2:/cam/a", "b=ros2-compressed:/cam/b", folder.as_str()];
+    let daemon = topic_daemon(&ns, &cameras, (&outs, &m), (domain, 6));
     let pa = publisher(&ns, &py, ("/cam/a", domain), &raw, None).spawn().unwrap();
     let pb = publisher(&ns, &py, ("/cam/b", domain), &jpgs, Some("jpeg"))
         .spawn()
@@ -229,18 +228,7 @@ pub(crate) fn kill_9_of_the_daemon_with_a_topic_camera_duplicates_nothing() {
     let out = outs.join("front.txt");
     let Some(ns) = Ns::new("daemon_kill") else { return };
     let domain = domain_for(8);
-    let daemon = || {
-        in_ns(&ns.0, env!("CARGO_BIN_EXE_vo-daemon"))
-            .args(["run", "--camera", "front=ros2:/cam/k", "--out-dir"])
-            .arg(&outs)
-            .arg("--model")
-            .arg(&m)
-            .args(["--exit-after-idle", "5"])
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap()
-    };
+    let daemon = || topic_daemon(&ns, &["front=ros2:/cam/k"], (&outs, &m), (domain, 5));
     let mut first = daemon();
     let publisher = in_ns(&ns.0, &py)
         .arg(vo_testkit::root().join("tools/ros2/publish.py"))
