@@ -37,11 +37,6 @@ pub struct Bf16Encoder {
     tiles: Vec<Tile>,
 }
 
-struct Out(*mut f32);
-// SAFETY: each tile writes its own columns of the output, one thread per tile.
-unsafe impl Send for Out {}
-unsafe impl Sync for Out {}
-
 impl Bf16Encoder {
     pub const NAME: &'static str = "bf16";
 
@@ -81,12 +76,12 @@ impl Bf16Encoder {
         let tiles = n.div_ceil(TN);
         let threads = threads.clamp(1, tiles);
         self.tiles.resize_with(threads.max(self.tiles.len()), Tile::default);
-        let (next, o, kernel) = (AtomicUsize::new(0), Out(out.as_mut_ptr()), self.kernel);
+        let (next, o, kernel) = (AtomicUsize::new(0), vo_threads::Disjoint::new(out), self.kernel);
         let o = &o;
-        let slots: Vec<std::sync::Mutex<&mut Tile>> = self.tiles.iter_mut().map(std::sync::Mutex::new).collect();
+        let tiles_of = vo_threads::Disjoint::new(&mut self.tiles[..threads]);
         vo_threads::run(threads, &|t| {
-            let mut tile = slots[t].lock().expect("a tile per thread");
-            let Tile { col, b, c } = &mut **tile;
+            // SAFETY: tile buffer t is thread t's alone.
+            let Tile { col, b, c } = unsafe { tiles_of.item_mut(t) };
             loop {
                 let ti = next.fetch_add(1, Ordering::Relaxed);
                 if ti >= tiles {
@@ -103,8 +98,7 @@ impl Bf16Encoder {
                 for (co, row) in c.chunks_exact_mut(tn).enumerate() {
                     epilogue(row, conv.bias[co], conv.activation);
                     // SAFETY: columns p0..p1 of output row co are this tile's alone.
-                    let dst = unsafe { std::slice::from_raw_parts_mut(o.0.add(co * n + p0), tn) };
-                    dst.copy_from_slice(row);
+                    unsafe { o.slice_mut(co * n + p0, tn) }.copy_from_slice(row);
                 }
             }
         });

@@ -29,10 +29,7 @@ pub fn matvecs<W: Weight>(a: &[W], rows: usize, cols: usize, xs: &[f32], k: usiz
     // rows, then writes them into those rows of `ys`.
     let block = if threads == 1 { rows } else { BLOCK_ROWS };
     let blocks = rows.div_ceil(block);
-    struct Out(*mut f32);
-    // SAFETY: each block writes only its rows r0..r0 + n of every vector.
-    unsafe impl Sync for Out {}
-    let out = Out(ys.as_mut_ptr());
+    let out = vo_threads::Disjoint::new(ys);
     let out = &out;
     let xs = Vectors::new(xs, k, cols);
     let xs = &xs;
@@ -45,8 +42,8 @@ pub fn matvecs<W: Weight>(a: &[W], rows: usize, cols: usize, xs: &[f32], k: usiz
             part.resize(k * n, 0.0);
             W::rows_dot(&a[r0 * cols..(r0 + n) * cols], n, xs, &mut part);
             for j in 0..k {
-                // SAFETY: rows r0..r0 + n of vector j lie inside `ys` and are this block's.
-                unsafe { std::ptr::copy_nonoverlapping(part[j * n..].as_ptr(), out.0.add(j * rows + r0), n) };
+                // SAFETY: rows r0..r0 + n of vector j are this block's.
+                unsafe { out.slice_mut(j * rows + r0, n) }.copy_from_slice(&part[j * n..(j + 1) * n]);
             }
         });
     });
@@ -122,5 +119,17 @@ mod tests {
     fn batches_and_thread_counts_give_the_same_bits() {
         same_bits::<f32>();
         same_bits::<f16>();
+    }
+
+    /// Two threads writing their row blocks of the shared output: just big enough to use
+    /// threads, small enough for Miri (`tools/check/miri.sh`).
+    #[test]
+    fn threads_write_their_rows_soundly() {
+        let (r, c, k) = (130, 512, 2);
+        let (a, xs) = test_data::<f32>(r, c, k);
+        let (mut one, mut two) = (vec![0.0; k * r], vec![0.0; k * r]);
+        matvecs(&a, r, c, &xs, k, &mut one, 1);
+        matvecs(&a, r, c, &xs, k, &mut two, 2);
+        assert_eq!(one, two);
     }
 }

@@ -13,8 +13,11 @@
 //! compute function; this is only how they are provided.
 //!
 //! [`Barrier`] separates the phases of one job; [`Items`] hands a phase's work items to
-//! whichever thread asks next.
+//! whichever thread asks next; [`Disjoint`] hands them their parts of a shared output.
 
+mod disjoint;
+
+pub use disjoint::Disjoint;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Condvar, Mutex, OnceLock};
 use std::time::{Duration, Instant};

@@ -85,12 +85,6 @@ fn every_other(src: &[f32], dst: &mut [f32]) {
     *last = src[2 * head.len()];
 }
 
-struct SendPtr(*mut f32);
-// SAFETY: the pointer is only used to write disjoint ranges of one buffer, each range owned
-// by exactly one thread for the duration of a `vo_threads::run`.
-unsafe impl Send for SendPtr {}
-unsafe impl Sync for SendPtr {}
-
 impl Conv2d {
     pub fn out_hw(&self, h: usize, w: usize) -> (usize, usize) {
         (
@@ -148,22 +142,17 @@ impl Conv2d {
         let (n, kk) = (oh * ow, self.depth());
         let tiles = n.div_ceil(tile);
         let weight = MatRef::from_row_major_slice(&self.weight, self.cout, kk);
-        let ptr = SendPtr(out.as_mut_ptr());
-        let ptr = &ptr;
+        let out = vo_threads::Disjoint::new(out);
+        let out = &out;
         let next = AtomicUsize::new(0);
         let next = &next;
         for col in scratch.cols.iter_mut().take(threads) {
             col.resize(kk * tile, 0.0);
         }
-        let cols: Vec<SendPtr> = scratch
-            .cols
-            .iter_mut()
-            .take(threads)
-            .map(|c| SendPtr(c.as_mut_ptr()))
-            .collect();
+        let cols = vo_threads::Disjoint::new(&mut scratch.cols[..threads]);
         vo_threads::run(threads, &|t| {
             // SAFETY: column buffer t is thread t's alone.
-            let col = unsafe { std::slice::from_raw_parts_mut(cols[t].0, kk * tile) };
+            let col = unsafe { cols.item_mut(t) };
             loop {
                 let ti = next.fetch_add(1, Ordering::Relaxed);
                 if ti >= tiles {
@@ -173,13 +162,14 @@ impl Conv2d {
                 let tn = p1 - p0;
                 self.im2col(input, h, w, ow, p0, p1, &mut col[..kk * tn]);
                 let rhs = MatRef::from_row_major_slice(&col[..kk * tn], kk, tn);
+                let at = out.ptr(p0, (self.cout - 1) * n + tn);
                 // SAFETY: columns p0..p1 of the `cout x n` row-major output belong
-                // to this tile alone; the view stays inside `out`.
-                let dst = unsafe { MatMut::from_raw_parts_mut(ptr.0.add(p0), self.cout, tn, n as isize, 1) };
+                // to this tile alone; the view stays inside `out` (checked by `ptr`).
+                let dst = unsafe { MatMut::from_raw_parts_mut(at, self.cout, tn, n as isize, 1) };
                 matmul(dst, Accum::Replace, weight, rhs, 1.0f32, Par::Seq);
                 for co in 0..self.cout {
                     // SAFETY: as above, row co of this tile's columns.
-                    let row = unsafe { std::slice::from_raw_parts_mut(ptr.0.add(co * n + p0), tn) };
+                    let row = unsafe { out.slice_mut(co * n + p0, tn) };
                     epilogue(row, self.bias[co], self.activation);
                 }
             }
@@ -203,8 +193,8 @@ impl Conv2d {
         let col = &scratch.cols[0][..kk * n];
         let rhs = MatRef::from_row_major_slice(col, kk, n);
         let rows_per = self.cout.div_ceil(threads);
-        let ptr = SendPtr(out.as_mut_ptr());
-        let ptr = &ptr;
+        let out = vo_threads::Disjoint::new(out);
+        let out = &out;
         vo_threads::run(threads, &|t| {
             let r0 = (t * rows_per).min(self.cout);
             let rows = rows_per.min(self.cout - r0);
@@ -212,7 +202,7 @@ impl Conv2d {
                 return;
             }
             // SAFETY: rows r0..r0 + rows of the output are thread t's alone.
-            let chunk = unsafe { std::slice::from_raw_parts_mut(ptr.0.add(r0 * n), rows * n) };
+            let chunk = unsafe { out.slice_mut(r0 * n, rows * n) };
             let lhs = MatRef::from_row_major_slice(&self.weight[r0 * kk..(r0 + rows) * kk], rows, kk);
             let dst = MatMut::from_row_major_slice_mut(chunk, rows, n);
             matmul(dst, Accum::Replace, lhs, rhs, 1.0f32, Par::Seq);

@@ -131,3 +131,27 @@ fn matches_direct_convolution_for_odd_shapes() {
         }
     }
 }
+
+/// Both ways of sharing the output between two threads (pixel tiles from a counter, rows of
+/// channels); Miri (`tools/check/miri.sh`) checks the threads' views on the row path only:
+/// the tile path needs four tiles of 2^18 column floats, a million multiply-adds that take
+/// Miri longer than the whole check should.
+#[test]
+fn threads_share_the_output_soundly() {
+    let mut rng = SplitMix64::new(10);
+    // 64 x 3 x 3 = 576 rows of the column matrix: 448-pixel tiles, so 43 x 43 pixels give
+    // 5 tiles (the tile path) and 6 x 6 one (the row path).
+    let cases: &[_] = if cfg!(miri) {
+        &[(3, 5, 6, 6)]
+    } else {
+        &[(64, 2, 43, 43), (3, 5, 6, 6)]
+    };
+    for &(cin, cout, h, w) in cases {
+        let c = random_conv(&mut rng, cin, cout, 3, 1, 1, Activation::Relu);
+        let x = random(&mut rng, cin * h * w, 1.0);
+        let want = naive(&c, &x, h, w);
+        let mut out = vec![f32::NAN; want.len()];
+        c.forward(&x, h, w, &mut out, &mut ConvScratch::default(), 2);
+        assert!(worst(&out, &want) < 1e-4, "{cin}->{cout} {h}x{w}");
+    }
+}

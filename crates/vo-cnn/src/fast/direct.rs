@@ -26,10 +26,7 @@ pub struct DirectScratch {
     planes: crate::kernels::AlignedBuf,
 }
 
-struct SendPtr(*mut f32);
-// SAFETY: each thread writes rows or columns of the output no other thread writes.
-unsafe impl Send for SendPtr {}
-unsafe impl Sync for SendPtr {}
+use vo_threads::Disjoint;
 
 impl DirectConv {
     pub fn new(c: &Conv2d) -> Self {
@@ -72,7 +69,7 @@ impl DirectConv {
         }
     }
 
-    /// Output pixel block `b`, the rows of `panels`, into the output at `ptr`.
+    /// Output pixel block `b`, the rows of `panels`, into `out`.
     #[allow(clippy::too_many_arguments)]
     fn block(
         &self,
@@ -81,30 +78,20 @@ impl DirectConv {
         b: usize,
         panels: std::ops::Range<usize>,
         buf: &mut [f32],
-        ptr: &SendPtr,
+        out: &Disjoint<f32>,
         epi: Epilogue<'_>,
     ) {
         let (p0, nb) = (b * NB, NB.min(n - b * NB));
+        let rows = panels.start * MR..(panels.end * MR).min(self.cout());
+        let c = out.ptr(rows.start * n + p0, (rows.len() - 1) * n + nb);
         let px: Vec<PanelRuns> = (0..nb.div_ceil(NR))
             .map(|q| PanelRuns::new(p0 + q * NR, n, ow, ph.cols))
             .collect();
         for (bi, kb) in k_blocks(self.a.k).enumerate() {
             Self::pack(ph, planes, kb, &px, buf);
-            // SAFETY: rows of `panels` x columns p0..p0 + nb of the `cout x n` output belong
-            // to this call alone.
-            unsafe {
-                gemm_block(
-                    isa,
-                    &self.a,
-                    bi,
-                    buf,
-                    nb,
-                    ptr.0.add(panels.start * MR * n + p0),
-                    n,
-                    panels.clone(),
-                    epi,
-                );
-            }
+            // SAFETY: rows of `panels` x columns p0..p0 + nb of the `cout x n` output (inside
+            // it: checked by `ptr`) belong to this call alone.
+            unsafe { gemm_block(isa, &self.a, bi, buf, nb, c, n, panels.clone(), epi) };
         }
     }
 
@@ -114,14 +101,14 @@ impl DirectConv {
         input: &[f32],
         (h, w): (usize, usize),
         ph: &Phases,
-        planes: &SendPtr,
+        planes: &Disjoint<f32>,
         (t, threads): (usize, usize),
     ) {
         let (s, count) = (ph.stride, self.geom.cin * ph.per_channel());
         for i in (count * t / threads)..(count * (t + 1) / threads) {
             let (ci, py, px) = (i / (s * s), (i / s) % s, i % s);
             // SAFETY: plane i is this thread's alone until the callers' barrier.
-            let plane = unsafe { std::slice::from_raw_parts_mut(planes.0.add(i * ph.plane_len()), ph.plane_len()) };
+            let plane = unsafe { planes.slice_mut(i * ph.plane_len(), ph.plane_len()) };
             phase_plane(
                 &input[ci * h * w..(ci + 1) * h * w],
                 h,
@@ -158,38 +145,32 @@ impl DirectConv {
         let ph = Phases::new(self.geom.stride, self.geom.kernel, (oh, ow));
         let count = self.geom.cin * ph.per_channel() * ph.plane_len();
         scratch.planes.resize(count);
-        let planes = SendPtr(scratch.planes.as_mut_ptr());
+        let planes = Disjoint::new(&mut scratch.planes);
         let barrier = vo_threads::Barrier::new(threads);
         let blocks = n.div_ceil(NB);
         let epi = Epilogue::BiasAct(&self.bias, self.act);
-        let ptr = SendPtr(out.as_mut_ptr());
-        let ptr = &ptr;
+        let out = Disjoint::new(out);
+        let out = &out;
         let items = vo_threads::Items::new();
         let items = &items;
         let panels = self.a.panels();
         // Few pixels (late layers): every thread takes all of them for its share of the rows.
         let by_rows = blocks < 2 * threads && threads > 1;
         let per = panels.div_ceil(threads);
-        let bufs: Vec<SendPtr> = scratch
-            .bufs
-            .iter_mut()
-            .take(threads)
-            .map(|b| SendPtr(b.as_mut_ptr()))
-            .collect();
-        let buf_len = b_len(KC, NB);
+        let bufs = Disjoint::new(&mut scratch.bufs[..threads]);
         vo_threads::run(threads, &|t| {
             // SAFETY: buffer t is thread t's alone.
-            let buf = unsafe { std::slice::from_raw_parts_mut(bufs[t].0, buf_len) };
+            let buf: &mut [f32] = unsafe { bufs.item_mut(t) };
             self.split(input, (h, w), &ph, &planes, (t, threads));
             barrier.wait();
             // SAFETY: written before the barrier, only read after it.
-            let planes = unsafe { std::slice::from_raw_parts(planes.0, count) };
+            let planes = unsafe { planes.slice(0, count) };
             let geo = (&ph, planes, ow, n);
             if by_rows {
                 let rows = (t * per).min(panels)..((t + 1) * per).min(panels);
                 if !rows.is_empty() {
                     for b in 0..blocks {
-                        self.block(isa, geo, b, rows.clone(), buf, ptr, epi);
+                        self.block(isa, geo, b, rows.clone(), buf, out, epi);
                     }
                 }
                 return;
@@ -197,7 +178,7 @@ impl DirectConv {
             // Blocks from a shared counter: a thread that shares its core with another
             // process takes fewer; each block is computed the same way by anyone.
             items.each(blocks, 1, |b| {
-                self.block(isa, geo, b, 0..panels, buf, ptr, epi);
+                self.block(isa, geo, b, 0..panels, buf, out, epi);
             });
         });
     }
@@ -241,6 +222,21 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// Two threads sharing the phase planes, their packing buffers and the output, by rows
+    /// (few pixels) and by pixel blocks: small enough for Miri (`tools/check/miri.sh`).
+    #[test]
+    fn threads_share_the_scratch_soundly() {
+        let mut rng = SplitMix64::new(14);
+        for (cin, cout, h, w) in [(3, 9, 5, 7), (2, 3, 50, 50)] {
+            let c = random_conv(&mut rng, cin, cout, 3, 2, 1, Activation::Relu);
+            let x = random(&mut rng, cin * h * w, 1.0);
+            let want = naive(&c, &x, h, w);
+            let mut out = vec![f32::NAN; want.len()];
+            DirectConv::new(&c).forward(Isa::Generic, &x, h, w, &mut out, &mut DirectScratch::default(), 2);
+            assert!(worst(&out, &want) < 1e-4, "{cin}->{cout} {h}x{w}");
         }
     }
 }

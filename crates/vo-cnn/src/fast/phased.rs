@@ -33,11 +33,6 @@ pub struct PhasedScratch {
     rows: crate::kernels::AlignedBuf,
 }
 
-struct Out(*mut f32);
-// SAFETY: each work item writes its own rows of its own output channels; each thread its own
-// planes of the split, before a barrier, and its own row buffer.
-unsafe impl Sync for Out {}
-
 impl PhasedConv {
     /// The phased form of `c`, if it is stride 2 with few taps and `isa` runs the kernel.
     pub fn new(c: &Conv2d, isa: Isa) -> Option<Self> {
@@ -119,7 +114,7 @@ impl PhasedConv {
         let (ph, pw) = self.plane_hw(oh, ow);
         scratch.planes.resize(self.cin * 4 * ph * pw);
         let count = self.cin * 4;
-        let split = Out(scratch.planes.as_mut_ptr());
+        let split = vo_threads::Disjoint::new(&mut scratch.planes);
         let split = &split;
         let row_len = if isa == Isa::Avx512 {
             phased::channels_buf_len(ow)
@@ -127,24 +122,24 @@ impl PhasedConv {
             0
         };
         scratch.rows.resize(threads * row_len);
-        let rows_buf = Out(scratch.rows.as_mut_ptr());
+        let rows_buf = vo_threads::Disjoint::new(&mut scratch.rows);
         let rows_buf = &rows_buf;
         let blocks = self.cout_padded / self.block;
         let items = vo_threads::Items::new();
-        let o = Out(out.as_mut_ptr());
+        let o = vo_threads::Disjoint::new(out);
         let o = &o;
         let barrier = vo_threads::Barrier::new(threads);
         vo_threads::run(threads, &|t| {
             for i in (count * t / threads)..(count * (t + 1) / threads) {
                 // SAFETY: plane i is this thread's alone until the barrier.
-                let plane = unsafe { std::slice::from_raw_parts_mut(split.0.add(i * ph * pw), ph * pw) };
+                let plane = unsafe { split.slice_mut(i * ph * pw, ph * pw) };
                 self.split_plane(input, h, w, i, pw, plane);
             }
             barrier.wait();
             // SAFETY: written before the barrier, only read after it.
-            let planes = unsafe { std::slice::from_raw_parts(split.0, count * ph * pw) };
+            let planes = unsafe { split.slice(0, count * ph * pw) };
             // SAFETY: row buffer t is thread t's alone.
-            let buf = unsafe { std::slice::from_raw_parts_mut(rows_buf.0.add(t * row_len), row_len) };
+            let buf = unsafe { rows_buf.slice_mut(t * row_len, row_len) };
             items.each(oh * blocks, 1, |item| {
                 self.row(isa, planes, (ph, pw), (oh, ow), (item / blocks, item % blocks), o, buf);
             });
@@ -161,7 +156,7 @@ impl PhasedConv {
         (ph, pw): (usize, usize),
         (oh, ow): (usize, usize),
         (y, b): (usize, usize),
-        o: &Out,
+        o: &vo_threads::Disjoint<f32>,
         buf: &mut [f32],
     ) {
         let (co0, taps) = (b * self.block, self.cin * self.k * self.k);
@@ -181,13 +176,13 @@ impl PhasedConv {
         };
         #[cfg(target_arch = "x86_64")]
         if isa == Isa::Avx512 {
+            let first = o.ptr((co0 * oh + y) * ow, (cos - 1) * oh * ow + ow);
             // SAFETY: the planes are as the kernel needs (`plane_hw`); the block's
             // weights start on a cache line (blocks of CO_WIDE x taps floats in an
             // aligned buffer); row y of the block's `cos` channels is this item's.
-            unsafe { phased::row_channels_avx512(&row, o.0.add((co0 * oh + y) * ow), oh * ow, buf) };
+            unsafe { phased::row_channels_avx512(&row, first, oh * ow, buf) };
         } else {
-            let rows: [*mut f32; CO] =
-                std::array::from_fn(|c| unsafe { o.0.add(((co0 + c.min(cos - 1)) * oh + y) * ow) });
+            let rows: [*mut f32; CO] = std::array::from_fn(|c| o.ptr(((co0 + c.min(cos - 1)) * oh + y) * ow, ow));
             // SAFETY: as above, for the AVX2 kernel's 8-channel block.
             unsafe { phased::row_avx2(&row, rows) };
         }

@@ -17,6 +17,7 @@ use super::cook_toom::CookToom;
 use crate::conv::Conv2d;
 use crate::kernels::gemm::b_len;
 use crate::kernels::{Activation, AlignedBuf, Epilogue, Isa, NR, PackedA, gemm};
+use vo_threads::Disjoint;
 
 mod transforms;
 
@@ -53,12 +54,6 @@ pub struct WinogradScratch {
     v: AlignedBuf,
     m: AlignedBuf,
 }
-
-struct Shared(*mut f32);
-// SAFETY: the phases of a block write disjoint parts (channels, transform positions, output
-// channels) between barriers; see `forward`.
-unsafe impl Send for Shared {}
-unsafe impl Sync for Shared {}
 
 /// Geometry of one call.
 #[derive(Clone, Copy)]
@@ -217,25 +212,25 @@ impl WinogradConv {
             isa,
             g,
             input,
-            padded: Shared(scratch.padded.as_mut_ptr()),
-            v: Shared(scratch.v.as_mut_ptr()),
-            m: Shared(scratch.m.as_mut_ptr()),
-            o: Shared(out.as_mut_ptr()),
-            lens: (scratch.v.len(), scratch.m.len()),
+            padded: Disjoint::new(&mut scratch.padded),
+            v: Disjoint::new(&mut scratch.v),
+            m: Disjoint::new(&mut scratch.m),
+            o: Disjoint::new(out),
             barrier: &barrier,
             // One hand-out of items per phase: the padding, then three per block.
             phases: (0..1 + 3 * blocks).map(|_| vo_threads::Items::new()).collect(),
         };
         let run = &run;
         let work = move |_: usize| {
-            // SAFETY: the padding phase's channels go to one thread each; a barrier ends it.
             let padded = (!unpadded).then(|| {
                 run.phases[0].each(self.kin, 4, |ck| {
-                    let dst = unsafe { std::slice::from_raw_parts_mut(run.padded.0.add(ck * plane), plane) };
+                    // SAFETY: the padding phase's channels go to one thread each.
+                    let dst = unsafe { run.padded.slice_mut(ck * plane, plane) };
                     self.pad_channel(input, &run.g, ck, dst);
                 });
                 run.barrier.wait();
-                unsafe { std::slice::from_raw_parts(run.padded.0, self.kin * plane) }
+                // SAFETY: written before the barrier, only read after it.
+                unsafe { run.padded.slice(0, self.kin * plane) }
             });
             for b in 0..blocks {
                 let (p0, n) = (b * block, block.min(run.g.tiles() - b * block));
@@ -253,38 +248,35 @@ struct Run<'a> {
     isa: Isa,
     g: Geom,
     input: &'a [f32],
-    padded: Shared,
-    v: Shared,
-    m: Shared,
-    o: Shared,
-    lens: (usize, usize),
+    padded: Disjoint<'a, f32>,
+    /// The 36 packed Bs of a block: a channel's rows are spread over all of them, so a
+    /// thread's part is not one slice and it writes through pointers.
+    v: Disjoint<'a, f32>,
+    m: Disjoint<'a, f32>,
+    o: Disjoint<'a, f32>,
     barrier: &'a vo_threads::Barrier,
     phases: Vec<vo_threads::Items>,
 }
 
 impl Run<'_> {
-    /// The three phases of block `b` (tiles `p0..p0 + n`), each ended by a barrier.
-    ///
-    /// SAFETY (all slices below): each phase's items (channels, transform positions, output
-    /// channels) go to one thread each, and a barrier separates the phases.
+    /// The three phases of block `b` (tiles `p0..p0 + n`), each ended by a barrier: each
+    /// phase's items (channels, transform positions, output channels) go to one thread each.
     fn block(&self, b: usize, p0: usize, n: usize, padded: Option<&[f32]>) {
         let (c, g, isa) = (self.conv, &self.g, self.isa);
-        let (vlen, mlen) = self.lens;
-        let vs = unsafe { std::slice::from_raw_parts_mut(self.v.0, vlen) };
         let plane = g.hp * g.wp;
         match padded {
             Some(padded) => {
                 let corners = WinogradConv::corners(g, p0, n);
                 self.phases[1 + 3 * b].each(c.kin, 4, |ck| {
                     let plane = &padded[ck * plane..(ck + 1) * plane];
-                    c.transform_in(isa, plane, g.wp, &corners, ck, n, vs);
+                    c.transform_in(isa, plane, g.wp, &corners, ck, n, &self.v);
                 });
             }
             #[cfg(target_arch = "x86_64")]
             None => {
                 let patches = c.patches(g, p0, n);
                 self.phases[1 + 3 * b].each(c.kin, 4, |ck| {
-                    c.transform_in_at(self.input, g, &patches, ck, n, vs);
+                    c.transform_in_at(self.input, g, &patches, ck, n, &self.v);
                 });
             }
             #[cfg(not(target_arch = "x86_64"))]
@@ -294,18 +286,19 @@ impl Run<'_> {
         self.barrier.wait();
         let blen = b_len(c.kin, n);
         self.phases[2 + 3 * b].each(T, 1, |tp| {
-            let vt = unsafe { std::slice::from_raw_parts(self.v.0.add(tp * blen), blen) };
-            // SAFETY: M's matrix tp (cout x n) is this thread's alone in this phase.
-            unsafe {
-                let mt = self.m.0.add(tp * c.cout * n);
-                gemm(isa, &c.u[tp], vt, n, mt, n, 0..c.u[tp].panels(), Epilogue::None);
-            }
+            // SAFETY: V was written before the barrier and is only read in this phase.
+            let vt = unsafe { self.v.slice(tp * blen, blen) };
+            let mt = self.m.ptr(tp * c.cout * n, c.cout * n);
+            // SAFETY: M's matrix tp (cout x n, row stride n) is this thread's alone in this
+            // phase.
+            unsafe { gemm(isa, &c.u[tp], vt, n, mt, n, 0..c.u[tp].panels(), Epilogue::None) };
         });
         self.barrier.wait();
-        let ms = unsafe { std::slice::from_raw_parts(self.m.0, mlen) };
+        // SAFETY: M was written before the barrier and is only read in this phase.
+        let ms = unsafe { self.m.slice(0, self.m.len()) };
         let lanes = WinogradConv::out_lanes(g, p0, n);
         self.phases[3 + 3 * b].each(c.cout, 4, |co| {
-            let plane = unsafe { self.o.0.add(co * g.ph * g.pw) };
+            let plane = self.o.ptr(co * g.ph * g.pw, g.ph * g.pw);
             c.transform_out(isa, ms, g.pw, &lanes, co, n, plane);
         });
         self.barrier.wait();

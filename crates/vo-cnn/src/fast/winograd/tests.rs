@@ -85,3 +85,22 @@ fn matches_direct_convolution_for_odd_shapes() {
     };
     assert!(WinogradConv::new(&s2).is_none(), "3 x 3 stride 2 is not taken");
 }
+
+/// Two threads filling and reading the one shared scratch, small enough for Miri to check
+/// that the workers' views of it are sound (`cargo +nightly miri test -p vo-cnn --lib
+/// shared_scratch`): each phase's threads write disjoint parts of V, M and the output
+/// through raw views, never through a `&mut` over the whole buffer.
+#[test]
+fn two_threads_share_the_scratch_soundly() {
+    let mut rng = SplitMix64::new(13);
+    let mut scratch = WinogradScratch::default();
+    for (cin, cout, k, s, p, h, w) in [(3, 2, 3, 1, 1, 5, 6), (2, 3, 5, 2, 2, 7, 9)] {
+        let c = random_conv(&mut rng, cin, cout, k, s, p, Activation::Relu);
+        let x = random(&mut rng, cin * h * w, 1.0);
+        let want = naive(&c, &x, h, w);
+        let wg = WinogradConv::new(&c).unwrap();
+        let mut out = vec![f32::NAN; want.len()];
+        wg.forward(Isa::Generic, &x, h, w, &mut out, &mut scratch, 2);
+        assert!(worst(&out, &want) < 1e-4, "{cin}->{cout} k{k} {h}x{w}");
+    }
+}

@@ -5,6 +5,7 @@ use super::{Geom, Kind, T, WinogradConv};
 use crate::kernels::gemm::{b_index, b_len};
 use crate::kernels::winograd::{self, OutLane, Patches};
 use crate::kernels::{Isa, NR};
+use vo_threads::Disjoint;
 
 impl WinogradConv {
     /// The zero-padded plane of 3 x 3-problem channel `ck` (its phase, for space-to-depth).
@@ -67,15 +68,15 @@ impl WinogradConv {
         corners: &[[u32; NR]],
         ck: usize,
         n: usize,
-        v: &mut [f32],
+        v: &Disjoint<f32>,
     ) {
         let (row0, step, blen) = self.b_rows(ck, n);
-        assert!(v.len() >= T * blen);
         for (q, base) in corners.iter().enumerate() {
-            let at = row0 + q * step;
+            let dst = v.ptr(row0 + q * step, (T - 1) * blen + NR);
             // SAFETY: a tile's patch starts at (4 ty, 4 tx) of the (4 th + 2) x (4 tw + 2)
-            // plane; row `at` of each of the 36 packed Bs is inside `v`.
-            unsafe { winograd::input16(isa, plane, wp, base, v.as_mut_ptr().add(at), blen) };
+            // plane; the rows of channel ck in the 36 packed Bs lie inside `v` (checked by
+            // `ptr`) and are this thread's alone in the transform phase.
+            unsafe { winograd::input16(isa, plane, wp, base, dst, blen) };
         }
     }
 
@@ -135,7 +136,7 @@ impl WinogradConv {
         patches: &[[Patches; 4]],
         ck: usize,
         n: usize,
-        v: &mut [f32],
+        v: &Disjoint<f32>,
     ) {
         let (src, phase) = match self.kind {
             Kind::Plain => (ck * g.h * g.w, 0),
@@ -145,19 +146,13 @@ impl WinogradConv {
             }
         };
         let (row0, step, blen) = self.b_rows(ck, n);
-        assert!(v.len() >= T * blen && input.len() == self.cin * g.h * g.w);
+        assert_eq!(input.len(), self.cin * g.h * g.w);
         for (q, p) in patches.iter().enumerate() {
+            let dst = v.ptr(row0 + q * step, (T - 1) * blen + NR);
             // SAFETY: AVX-512 was detected (the caller's `isa`); the masks select elements of
-            // channel ck's phase inside `input` (see `patches`); rows `row0 + q · step` of
-            // the 36 packed Bs lie inside `v`.
-            unsafe {
-                winograd::input16_at(
-                    input.as_ptr().add(src),
-                    &p[phase],
-                    v.as_mut_ptr().add(row0 + q * step),
-                    blen,
-                )
-            };
+            // channel ck's phase inside `input` (see `patches`); the rows of channel ck in the
+            // 36 packed Bs lie inside `v` (checked) and are this thread's alone.
+            unsafe { winograd::input16_at(input.as_ptr().add(src), &p[phase], dst, blen) };
         }
     }
 
