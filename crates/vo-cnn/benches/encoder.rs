@@ -84,27 +84,47 @@ fn main() {
     }
     for &th in &threads {
         table(&mut reference, &mut fast, &input, &layer_flops, (w, h, th));
-        bf16_line(reference.encoder(), &mut fast, &input, (w, h, th));
+        bf16_line(reference.encoder(), &mut fast, &input, &layer_flops, (w, h, th));
     }
 }
 
-/// The bf16 encoder (where the CPU has AVX512-BF16) against `fast`, alternated, medians.
-fn bf16_line(enc: &vo_cnn::Encoder, fast: &mut FastEncoder, input: &[f32], (w, h, th): (usize, usize, usize)) {
+/// The bf16 encoder (where the CPU has AVX512-BF16) against `fast`, alternated, medians;
+/// its per-layer table (each layer's time from the previous layer's output to its own).
+fn bf16_line(
+    enc: &vo_cnn::Encoder,
+    fast: &mut FastEncoder,
+    input: &[f32],
+    layer_flops: &[f64],
+    (w, h, th): (usize, usize, usize),
+) {
     let Ok(mut b) = vo_cnn::Bf16Encoder::new(enc, vo_cnn::kernels::bf16::Bf16Kernel::best()) else {
         println!("bf16: this CPU has no AVX512-BF16");
         return;
     };
     let mut out = vec![0.0; fast.feature_len()];
     let (mut tb, mut tf) = (Vec::new(), Vec::new());
+    let mut per = vec![Vec::new(); layer_flops.len()];
     for rep in 0..12 {
         let t0 = Instant::now();
-        b.encode(input, &mut out, th).unwrap();
+        let mut last = t0;
+        b.encode_each(input, &mut out, th, |l, _| {
+            if rep >= 2 {
+                per[l].push(last.elapsed().as_secs_f64() * 1e3);
+            }
+            last = Instant::now();
+        })
+        .unwrap();
         let t1 = Instant::now();
         fast.encode(input, &mut out, th).unwrap();
         if rep >= 2 {
             tb.push(t1.duration_since(t0).as_secs_f64() * 1e3);
             tf.push(t1.elapsed().as_secs_f64() * 1e3);
         }
+    }
+    println!("{w}x{h}, {th} thread(s): layer      bf16 ms  GFLOP/s");
+    for (i, spec) in vo_cnn::TABLE_I.iter().enumerate() {
+        let t = median(per[i].clone());
+        println!("  {:>8}  {t:>9.2} {:>8.1}", spec.name, layer_flops[i] / t / 1e6);
     }
     let (b, f) = (median(tb), median(tf));
     println!(
