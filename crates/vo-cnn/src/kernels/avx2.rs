@@ -4,6 +4,7 @@
 use super::gemm::{Activation, MR, NR, Tile};
 use std::arch::x86_64::*;
 
+/// The activation of every AVX2 kernel (GEMM epilogue, Winograd output, phased conv1).
 #[target_feature(enable = "avx2,fma")]
 pub(super) fn activate(v: __m256, act: Activation) -> __m256 {
     match act {

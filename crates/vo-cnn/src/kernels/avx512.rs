@@ -12,8 +12,9 @@ fn col_mask(cols: usize, q: usize) -> __mmask16 {
     ((1u32 << c) - 1) as __mmask16
 }
 
+/// The activation of every AVX-512 kernel (GEMM epilogue, Winograd output, phased conv1).
 #[target_feature(enable = "avx512f")]
-fn activate(v: __m512, act: Activation) -> __m512 {
+pub(super) fn activate(v: __m512, act: Activation) -> __m512 {
     match act {
         Activation::None => v,
         Activation::Relu => _mm512_max_ps(v, _mm512_setzero_ps()),

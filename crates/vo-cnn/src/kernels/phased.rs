@@ -114,7 +114,7 @@ pub unsafe fn row_channels_avx512(r: &Row<'_>, out: *mut f32, plane_out: usize, 
         }
         for (p, a) in acc.iter().enumerate() {
             for v in 0..CV {
-                let y = activate(_mm512_add_ps(a[v], bias[v]), r.act);
+                let y = super::avx512::activate(_mm512_add_ps(a[v], bias[v]), r.act);
                 // SAFETY: pixel x0 + p < channels_buf_len's rows.
                 unsafe { _mm512_storeu_ps(buf.as_mut_ptr().add((x0 + p) * CO_WIDE + 16 * v), y) };
             }
@@ -283,17 +283,4 @@ unsafe fn store_first(dst: *mut f32, y: __m256, n: usize) {
 #[cfg(target_arch = "x86_64")]
 fn lanes(n: usize) -> __mmask16 {
     ((1u32 << n.min(16)) - 1) as __mmask16
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn activate(v: __m512, act: Activation) -> __m512 {
-    match act {
-        Activation::None => v,
-        Activation::Relu => _mm512_max_ps(v, _mm512_setzero_ps()),
-        Activation::LeakyRelu(a) => {
-            let keep = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(v, _mm512_setzero_ps());
-            _mm512_mask_blend_ps(keep, _mm512_mul_ps(v, _mm512_set1_ps(a)), v)
-        }
-    }
 }

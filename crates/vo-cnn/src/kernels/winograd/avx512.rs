@@ -81,21 +81,6 @@ unsafe fn transform_store(load: impl Fn(usize, usize) -> __m512, dst: *mut f32, 
     }
 }
 
-#[inline(always)]
-fn activate(v: __m512, act: Activation) -> __m512 {
-    // SAFETY: as above.
-    unsafe {
-        match act {
-            Activation::None => v,
-            Activation::Relu => _mm512_max_ps(v, _mm512_setzero_ps()),
-            Activation::LeakyRelu(a) => {
-                let keep = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(v, _mm512_setzero_ps());
-                _mm512_mask_blend_ps(keep, _mm512_mul_ps(v, _mm512_set1_ps(a)), v)
-            }
-        }
-    }
-}
-
 /// # Safety
 /// AVX-512F; the output positions in bounds.
 #[target_feature(enable = "avx512f")]
@@ -141,7 +126,7 @@ pub(super) unsafe fn output16(
         }
         let mut y = at6(row);
         for yv in y.iter_mut() {
-            *yv = activate(_mm512_add_ps(*yv, b), act);
+            *yv = crate::kernels::avx512::activate(_mm512_add_ps(*yv, b), act);
         }
         if side_by_side {
             // SAFETY: the 64 outputs of row i from lanes[0].off are inside the plane.
