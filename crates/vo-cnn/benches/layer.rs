@@ -4,9 +4,11 @@
 use std::time::Instant;
 use vo_cnn::conv::{Activation, Conv2d, ConvScratch};
 use vo_cnn::fast::direct::{DirectConv, DirectScratch};
+use vo_cnn::fast::layer::ConvLayer;
 use vo_cnn::fast::phased::{PhasedConv, PhasedScratch};
 use vo_cnn::fast::winograd::{WinogradConv, WinogradScratch};
 use vo_cnn::kernels::Isa;
+use vo_cnn::{ChwMut, ChwRef};
 use vo_io::rng::SplitMix64;
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -41,6 +43,7 @@ fn main() {
         };
         let x: Vec<f32> = (0..cin * ih * iw).map(|_| rng.range(-1.0, 1.0) as f32).collect();
         let mut out = vec![0.0; cout * oh * ow];
+        let input = ChwRef::new(&x, cin, ih, iw);
         let d = DirectConv::new(&c);
         let wg = WinogradConv::new(&c);
         let ph = PhasedConv::new(&c, isa);
@@ -56,16 +59,16 @@ fn main() {
             c.forward(&x, ih, iw, &mut out, &mut cs, threads);
             t[0].push(t0.elapsed().as_secs_f64() * 1e3);
             let t0 = Instant::now();
-            d.forward(isa, &x, ih, iw, &mut out, &mut ds, threads);
+            d.forward(isa, input, ChwMut::new(&mut out, cout, oh, ow), &mut ds, threads);
             t[1].push(t0.elapsed().as_secs_f64() * 1e3);
             if let Some(wg) = &wg {
                 let t0 = Instant::now();
-                wg.forward(isa, &x, ih, iw, &mut out, &mut ws, threads);
+                wg.forward(isa, input, ChwMut::new(&mut out, cout, oh, ow), &mut ws, threads);
                 t[2].push(t0.elapsed().as_secs_f64() * 1e3);
             }
             if let Some(ph) = &ph {
                 let t0 = Instant::now();
-                ph.forward(isa, &x, ih, iw, &mut out, &mut ps, threads);
+                ph.forward(isa, input, ChwMut::new(&mut out, cout, oh, ow), &mut ps, threads);
                 t[3].push(t0.elapsed().as_secs_f64() * 1e3);
             }
         }

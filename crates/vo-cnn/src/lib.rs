@@ -9,6 +9,7 @@
 //! Convolution = tiled im2col + faer GEMM with a fused bias/activation epilogue ([`conv`]).
 
 pub mod bf16;
+pub mod chw;
 pub mod conv;
 pub mod encoder;
 pub mod error;
@@ -18,6 +19,7 @@ pub mod pair_encoder;
 pub mod table;
 
 pub use bf16::Bf16Encoder;
+pub use chw::{ChwMut, ChwRef};
 pub use conv::{Activation, Conv2d, ConvScratch};
 pub use encoder::{ConvStyle, Encoder, EncoderConfig, EncoderScratch};
 pub use error::{Error, Result};

@@ -3,7 +3,9 @@
 //! into the packed panel layout, one KC block at a time, so nothing is re-packed per tile and
 //! a block's columns stay in L2.
 
+use crate::chw::{ChwMut, ChwRef};
 use crate::conv::Conv2d;
+use crate::fast::layer::{ConvLayer, check_shapes};
 use crate::kernels::gemm::{KC, b_len, gemm_block, k_blocks};
 use crate::kernels::im2col::{PanelRuns, Phases, phase_plane};
 use crate::kernels::{Activation, Epilogue, Isa, MR, NR, PackedA};
@@ -121,23 +123,24 @@ impl DirectConv {
             );
         }
     }
+}
 
-    /// `input`: `cin x h x w`; `out`: `cout x oh x ow`.
-    #[allow(clippy::too_many_arguments)]
-    pub fn forward(
-        &self,
-        isa: Isa,
-        input: &[f32],
-        h: usize,
-        w: usize,
-        out: &mut [f32],
-        scratch: &mut DirectScratch,
-        threads: usize,
-    ) {
+impl ConvLayer for DirectConv {
+    type Scratch = DirectScratch;
+
+    fn cout(&self) -> usize {
+        DirectConv::cout(self)
+    }
+
+    fn out_hw(&self, h: usize, w: usize) -> (usize, usize) {
+        DirectConv::out_hw(self, h, w)
+    }
+
+    fn forward(&self, isa: Isa, input: ChwRef<'_>, out: ChwMut<'_>, scratch: &mut DirectScratch, threads: usize) {
+        check_shapes(self, self.geom.cin, &input, &out);
+        let (input, h, w, out) = (input.data(), input.h(), input.w(), out.into_data());
         let (oh, ow) = self.out_hw(h, w);
         let n = oh * ow;
-        assert_eq!(input.len(), self.geom.cin * h * w, "conv input length");
-        assert_eq!(out.len(), self.cout() * n, "conv output length");
         let threads = threads.max(1);
         scratch.bufs.resize_with(threads.max(scratch.bufs.len()), || {
             crate::kernels::AlignedBuf::zeroed(b_len(KC, NB))
@@ -213,8 +216,7 @@ mod tests {
                 .filter(|i| i.available())
             {
                 for threads in [1, 2, 3] {
-                    let mut out = vec![f32::NAN; want.len()];
-                    d.forward(isa, &x, h, w, &mut out, &mut DirectScratch::default(), threads);
+                    let out = d.forward_new(isa, ChwRef::new(&x, cin, h, w), &mut DirectScratch::default(), threads);
                     let worst = worst(&out, &want);
                     assert!(
                         worst < 1e-5,
@@ -234,8 +236,13 @@ mod tests {
             let c = random_conv(&mut rng, cin, cout, 3, 2, 1, Activation::Relu);
             let x = random(&mut rng, cin * h * w, 1.0);
             let want = naive(&c, &x, h, w);
-            let mut out = vec![f32::NAN; want.len()];
-            DirectConv::new(&c).forward(Isa::Generic, &x, h, w, &mut out, &mut DirectScratch::default(), 2);
+            let d = DirectConv::new(&c);
+            let out = d.forward_new(
+                Isa::Generic,
+                ChwRef::new(&x, cin, h, w),
+                &mut DirectScratch::default(),
+                2,
+            );
             assert!(worst(&out, &want) < 1e-4, "{cin}->{cout} {h}x{w}");
         }
     }

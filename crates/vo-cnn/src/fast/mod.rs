@@ -6,12 +6,15 @@
 
 pub mod cook_toom;
 pub mod direct;
+pub mod layer;
 pub mod phased;
 pub mod winograd;
 
+use crate::chw::{ChwMut, ChwRef};
 use crate::kernels::{AlignedBuf, Isa};
 use crate::{Encoder, PairEncoder, Result};
 use direct::{DirectConv, DirectScratch};
+use layer::ConvLayer;
 use phased::{PhasedConv, PhasedScratch};
 use winograd::{WinogradConv, WinogradScratch};
 
@@ -147,10 +150,11 @@ impl FastEncoder {
                 _ => (&b[..cin * h * w], &mut a[..len]),
             };
             let t0 = std::time::Instant::now();
+            let (x, y) = (ChwRef::new(src, cin, h, w), ChwMut::new(dst, c, oh, ow));
             match layer {
-                Layer::Direct(d) => d.forward(*isa, src, h, w, dst, direct, threads),
-                Layer::Phased(p) => p.forward(*isa, src, h, w, dst, phased, threads),
-                Layer::Winograd(wg) => wg.forward(*isa, src, h, w, dst, winograd, threads),
+                Layer::Direct(d) => d.forward(*isa, x, y, direct, threads),
+                Layer::Phased(p) => p.forward(*isa, x, y, phased, threads),
+                Layer::Winograd(wg) => wg.forward(*isa, x, y, winograd, threads),
             }
             each(i, t0.elapsed().as_secs_f64(), dst);
             (h, w) = (oh, ow);

@@ -2,7 +2,9 @@
 //! stride phases ([`crate::kernels::phased`]): no im2col. conv1 (6 input channels, 7 x 7) is
 //! the layer it is for; AVX-512 and AVX2 (elsewhere the packed GEMM takes the layer).
 
+use crate::chw::{ChwMut, ChwRef};
 use crate::conv::Conv2d;
+use crate::fast::layer::{ConvLayer, check_shapes};
 use crate::kernels::phased::{self, CO, CO_WIDE, PX};
 use crate::kernels::{Activation, Isa};
 
@@ -87,66 +89,6 @@ impl PhasedConv {
         crate::kernels::im2col::phase_plane(src, h, w, 2, self.padding, (py, px), pw, plane);
     }
 
-    /// `input`: `cin x h x w`; `out`: `cout x oh x ow`.
-    #[allow(clippy::too_many_arguments)]
-    pub fn forward(
-        &self,
-        isa: Isa,
-        input: &[f32],
-        h: usize,
-        w: usize,
-        out: &mut [f32],
-        scratch: &mut PhasedScratch,
-        threads: usize,
-    ) {
-        assert!(
-            matches!(isa, Isa::Avx512 | Isa::Avx2) && isa.available(),
-            "the phased kernel is AVX-512 or AVX2"
-        );
-        assert_eq!(
-            self.block,
-            if isa == Isa::Avx512 { CO_WIDE } else { CO },
-            "weights laid out for another ISA's kernel"
-        );
-        let (oh, ow) = self.out_hw(h, w);
-        assert_eq!(input.len(), self.cin * h * w, "conv input length");
-        assert_eq!(out.len(), self.cout * oh * ow, "conv output length");
-        let (ph, pw) = self.plane_hw(oh, ow);
-        scratch.planes.resize(self.cin * 4 * ph * pw);
-        let count = self.cin * 4;
-        let split = vo_threads::Disjoint::new(&mut scratch.planes);
-        let split = &split;
-        let row_len = if isa == Isa::Avx512 {
-            phased::channels_buf_len(ow)
-        } else {
-            0
-        };
-        scratch.rows.resize(threads * row_len);
-        let rows_buf = vo_threads::Disjoint::new(&mut scratch.rows);
-        let rows_buf = &rows_buf;
-        let blocks = self.cout_padded / self.block;
-        let items = vo_threads::Items::new();
-        let o = vo_threads::Disjoint::new(out);
-        let o = &o;
-        let barrier = vo_threads::Barrier::new(threads);
-        vo_threads::run(threads, &|t| {
-            for i in (count * t / threads)..(count * (t + 1) / threads) {
-                // SAFETY: plane i is this thread's alone until the barrier.
-                let plane = unsafe { split.slice_mut(i * ph * pw, ph * pw) };
-                self.split_plane(input, h, w, i, pw, plane);
-            }
-            barrier.wait();
-            // SAFETY: written before the barrier, only read after it.
-            let planes = unsafe { split.slice(0, count * ph * pw) };
-            // SAFETY: row buffer t is thread t's alone.
-            let buf = unsafe { rows_buf.slice_mut(t * row_len, row_len) };
-            items.each(oh * blocks, 1, |item| {
-                self.row(isa, planes, (ph, pw), (oh, ow), (item / blocks, item % blocks), o, buf);
-            });
-            crate::kernels::fence();
-        });
-    }
-
     /// Output row `y` of channel block `b`, from the input's phase planes.
     #[allow(clippy::too_many_arguments)]
     fn row(
@@ -191,6 +133,67 @@ impl PhasedConv {
     }
 }
 
+impl ConvLayer for PhasedConv {
+    type Scratch = PhasedScratch;
+
+    fn cout(&self) -> usize {
+        PhasedConv::cout(self)
+    }
+
+    fn out_hw(&self, h: usize, w: usize) -> (usize, usize) {
+        PhasedConv::out_hw(self, h, w)
+    }
+
+    fn forward(&self, isa: Isa, input: ChwRef<'_>, out: ChwMut<'_>, scratch: &mut PhasedScratch, threads: usize) {
+        check_shapes(self, self.cin, &input, &out);
+        let (input, h, w, out) = (input.data(), input.h(), input.w(), out.into_data());
+        assert!(
+            matches!(isa, Isa::Avx512 | Isa::Avx2) && isa.available(),
+            "the phased kernel is AVX-512 or AVX2"
+        );
+        assert_eq!(
+            self.block,
+            if isa == Isa::Avx512 { CO_WIDE } else { CO },
+            "weights laid out for another ISA's kernel"
+        );
+        let (oh, ow) = self.out_hw(h, w);
+        let (ph, pw) = self.plane_hw(oh, ow);
+        scratch.planes.resize(self.cin * 4 * ph * pw);
+        let count = self.cin * 4;
+        let split = vo_threads::Disjoint::new(&mut scratch.planes);
+        let split = &split;
+        let row_len = if isa == Isa::Avx512 {
+            phased::channels_buf_len(ow)
+        } else {
+            0
+        };
+        scratch.rows.resize(threads * row_len);
+        let rows_buf = vo_threads::Disjoint::new(&mut scratch.rows);
+        let rows_buf = &rows_buf;
+        let blocks = self.cout_padded / self.block;
+        let items = vo_threads::Items::new();
+        let o = vo_threads::Disjoint::new(out);
+        let o = &o;
+        let barrier = vo_threads::Barrier::new(threads);
+        vo_threads::run(threads, &|t| {
+            for i in (count * t / threads)..(count * (t + 1) / threads) {
+                // SAFETY: plane i is this thread's alone until the barrier.
+                let plane = unsafe { split.slice_mut(i * ph * pw, ph * pw) };
+                self.split_plane(input, h, w, i, pw, plane);
+            }
+            barrier.wait();
+            // SAFETY: written before the barrier, only read after it.
+            let planes = unsafe { split.slice(0, count * ph * pw) };
+            // SAFETY: row buffer t is thread t's alone.
+            let buf = unsafe { rows_buf.slice_mut(t * row_len, row_len) };
+            items.each(oh * blocks, 1, |item| {
+                self.row(isa, planes, (ph, pw), (oh, ow), (item / blocks, item % blocks), o, buf);
+            });
+            crate::kernels::fence();
+        });
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -232,8 +235,7 @@ mod tests {
             assert_eq!(pc.out_hw(h, w), c.out_hw(h, w));
             let mut first: Option<Vec<f32>> = None;
             for threads in [1, 2, 3] {
-                let mut out = vec![f32::NAN; want.len()];
-                pc.forward(isa, &x, h, w, &mut out, &mut scratch, threads);
+                let out = pc.forward_new(isa, ChwRef::new(&x, cin, h, w), &mut scratch, threads);
                 let worst = worst(&out, &want);
                 assert!(
                     worst < 1e-5,

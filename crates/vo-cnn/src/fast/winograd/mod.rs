@@ -14,7 +14,9 @@
 //! packed once at load; then `Aᵀ m A`, bias and activation into the output.
 
 use super::cook_toom::CookToom;
+use crate::chw::{ChwMut, ChwRef};
 use crate::conv::Conv2d;
+use crate::fast::layer::{ConvLayer, check_shapes};
 use crate::kernels::gemm::b_len;
 use crate::kernels::{Activation, AlignedBuf, Epilogue, Isa, NR, PackedA, gemm};
 use vo_threads::Disjoint;
@@ -165,25 +167,6 @@ impl WinogradConv {
         (g.ph, g.pw)
     }
 
-    /// `input`: `cin x h x w`; `out`: `cout x oh x ow` ([`WinogradConv::out_hw`]).
-    ///
-    /// With AVX-512 the input transform gathers the patches from `input` itself; the others
-    /// read them from a zero-padded copy (AVX2 loads whole patch rows).
-    #[allow(clippy::too_many_arguments)]
-    pub fn forward(
-        &self,
-        isa: Isa,
-        input: &[f32],
-        h: usize,
-        w: usize,
-        out: &mut [f32],
-        scratch: &mut WinogradScratch,
-        threads: usize,
-    ) {
-        let unpadded = cfg!(target_arch = "x86_64") && isa == Isa::Avx512;
-        self.forward_with(isa, unpadded, (input, h, w), out, scratch, threads)
-    }
-
     /// [`Self::forward`], reading the input unpadded or from a padded copy.
     fn forward_with(
         &self,
@@ -302,6 +285,27 @@ impl Run<'_> {
             c.transform_out(isa, ms, g.pw, &lanes, co, n, plane);
         });
         self.barrier.wait();
+    }
+}
+
+impl ConvLayer for WinogradConv {
+    type Scratch = WinogradScratch;
+
+    fn cout(&self) -> usize {
+        WinogradConv::cout(self)
+    }
+
+    fn out_hw(&self, h: usize, w: usize) -> (usize, usize) {
+        WinogradConv::out_hw(self, h, w)
+    }
+
+    ///
+    /// read them from a zero-padded copy (AVX2 loads whole patch rows).
+    fn forward(&self, isa: Isa, input: ChwRef<'_>, out: ChwMut<'_>, scratch: &mut WinogradScratch, threads: usize) {
+        check_shapes(self, self.cin, &input, &out);
+        let (input, h, w, out) = (input.data(), input.h(), input.w(), out.into_data());
+        let unpadded = cfg!(target_arch = "x86_64") && isa == Isa::Avx512;
+        self.forward_with(isa, unpadded, (input, h, w), out, scratch, threads)
     }
 }
 

@@ -63,8 +63,7 @@ fn matches_direct_convolution_for_odd_shapes() {
             .filter(|i| i.available())
         {
             for threads in [1, 2, 3] {
-                let mut out = vec![f32::NAN; want.len()];
-                wg.forward(isa, &x, h, w, &mut out, &mut scratch, threads);
+                let out = wg.forward_new(isa, ChwRef::new(&x, cin, h, w), &mut scratch, threads);
                 let worst = worst(&out, &want);
                 assert!(
                     worst < 2e-5 * scale.max(1.0),
@@ -99,8 +98,7 @@ fn two_threads_share_the_scratch_soundly() {
         let x = random(&mut rng, cin * h * w, 1.0);
         let want = naive(&c, &x, h, w);
         let wg = WinogradConv::new(&c).unwrap();
-        let mut out = vec![f32::NAN; want.len()];
-        wg.forward(Isa::Generic, &x, h, w, &mut out, &mut scratch, 2);
+        let out = wg.forward_new(Isa::Generic, ChwRef::new(&x, cin, h, w), &mut scratch, 2);
         assert!(worst(&out, &want) < 1e-4, "{cin}->{cout} k{k} {h}x{w}");
     }
 }
