@@ -2,25 +2,20 @@
 //! each, per ISA. `cargo bench -p vo-cnn --bench gemm`.
 
 use std::time::Instant;
-use vo_cnn::kernels::{Epilogue, Isa, PackedA, gemm, gemm::b_len, pack_b_rows};
+use vo_cnn::kernels::gemm::{COut, b_len};
+use vo_cnn::kernels::{Epilogue, Isa, PackedA, gemm, pack_b_rows};
 
-/// GEMMs `ts` of a Winograd block: `c + (t - ts.start) · m · n` is matrix t's output.
-///
-/// SAFETY: `c` holds `ts.len()` matrices of `m x n` that no other thread writes.
-unsafe fn gemms(
-    isa: Isa,
-    us: &[PackedA],
-    vs: &[Vec<f32>],
-    (m, n): (usize, usize),
-    c: *mut f32,
-    ts: std::ops::Range<usize>,
-) {
-    for t in ts.clone() {
-        // SAFETY: as the caller promised.
-        unsafe {
-            let out = c.add((t - ts.start) * m * n);
-            gemm(isa, &us[t], &vs[t], n, out, n, 0..us[t].panels(), Epilogue::None)
-        };
+/// GEMMs `ts` of a Winograd block: the `m x n` matrices of `c` in turn are their outputs.
+fn gemms(isa: Isa, us: &[PackedA], vs: &[Vec<f32>], (m, n): (usize, usize), c: &mut [f32], ts: std::ops::Range<usize>) {
+    for (t, out) in ts.zip(c.chunks_exact_mut(m * n)) {
+        gemm(
+            isa,
+            &us[t],
+            &vs[t],
+            COut { data: out, n, ldc: n },
+            0..us[t].panels(),
+            Epilogue::None,
+        );
     }
 }
 
@@ -47,19 +42,14 @@ fn cold(m: usize, k: usize, n: usize) {
     let mut c = vec![0.0f32; 36 * m * n];
     let flops = 36.0 * 2.0 * (m * k * n) as f64;
     let reps = 15;
-    // SAFETY: c holds 36 m x n.
-    let dt = best(reps, || unsafe { gemms(isa, &us, &vs, (m, n), c.as_mut_ptr(), 0..36) });
+    let dt = best(reps, || gemms(isa, &us, &vs, (m, n), &mut c, 0..36));
     // The same, the 36 split between two threads.
-    let cp = c.as_mut_ptr() as usize;
     let dt2 = best(reps, || {
+        let (lo, hi) = c.split_at_mut(18 * m * n);
+        let (us, vs) = (&us, &vs);
         std::thread::scope(|s| {
-            for half in 0..2 {
-                let (us, vs) = (&us, &vs);
-                let ts = half * 18..half * 18 + 18;
-                // SAFETY: each thread writes its own 18 matrices of c.
-                let c = unsafe { (cp as *mut f32).add(ts.start * m * n) } as usize;
-                s.spawn(move || unsafe { gemms(isa, us, vs, (m, n), c as *mut f32, ts) });
-            }
+            s.spawn(move || gemms(isa, us, vs, (m, n), lo, 0..18));
+            s.spawn(move || gemms(isa, us, vs, (m, n), hi, 18..36));
         })
     });
     // Two threads, each with its own copy of the operands (nothing shared between cores).
@@ -69,8 +59,7 @@ fn cold(m: usize, k: usize, n: usize) {
             for (half, (us, vs)) in copies.iter().enumerate() {
                 s.spawn(move || {
                     let mut c = vec![0.0f32; 18 * m * n];
-                    // SAFETY: c holds 18 m x n.
-                    unsafe { gemms(isa, us, vs, (m, n), c.as_mut_ptr(), half * 18..half * 18 + 18) };
+                    gemms(isa, us, vs, (m, n), &mut c, half * 18..half * 18 + 18);
                 });
             }
         })
@@ -132,8 +121,18 @@ fn shape(name: &str, m: usize, k: usize, n: usize) {
         let reps = ((2e9 / flops) as usize).max(3);
         let t0 = Instant::now();
         for _ in 0..reps {
-            // SAFETY: c holds m x n.
-            unsafe { gemm(isa, &pa, &pb, n, c.as_mut_ptr(), n, 0..pa.panels(), Epilogue::None) };
+            gemm(
+                isa,
+                &pa,
+                &pb,
+                COut {
+                    data: &mut c,
+                    n,
+                    ldc: n,
+                },
+                0..pa.panels(),
+                Epilogue::None,
+            );
         }
         line += &format!(
             "  {} {:.0}",
@@ -178,8 +177,18 @@ fn shape(name: &str, m: usize, k: usize, n: usize) {
             s.spawn(move || {
                 let mut c = vec![0.0f32; m * n];
                 for _ in 0..reps {
-                    // SAFETY: c holds m x n.
-                    unsafe { gemm(isa, pa, pb, n, c.as_mut_ptr(), n, 0..pa.panels(), Epilogue::None) };
+                    gemm(
+                        isa,
+                        pa,
+                        pb,
+                        COut {
+                            data: &mut c,
+                            n,
+                            ldc: n,
+                        },
+                        0..pa.panels(),
+                        Epilogue::None,
+                    );
                 }
             });
         }

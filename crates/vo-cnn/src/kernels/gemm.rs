@@ -130,28 +130,40 @@ pub(crate) struct Tile<'a> {
     pub epi: Option<(&'a [f32], Activation)>,
 }
 
-/// `C[rows of panels, 0..n] (+)= A · B`, applying `epi` after the last block. `c` is the
-/// output's first row of panel `panels.start`, row stride `ldc`; `b` is packed for `n` columns.
-///
-/// # Safety
-/// `c` must be valid for writes of every row of the panels in `panels` (bounded by `a.m`)
-/// and `n` columns at stride `ldc`, and not written by anyone else meanwhile.
-#[allow(clippy::too_many_arguments)]
-pub unsafe fn gemm(
-    isa: Isa,
-    a: &PackedA,
-    b: &[f32],
-    n: usize,
-    c: *mut f32,
-    ldc: usize,
-    panels: std::ops::Range<usize>,
-    epi: Epilogue<'_>,
-) {
+/// The part of C a [`gemm`] writes: `n` columns of every row of its panels, at row stride
+/// `ldc`, from the first row of its first panel.
+pub struct COut<'a> {
+    pub data: &'a mut [f32],
+    pub n: usize,
+    pub ldc: usize,
+}
+
+/// `C[rows of panels, 0..n] = A · B`, applying `epi` after the last block; `b` is packed for
+/// `c.n` columns. Panics if `c` does not hold the panels' rows.
+pub fn gemm(isa: Isa, a: &PackedA, b: &[f32], c: COut<'_>, panels: std::ops::Range<usize>, epi: Epilogue<'_>) {
+    let COut { data, n, ldc } = c;
+    let rows = (panels.end * MR).min(a.m).saturating_sub(panels.start * MR);
+    assert!(
+        n <= ldc && (rows == 0 || data.len() >= (rows - 1) * ldc + n),
+        "C too short"
+    );
     let bp = n.div_ceil(NR);
     assert!(b.len() >= b_len(a.k, n), "packed B too short");
     for (bi, (k0, _)) in k_blocks(a.k).enumerate() {
-        // SAFETY: the caller's contract.
-        unsafe { gemm_block(isa, a, bi, &b[k0 * bp * NR..], n, c, ldc, panels.clone(), epi) };
+        // SAFETY: `data` holds every row of the panels (checked), and is ours alone.
+        unsafe {
+            gemm_block(
+                isa,
+                a,
+                bi,
+                &b[k0 * bp * NR..],
+                n,
+                data.as_mut_ptr(),
+                ldc,
+                panels.clone(),
+                epi,
+            )
+        };
     }
 }
 
@@ -160,7 +172,8 @@ pub unsafe fn gemm(
 /// `epi` is applied after the last.
 ///
 /// # Safety
-/// As [`gemm`].
+/// `c` must be valid for writes of every row of the panels in `panels` (bounded by `a.m`)
+/// and `n` columns at stride `ldc`, and not written by anyone else meanwhile.
 #[allow(clippy::too_many_arguments)]
 pub unsafe fn gemm_block(
     isa: Isa,
@@ -267,19 +280,12 @@ mod tests {
                     .filter(|i| i.available())
                 {
                     let mut c = vec![f32::NAN; m * n];
-                    // SAFETY: c holds m rows of n.
-                    unsafe {
-                        gemm(
-                            isa,
-                            &pa,
-                            &pb,
-                            n,
-                            c.as_mut_ptr(),
-                            n,
-                            0..pa.panels(),
-                            Epilogue::BiasAct(&bias, act),
-                        );
-                    }
+                    let out = COut {
+                        data: &mut c,
+                        n,
+                        ldc: n,
+                    };
+                    gemm(isa, &pa, &pb, out, 0..pa.panels(), Epilogue::BiasAct(&bias, act));
                     let worst = c
                         .iter()
                         .zip(&want)
@@ -301,29 +307,19 @@ mod tests {
         pack_b_rows(&random(&mut rng, k * n), k, n, n, &mut pb);
         let mut whole = vec![0.0; m * n];
         let mut split = vec![7.0; m * n];
-        // SAFETY: both hold m rows of n; the second call starts at panel 2's first row.
-        unsafe {
-            gemm(
-                Isa::selected(),
-                &pa,
-                &pb,
-                n,
-                whole.as_mut_ptr(),
-                n,
-                0..5,
-                Epilogue::None,
-            );
-            gemm(
-                Isa::selected(),
-                &pa,
-                &pb,
-                n,
-                split.as_mut_ptr().add(2 * MR * n),
-                n,
-                2..5,
-                Epilogue::None,
-            );
-        }
+        let out = COut {
+            data: &mut whole,
+            n,
+            ldc: n,
+        };
+        gemm(Isa::selected(), &pa, &pb, out, 0..5, Epilogue::None);
+        // From panel 2's first row.
+        let out = COut {
+            data: &mut split[2 * MR * n..],
+            n,
+            ldc: n,
+        };
+        gemm(Isa::selected(), &pa, &pb, out, 2..5, Epilogue::None);
         assert!(split[..2 * MR * n].iter().all(|v| *v == 7.0));
         assert_eq!(split[2 * MR * n..], whole[2 * MR * n..]);
     }

@@ -3,7 +3,7 @@
 //! the phased conv1 rows bit for bit (the twin fuses in the kernels' order), the Winograd
 //! transforms to rounding. A kernel this CPU lacks is skipped, and says so.
 
-use super::gemm::{Activation, Epilogue, MR, PackedA, b_len, gemm, pack_b_rows};
+use super::gemm::{Activation, COut, Epilogue, MR, PackedA, b_len, gemm, pack_b_rows};
 use super::winograd::{self, OutLane};
 use super::{AlignedBuf, Isa, NR, phased};
 use proptest::prelude::*;
@@ -33,8 +33,7 @@ fn activation() -> impl Strategy<Value = Activation> {
 fn gemm_on(isa: Isa, pa: &PackedA, pb: &[f32], (n, pad): (usize, usize), epi: Epilogue<'_>) -> Vec<f32> {
     let ldc = n + pad;
     let mut c = vec![7.0f32; pa.m * ldc];
-    // SAFETY: c holds m rows of ldc ≥ n floats.
-    unsafe { gemm(isa, pa, pb, n, c.as_mut_ptr(), ldc, 0..pa.panels(), epi) };
+    gemm(isa, pa, pb, COut { data: &mut c, n, ldc }, 0..pa.panels(), epi);
     c
 }
 

@@ -17,7 +17,7 @@ use super::cook_toom::CookToom;
 use crate::chw::{ChwMut, ChwRef};
 use crate::conv::Conv2d;
 use crate::fast::layer::{ConvLayer, check_shapes};
-use crate::kernels::gemm::b_len;
+use crate::kernels::gemm::{COut, b_len};
 use crate::kernels::{Activation, AlignedBuf, Epilogue, Isa, NR, PackedA, gemm};
 use vo_threads::Disjoint;
 
@@ -271,10 +271,17 @@ impl Run<'_> {
         self.phases[2 + 3 * b].each(T, 1, |tp| {
             // SAFETY: V was written before the barrier and is only read in this phase.
             let vt = unsafe { self.v.slice(tp * blen, blen) };
-            let mt = self.m.ptr(tp * c.cout * n, c.cout * n);
             // SAFETY: M's matrix tp (cout x n, row stride n) is this thread's alone in this
             // phase.
-            unsafe { gemm(isa, &c.u[tp], vt, n, mt, n, 0..c.u[tp].panels(), Epilogue::None) };
+            let mt = unsafe { self.m.slice_mut(tp * c.cout * n, c.cout * n) };
+            gemm(
+                isa,
+                &c.u[tp],
+                vt,
+                COut { data: mt, n, ldc: n },
+                0..c.u[tp].panels(),
+                Epilogue::None,
+            );
         });
         self.barrier.wait();
         // SAFETY: M was written before the barrier and is only read in this phase.
