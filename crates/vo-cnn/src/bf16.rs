@@ -4,6 +4,7 @@
 //! a tile is computed the same way by any thread, so the bits do not depend on the schedule,
 //! and the kernels give one another's bits, so neither on the CPU's bf16 instructions.
 
+use crate::chw::ChwRef;
 use crate::conv::{Conv2d, epilogue};
 use crate::kernels::bf16::{Bf16Kernel, PackedA16, PackedB16};
 use crate::{Encoder, Error, PairEncoder, Result};
@@ -90,7 +91,7 @@ impl Bf16Encoder {
                 let (p0, p1) = (ti * TN, ((ti + 1) * TN).min(n));
                 let tn = p1 - p0;
                 col.resize(kk * tn, 0.0);
-                conv.im2col(input, h, w, ow, p0, p1, col);
+                conv.im2col(ChwRef::new(input, conv.cin, h, w), p0..p1, col);
                 let pb = b.get_or_insert_with(|| PackedB16::new(&[], 0, 0));
                 pb.fill(col, kk, tn);
                 c.resize(conv.cout * tn, 0.0);

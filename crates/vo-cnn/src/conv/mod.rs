@@ -5,6 +5,7 @@
 //! Many pixels: threads take whole tiles from a shared counter. Few pixels (late layers): one
 //! column matrix, threads split the output channels.
 
+use crate::chw::ChwRef;
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -160,7 +161,7 @@ impl Conv2d {
                 }
                 let (p0, p1) = (ti * tile, ((ti + 1) * tile).min(n));
                 let tn = p1 - p0;
-                self.im2col(input, h, w, ow, p0, p1, &mut col[..kk * tn]);
+                self.im2col(ChwRef::new(input, self.cin, h, w), p0..p1, &mut col[..kk * tn]);
                 let rhs = MatRef::from_row_major_slice(&col[..kk * tn], kk, tn);
                 let at = out.ptr(p0, (self.cout - 1) * n + tn);
                 // SAFETY: columns p0..p1 of the `cout x n` row-major output belong
@@ -189,7 +190,7 @@ impl Conv2d {
         let (n, kk) = (oh * ow, self.depth());
         let col = &mut scratch.cols[0];
         col.resize(kk * n, 0.0);
-        self.im2col(input, h, w, ow, 0, n, &mut col[..kk * n]);
+        self.im2col(ChwRef::new(input, self.cin, h, w), 0..n, &mut col[..kk * n]);
         let col = &scratch.cols[0][..kk * n];
         let rhs = MatRef::from_row_major_slice(col, kk, n);
         let rows_per = self.cout.div_ceil(threads);
@@ -212,26 +213,26 @@ impl Conv2d {
         });
     }
 
-    /// Columns for output pixels `p0..p1`: `col[r * (p1 - p0) + j]`, r = (ci, ky, kx).
-    #[allow(clippy::too_many_arguments)]
-    pub fn im2col(&self, input: &[f32], h: usize, w: usize, ow: usize, p0: usize, p1: usize, col: &mut [f32]) {
-        let (k, tn) = (self.kernel, p1 - p0);
+    /// Columns for output pixels `pixels`: `col[r * pixels.len() + j]`, r = (ci, ky, kx).
+    pub fn im2col(&self, input: ChwRef<'_>, pixels: std::ops::Range<usize>, col: &mut [f32]) {
+        let (k, tn) = (self.kernel, pixels.len());
         for ci in 0..self.cin {
             for ky in 0..k {
                 for kx in 0..k {
                     let r = (ci * k + ky) * k + kx;
-                    self.im2col_row(input, h, w, ow, r, p0, &mut col[r * tn..(r + 1) * tn]);
+                    self.im2col_row(input, r, pixels.start, &mut col[r * tn..(r + 1) * tn]);
                 }
             }
         }
     }
 
     /// Row `r` = (ci, ky, kx) of the column matrix for output pixels `p0..p0 + dst.len()`.
-    #[allow(clippy::too_many_arguments)]
-    pub fn im2col_row(&self, input: &[f32], h: usize, w: usize, ow: usize, r: usize, p0: usize, dst: &mut [f32]) {
+    pub fn im2col_row(&self, input: ChwRef<'_>, r: usize, p0: usize, dst: &mut [f32]) {
         let (k, s, pad) = (self.kernel, self.stride, self.padding as isize);
+        let (h, w) = (input.h(), input.w());
+        let ow = self.out_hw(h, w).1;
         let (ci, ky, kx) = (r / (k * k), (r / k) % k, r % k);
-        let plane = &input[ci * h * w..(ci + 1) * h * w];
+        let plane = input.plane(ci);
         let p1 = p0 + dst.len();
         let mut j = 0;
         let mut p = p0;

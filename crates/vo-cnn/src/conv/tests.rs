@@ -95,7 +95,7 @@ fn col2im_is_the_adjoint_of_im2col() {
     let x = random(&mut rng, 3 * h * w, 1.0);
     let cv = random(&mut rng, 75 * n, 1.0);
     let mut col = vec![0.0; 75 * n];
-    c.im2col(&x, h, w, ow, 0, n, &mut col);
+    c.im2col(crate::ChwRef::new(&x, c.cin, h, w), 0..n, &mut col);
     let mut back = vec![0.0; 3 * h * w];
     c.col2im(&cv, h, w, &mut back);
     let a: f64 = col.iter().zip(&cv).map(|(p, q)| *p as f64 * *q as f64).sum();

@@ -165,7 +165,7 @@ impl TrainNet {
             }
             let input: &[f32] = if l == 0 { pair } else { &acts[l - 1] };
             let mut col = vec![0.0f32; k * n];
-            c.im2col(input, ih, iw, ow, 0, n, &mut col);
+            c.im2col(vo_cnn::ChwRef::new(input, c.cin, ih, iw), 0..n, &mut col);
             let dz = MatRef::from_row_major_slice(&dy, c.cout, n);
             let (gw, gb) = grads.0.split_at_mut(2 * l + 1);
             let gw = &mut gw[2 * l];
