@@ -16,6 +16,10 @@
 #           every other one (even seeds) grayscale as KITTI's odometry frames
 #   mixed   the 20 grid drives of `grid` as they are, and the 10 KITTI-motion drives of
 #           `looks`; validation: grid seeds 21, 22 and KITTI 07
+#   more    `mixed` with 10 more KITTI-motion windows (00, 02, 05, 08, 09 again, and 10) and
+#           36 epochs instead of 24
+#   speed   `more`'s windows driven at twice the speed (every other pose row: `--every 2`),
+#           24 epochs
 # Every drive has KITTI's intrinsics scaled to 384 x 128 (the decoder resizes to 192 x 64).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -26,14 +30,14 @@ cargo build --release -p vo-synth -p vo-train
 bin=${CARGO_TARGET_DIR:-target}/release
 mkdir -p "$work"
 case $variant in
-  grid | motion | looks | mixed) ;;
-  *) echo "VARIANT is grid, motion, looks or mixed" >&2; exit 2 ;;
+  grid | motion | looks | mixed | more | speed) ;;
+  *) echo "VARIANT is grid, motion, looks, mixed, more or speed" >&2; exit 2 ;;
 esac
-# One drive: NAME SEED [POSES START].
+# One drive: NAME SEED [POSES START [EVERY]].
 render() {
   local name=$1 seed=$2 extra=()
-  [ $# -gt 2 ] && extra=(--poses "$poses/$3.txt" --start "$4")
-  if [ "$variant" = looks ] || { [ "$variant" = mixed ] && [ $# -gt 2 ]; }; then
+  [ $# -gt 2 ] && extra=(--poses "$poses/$3.txt" --start "$4" --every "${5:-1}")
+  if [ "$variant" = looks ] || { [ "$variant" != motion ] && [ $# -gt 2 ]; }; then
     extra+=(--looks "$seed")
     [ $((seed % 2)) -eq 0 ] && extra+=(--grayscale)
   fi
@@ -51,21 +55,31 @@ else
   [ -d "$poses" ] || { echo "KITTI ground truth not found at $poses (set KITTI_POSES)" >&2; exit 1; }
   # Seeds: the KITTI-motion drives 11-20 (validation 22) beside 10 grid drives, 101-110
   # (validation 111) beside 20, so that no city is both trained on and validated on.
+  # `more`'s extra windows take seeds 112-121, after the validation drive's.
   grid=10 s=10 vs=22
-  [ "$variant" = mixed ] && grid=20 s=100 vs=111
+  [ "$variant" = mixed ] || [ "$variant" = more ] || [ "$variant" = speed ] && grid=20 s=100 vs=111
+  windows="00:0 00:2000 02:0 02:2500 05:0 05:1500 08:0 08:2000 09:0 09:1000"
+  [ "$variant" = more ] && windows="$windows - 00:1000 00:3500 02:1200 02:3800 05:700 05:2300 08:1000 08:3200 09:500 10:0"
+  # Twice as fast: 600 rows for 300 frames (05 from 2100, so that they fit).
+  [ "$variant" = speed ] && windows="$windows - 00:1000:2 00:3500:2 02:1200:2 02:3800:2 05:700:2 05:2100:2 08:1000:2 08:3200:2 09:500:2 10:0:2"
   for g in $(seq 1 $grid); do render "drive$g" "$g"; add train "drive$g"; done
-  for w in 00:0 00:2000 02:0 02:2500 05:0 05:1500 08:0 08:2000 09:0 09:1000; do
-    s=$((s + 1)); render "kitti${w/:/-}" "$s" "${w%%:*}" "${w##*:}"; add train "kitti${w/:/-}"
+  for w in $windows; do
+    [ "$w" = - ] && { s=$vs; continue; }
+    IFS=: read -r seq row every <<< "$w"
+    name=kitti$seq-$row${every:+x$every}
+    s=$((s + 1)); render "$name" "$s" "$seq" "$row" "${every:-1}"; add train "$name"
   done
   render drive21 21; add val drive21
-  [ "$variant" = mixed ] && { render drive22 22; add val drive22; }
+  [ "$grid" = 20 ] && { render drive22 22; add val drive22; }
   render kitti07-0 $vs 07 0; add val kitti07-0
 fi
+epochs=24
+[ "$variant" = more ] && epochs=36
 rm -rf "$work/model"
 "$bin/vo-train" --train "$train" --val "$val" \
   --height 64 --width 192 --hidden 64 --channel-div 4 \
   --optimizer adam --lr 0.0001 --dropout 0 --batch 8 --seq-len 5-7 --stride 3 \
-  --warmup-epochs 6 --carry 100 --epochs 24 --patience 6 --seed 1 \
+  --warmup-epochs 6 --carry 100 --epochs "$epochs" --patience 6 --seed 1 \
   --out "$work/model" 2>&1 | tee "$work/train.log"
 dest=${DEST:-}
 [ -z "$dest" ] && [ "$variant" = mixed ] && dest=models/deepvo-synth

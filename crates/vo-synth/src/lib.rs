@@ -119,8 +119,9 @@ pub struct Drive {
     world: World,
     /// The camera's response applied to every frame (plain by default).
     pub looks: Looks,
-    /// Where the motion came from, for synth.json: a pose file and its first row.
-    pub motion: Option<(std::path::PathBuf, usize)>,
+    /// Where the motion came from, for synth.json: a pose file, its first row and the rows
+    /// between two frames.
+    pub motion: Option<(std::path::PathBuf, usize, usize)>,
 }
 
 impl Drive {
@@ -297,8 +298,8 @@ impl Drive {
         if !self.looks.is_plain() {
             meta["looks"] = serde_json::json!(self.looks);
         }
-        if let Some((file, start)) = &self.motion {
-            meta["motion"] = serde_json::json!({ "poses": file, "first_row": start });
+        if let Some((file, start, every)) = &self.motion {
+            meta["motion"] = serde_json::json!({ "poses": file, "first_row": start, "every": every });
         }
         write("synth.json", serde_json::to_string_pretty(&meta).expect("json") + "\n")
     }

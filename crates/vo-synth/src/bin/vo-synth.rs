@@ -38,6 +38,9 @@ struct Args {
     /// First row of --poses.
     #[arg(long, default_value_t = 0, requires = "poses")]
     start: usize,
+    /// Every Nth row of --poses: the same road driven N times as fast (speed augmentation).
+    #[arg(long, default_value_t = 1, requires = "poses", value_parser = clap::value_parser!(u64).range(1..))]
+    every: u64,
     /// Grayscale frames (R = G = B), as KITTI's odometry cameras give.
     #[arg(long)]
     grayscale: bool,
@@ -107,19 +110,62 @@ fn main() -> Result<()> {
     Ok(())
 }
 
-/// The drive along rows `--start ..` of a KITTI pose file.
+/// The drive along rows `--start ..` (every `--every`th) of a KITTI pose file.
 fn along(args: &Args, cfg: SynthConfig, file: &std::path::Path) -> Result<Drive> {
     let all = vo_io::poses::read_kitti(file)?.poses;
-    let rows = all.get(args.start..args.start + cfg.frames).with_context(|| {
-        format!(
-            "{}: {} poses, rows {}..{} asked for",
-            file.display(),
-            all.len(),
-            args.start,
-            args.start + cfg.frames
-        )
-    })?;
-    let mut d = Drive::along(cfg, rows).context("cannot generate the drive")?;
-    d.motion = Some((file.to_owned(), args.start));
+    let every = args.every as usize;
+    let end = args.start + (cfg.frames.max(1) - 1) * every + 1;
+    let rows: Vec<_> = all
+        .get(args.start..end)
+        .with_context(|| {
+            format!(
+                "{}: {} poses, rows {}..{end} asked for",
+                file.display(),
+                all.len(),
+                args.start
+            )
+        })?
+        .iter()
+        .step_by(every)
+        .copied()
+        .collect();
+    let mut d = Drive::along(cfg, &rows).context("cannot generate the drive")?;
+    d.motion = Some((file.to_owned(), args.start, every));
     Ok(d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `--every 2` takes rows start, start + 2, ...: the same road at twice the speed; rows
+    /// past the file's end are an error naming it.
+    #[test]
+    fn every_takes_every_nth_row() {
+        let file = std::env::temp_dir().join(format!("vo-synth-every-{}.txt", std::process::id()));
+        // Row i: straight ahead, i² metres along z.
+        let rows: String = (0..9).map(|i| format!("1 0 0 0 0 1 0 0 0 0 1 {}\n", i * i)).collect();
+        std::fs::write(&file, rows).unwrap();
+        let args = |frames: &str| {
+            let f = file.to_str().unwrap();
+            Args::parse_from([
+                "vo-synth", "--out", "x", "--frames", frames, "--poses", f, "--start", "1", "--every", "2",
+            ])
+        };
+        let a = args("4");
+        let cfg = SynthConfig {
+            width: 64,
+            height: 32,
+            frames: 4,
+            seed: 1,
+        };
+        let d = along(&a, cfg, &file).unwrap();
+        let z: Vec<f64> = d.poses.iter().map(|p| p.t[2]).collect();
+        assert_eq!(z, [0.0, 8.0, 24.0, 48.0], "rows 1, 3, 5, 7 relative to row 1");
+        let Err(err) = along(&args("5"), SynthConfig { frames: 5, ..cfg }, &file) else {
+            panic!("rows past the end were taken");
+        };
+        assert!(format!("{err:#}").contains("9 poses, rows 1..10"), "{err:#}");
+        std::fs::remove_file(&file).unwrap();
+    }
 }
