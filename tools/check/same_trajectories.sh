@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Same bits before and after a change: vo-synth's demo drive and vo-infer's trajectories
 # (every --cnn-impl x --lstm-impl, at the detected ISA, at VO_ISA=avx2 below AVX-512, and at
-# VO_ISA=generic) on that drive
+# VO_ISA=generic; bf16 at the detected ISA where the CPU has AVX512-BF16) on that drive
 # and on the KITTI 06 clip, from two builds' binaries, compared with cmp.
 #
 #   tools/check/same_trajectories.sh OLD_BIN_DIR NEW_BIN_DIR [MODEL]
@@ -30,7 +30,9 @@ for input in "${inputs[@]}"; do
   isas="detected generic"
   grep -q -w avx512f /proc/cpuinfo && isas="detected avx2 generic"
   for isa in $isas; do
-    for cnn in fast reference; do
+    cnns="fast reference"
+    [ $isa = detected ] && grep -q -w avx512_bf16 /proc/cpuinfo && cnns="$cnns bf16"
+    for cnn in $cnns; do
       for lstm in f32 f16; do
         for side in old new; do
           bin=${!side}
