@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
-# Reproduces the bundled demo model models/deepvo-synth from nothing: renders 20 training and
-# 2 validation drives with vo-synth, trains with vo-train, and copies the best model, its loss
-# curve and the training log into models/deepvo-synth. About 25 minutes on 2 cores.
+# Reproduces the bundled demo model models/deepvo-synth from nothing: renders its training and
+# validation drives with vo-synth, trains with vo-train, and copies the best model, its loss
+# curve and the training log into models/deepvo-synth. About 40 minutes on 2 cores.
 #
 #   bash tools/train-demo-model.sh [WORK_DIR]
 #
 # VARIANT picks the drives (the ablation of docs/training.md, "The bundled model on real
-# frames"); only the default, mixed, writes models/deepvo-synth (DEST=dir writes elsewhere):
+# frames"); only the default, speed, writes models/deepvo-synth (DEST=dir writes elsewhere):
 #   grid    20 drives through the street grid (seeds 1-20; validation 21, 22), colour (the
 #           bundled model until 2026-12-19)
 #   motion  10 grid drives (seeds 1-10) and 10 along KITTI ground truth (sequences 00, 02, 05,
@@ -15,15 +15,15 @@
 #   looks   the motion drives, each with its own randomised exposure, gamma and noise, and
 #           every other one (even seeds) grayscale as KITTI's odometry frames
 #   mixed   the 20 grid drives of `grid` as they are, and the 10 KITTI-motion drives of
-#           `looks`; validation: grid seeds 21, 22 and KITTI 07
+#           `looks`; validation: grid seeds 21, 22 and KITTI 07 (bundled 2026-12-19/20)
 #   more    `mixed` with 10 more KITTI-motion windows (00, 02, 05, 08, 09 again, and 10) and
 #           36 epochs instead of 24
-#   speed   `more`'s windows driven at twice the speed (every other pose row: `--every 2`),
-#           24 epochs
+#   speed   `mixed` and `more`'s 10 extra windows driven at twice the speed (every other pose
+#           row: `--every 2`), 24 epochs: the bundled model since 2026-12-20
 # Every drive has KITTI's intrinsics scaled to 384 x 128 (the decoder resizes to 192 x 64).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-variant=${VARIANT:-mixed}
+variant=${VARIANT:-speed}
 work=${1:-target/demo-model-$variant}
 poses=${KITTI_POSES:-../shared/data/kitti-poses/poses}
 cargo build --release -p vo-synth -p vo-train
@@ -82,7 +82,7 @@ rm -rf "$work/model"
   --warmup-epochs 6 --carry 100 --epochs "$epochs" --patience 6 --seed 1 \
   --out "$work/model" 2>&1 | tee "$work/train.log"
 dest=${DEST:-}
-[ -z "$dest" ] && [ "$variant" = mixed ] && dest=models/deepvo-synth
+[ -z "$dest" ] && [ "$variant" = speed ] && dest=models/deepvo-synth
 if [ -n "$dest" ]; then
   mkdir -p "$dest"
   cp "$work/model/config.json" "$work/model/model.safetensors" "$work/model/loss.csv" \
