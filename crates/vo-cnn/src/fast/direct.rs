@@ -5,10 +5,11 @@
 
 use crate::chw::{ChwMut, ChwRef};
 use crate::conv::Conv2d;
-use crate::fast::layer::{ConvLayer, check_shapes};
+use crate::fast::layer::{ConvLayer, unpack};
 use crate::kernels::gemm::{KC, b_len, gemm_block, k_blocks};
 use crate::kernels::im2col::{PanelRuns, Phases, phase_plane};
 use crate::kernels::{Activation, Epilogue, Isa, MR, NR, PackedA};
+use vo_threads::Disjoint;
 
 /// Output pixels per block (whole panels): its B block (KC x NB) is 96 KB.
 const NB: usize = 12 * NR;
@@ -28,8 +29,6 @@ pub struct DirectScratch {
     planes: crate::kernels::AlignedBuf,
 }
 
-use vo_threads::Disjoint;
-
 impl DirectConv {
     pub fn new(c: &Conv2d) -> Self {
         let k = c.cin * c.kernel * c.kernel;
@@ -43,14 +42,6 @@ impl DirectConv {
                 ..c.clone()
             },
         }
-    }
-
-    pub fn cout(&self) -> usize {
-        self.geom.cout
-    }
-
-    pub fn out_hw(&self, h: usize, w: usize) -> (usize, usize) {
-        self.geom.out_hw(h, w)
     }
 
     pub fn weight_bytes(&self) -> usize {
@@ -129,16 +120,15 @@ impl ConvLayer for DirectConv {
     type Scratch = DirectScratch;
 
     fn cout(&self) -> usize {
-        DirectConv::cout(self)
+        self.geom.cout
     }
 
     fn out_hw(&self, h: usize, w: usize) -> (usize, usize) {
-        DirectConv::out_hw(self, h, w)
+        self.geom.out_hw(h, w)
     }
 
     fn forward(&self, isa: Isa, input: ChwRef<'_>, out: ChwMut<'_>, scratch: &mut DirectScratch, threads: usize) {
-        check_shapes(self, self.geom.cin, &input, &out);
-        let (input, h, w, out) = (input.data(), input.h(), input.w(), out.into_data());
+        let (input, (h, w), out) = unpack(self, self.geom.cin, input, out);
         let (oh, ow) = self.out_hw(h, w);
         let n = oh * ow;
         let threads = threads.max(1);

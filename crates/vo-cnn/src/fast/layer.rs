@@ -26,9 +26,17 @@ pub trait ConvLayer {
     }
 }
 
-/// Panics unless `out` is what `layer` makes of `input` (a caller's bug, not bad data).
-pub(crate) fn check_shapes<L: ConvLayer + ?Sized>(layer: &L, cin: usize, input: &ChwRef<'_>, out: &ChwMut<'_>) {
+/// The input's data and (H, W) and the output's data, for a layer of `cin` input channels;
+/// panics unless `out` is what `layer` makes of `input` (a caller's bug, not bad data).
+pub(crate) fn unpack<'a, 'b, L: ConvLayer + ?Sized>(
+    layer: &L,
+    cin: usize,
+    input: ChwRef<'a>,
+    out: ChwMut<'b>,
+) -> (&'a [f32], (usize, usize), &'b mut [f32]) {
     assert_eq!(input.c(), cin, "input channels");
-    let (oh, ow) = layer.out_hw(input.h(), input.w());
+    let (h, w) = (input.h(), input.w());
+    let (oh, ow) = layer.out_hw(h, w);
     assert_eq!(out.shape(), (layer.cout(), oh, ow), "output shape");
+    (input.data(), (h, w), out.into_data())
 }

@@ -4,9 +4,10 @@
 
 use crate::chw::{ChwMut, ChwRef};
 use crate::conv::Conv2d;
-use crate::fast::layer::{ConvLayer, check_shapes};
+use crate::fast::layer::{ConvLayer, unpack};
 use crate::kernels::phased::{self, CO, CO_WIDE, PX};
 use crate::kernels::{Activation, Isa};
+use vo_threads::Disjoint;
 
 /// At most this many multiply-adds per output: beyond it the GEMM's reuse of each gathered
 /// column pays for the gathering.
@@ -66,15 +67,6 @@ impl PhasedConv {
         })
     }
 
-    pub fn cout(&self) -> usize {
-        self.cout
-    }
-
-    pub fn out_hw(&self, h: usize, w: usize) -> (usize, usize) {
-        let o = |n: usize| (n + 2 * self.padding - self.k) / 2 + 1;
-        (o(h), o(w))
-    }
-
     /// Plane rows and columns: every tap of every output, and a whole [`PX`] step past `ow`.
     fn plane_hw(&self, oh: usize, ow: usize) -> (usize, usize) {
         let reach = (self.k - 1) / 2;
@@ -98,7 +90,7 @@ impl PhasedConv {
         (ph, pw): (usize, usize),
         (oh, ow): (usize, usize),
         (y, b): (usize, usize),
-        o: &vo_threads::Disjoint<f32>,
+        o: &Disjoint<f32>,
         buf: &mut [f32],
     ) {
         let (co0, taps) = (b * self.block, self.cin * self.k * self.k);
@@ -137,16 +129,16 @@ impl ConvLayer for PhasedConv {
     type Scratch = PhasedScratch;
 
     fn cout(&self) -> usize {
-        PhasedConv::cout(self)
+        self.cout
     }
 
     fn out_hw(&self, h: usize, w: usize) -> (usize, usize) {
-        PhasedConv::out_hw(self, h, w)
+        let o = |n: usize| (n + 2 * self.padding - self.k) / 2 + 1;
+        (o(h), o(w))
     }
 
     fn forward(&self, isa: Isa, input: ChwRef<'_>, out: ChwMut<'_>, scratch: &mut PhasedScratch, threads: usize) {
-        check_shapes(self, self.cin, &input, &out);
-        let (input, h, w, out) = (input.data(), input.h(), input.w(), out.into_data());
+        let (input, (h, w), out) = unpack(self, self.cin, input, out);
         assert!(
             matches!(isa, Isa::Avx512 | Isa::Avx2) && isa.available(),
             "the phased kernel is AVX-512 or AVX2"
@@ -160,7 +152,7 @@ impl ConvLayer for PhasedConv {
         let (ph, pw) = self.plane_hw(oh, ow);
         scratch.planes.resize(self.cin * 4 * ph * pw);
         let count = self.cin * 4;
-        let split = vo_threads::Disjoint::new(&mut scratch.planes);
+        let split = Disjoint::new(&mut scratch.planes);
         let split = &split;
         let row_len = if isa == Isa::Avx512 {
             phased::channels_buf_len(ow)
@@ -168,11 +160,11 @@ impl ConvLayer for PhasedConv {
             0
         };
         scratch.rows.resize(threads * row_len);
-        let rows_buf = vo_threads::Disjoint::new(&mut scratch.rows);
+        let rows_buf = Disjoint::new(&mut scratch.rows);
         let rows_buf = &rows_buf;
         let blocks = self.cout_padded / self.block;
         let items = vo_threads::Items::new();
-        let o = vo_threads::Disjoint::new(out);
+        let o = Disjoint::new(out);
         let o = &o;
         let barrier = vo_threads::Barrier::new(threads);
         vo_threads::run(threads, &|t| {

@@ -16,7 +16,7 @@
 use super::cook_toom::CookToom;
 use crate::chw::{ChwMut, ChwRef};
 use crate::conv::Conv2d;
-use crate::fast::layer::{ConvLayer, check_shapes};
+use crate::fast::layer::{ConvLayer, unpack};
 use crate::kernels::gemm::{COut, b_len};
 use crate::kernels::{Activation, AlignedBuf, Epilogue, Isa, NR, PackedA, gemm};
 use vo_threads::Disjoint;
@@ -130,10 +130,6 @@ impl WinogradConv {
         })
     }
 
-    pub fn cout(&self) -> usize {
-        self.cout
-    }
-
     pub fn weight_bytes(&self) -> usize {
         self.u.iter().map(PackedA::bytes).sum()
     }
@@ -159,12 +155,6 @@ impl WinogradConv {
     /// 4 x 4 output tiles for an `h x w` input.
     pub fn tiles(&self, h: usize, w: usize) -> usize {
         self.geom(h, w).tiles()
-    }
-
-    /// Output (H, W) for an `h x w` input.
-    pub fn out_hw(&self, h: usize, w: usize) -> (usize, usize) {
-        let g = self.geom(h, w);
-        (g.ph, g.pw)
     }
 
     /// [`Self::forward`], reading the input unpadded or from a padded copy.
@@ -299,18 +289,18 @@ impl ConvLayer for WinogradConv {
     type Scratch = WinogradScratch;
 
     fn cout(&self) -> usize {
-        WinogradConv::cout(self)
+        self.cout
     }
 
     fn out_hw(&self, h: usize, w: usize) -> (usize, usize) {
-        WinogradConv::out_hw(self, h, w)
+        let g = self.geom(h, w);
+        (g.ph, g.pw)
     }
 
-    ///
+    /// With AVX-512 the input transform gathers the patches from the input itself; the others
     /// read them from a zero-padded copy (AVX2 loads whole patch rows).
     fn forward(&self, isa: Isa, input: ChwRef<'_>, out: ChwMut<'_>, scratch: &mut WinogradScratch, threads: usize) {
-        check_shapes(self, self.cin, &input, &out);
-        let (input, h, w, out) = (input.data(), input.h(), input.w(), out.into_data());
+        let (input, (h, w), out) = unpack(self, self.cin, input, out);
         let unpadded = cfg!(target_arch = "x86_64") && isa == Isa::Avx512;
         self.forward_with(isa, unpadded, (input, h, w), out, scratch, threads)
     }
