@@ -80,6 +80,7 @@ impl Bf16Encoder {
         let (next, o, kernel) = (AtomicUsize::new(0), vo_threads::Disjoint::new(out), self.kernel);
         let o = &o;
         let tiles_of = vo_threads::Disjoint::new(&mut self.tiles[..threads]);
+        let x = ChwRef::new(input, conv.cin, h, w);
         vo_threads::run(threads, &|t| {
             // SAFETY: tile buffer t is thread t's alone.
             let Tile { col, b, c } = unsafe { tiles_of.item_mut(t) };
@@ -91,7 +92,7 @@ impl Bf16Encoder {
                 let (p0, p1) = (ti * TN, ((ti + 1) * TN).min(n));
                 let tn = p1 - p0;
                 col.resize(kk * tn, 0.0);
-                conv.im2col(ChwRef::new(input, conv.cin, h, w), p0..p1, col);
+                conv.im2col(x, p0..p1, col);
                 let pb = b.get_or_insert_with(|| PackedB16::new(&[], 0, 0));
                 pb.fill(col, kk, tn);
                 c.resize(conv.cout * tn, 0.0);

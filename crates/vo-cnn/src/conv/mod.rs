@@ -151,6 +151,7 @@ impl Conv2d {
             col.resize(kk * tile, 0.0);
         }
         let cols = vo_threads::Disjoint::new(&mut scratch.cols[..threads]);
+        let input = ChwRef::new(input, self.cin, h, w);
         vo_threads::run(threads, &|t| {
             // SAFETY: column buffer t is thread t's alone.
             let col = unsafe { cols.item_mut(t) };
@@ -161,7 +162,7 @@ impl Conv2d {
                 }
                 let (p0, p1) = (ti * tile, ((ti + 1) * tile).min(n));
                 let tn = p1 - p0;
-                self.im2col(ChwRef::new(input, self.cin, h, w), p0..p1, &mut col[..kk * tn]);
+                self.im2col(input, p0..p1, &mut col[..kk * tn]);
                 let rhs = MatRef::from_row_major_slice(&col[..kk * tn], kk, tn);
                 let at = out.ptr(p0, (self.cout - 1) * n + tn);
                 // SAFETY: columns p0..p1 of the `cout x n` row-major output belong
@@ -216,21 +217,22 @@ impl Conv2d {
     /// Columns for output pixels `pixels`: `col[r * pixels.len() + j]`, r = (ci, ky, kx).
     pub fn im2col(&self, input: ChwRef<'_>, pixels: std::ops::Range<usize>, col: &mut [f32]) {
         let (k, tn) = (self.kernel, pixels.len());
+        let ow = self.out_hw(input.h(), input.w()).1;
         for ci in 0..self.cin {
             for ky in 0..k {
                 for kx in 0..k {
                     let r = (ci * k + ky) * k + kx;
-                    self.im2col_row(input, r, pixels.start, &mut col[r * tn..(r + 1) * tn]);
+                    self.im2col_row(input, ow, r, pixels.start, &mut col[r * tn..(r + 1) * tn]);
                 }
             }
         }
     }
 
-    /// Row `r` = (ci, ky, kx) of the column matrix for output pixels `p0..p0 + dst.len()`.
-    pub fn im2col_row(&self, input: ChwRef<'_>, r: usize, p0: usize, dst: &mut [f32]) {
+    /// Row `r` = (ci, ky, kx) of the column matrix for output pixels `p0..p0 + dst.len()` of
+    /// an output `ow` wide.
+    fn im2col_row(&self, input: ChwRef<'_>, ow: usize, r: usize, p0: usize, dst: &mut [f32]) {
         let (k, s, pad) = (self.kernel, self.stride, self.padding as isize);
         let (h, w) = (input.h(), input.w());
-        let ow = self.out_hw(h, w).1;
         let (ci, ky, kx) = (r / (k * k), (r / k) % k, r % k);
         let plane = input.plane(ci);
         let p1 = p0 + dst.len();
