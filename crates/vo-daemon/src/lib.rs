@@ -31,4 +31,5 @@ pub mod sink;
 pub mod stage_cli;
 pub mod stages;
 pub mod supervisor;
+pub mod termination;
 pub mod trust;

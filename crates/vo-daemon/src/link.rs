@@ -1,6 +1,7 @@
 //! Both ends of a lossless link (see [`crate::contract`]), with the ready handshake.
 
 use crate::contract::{FrameHeader, LINK_BUFFER, Link, Names};
+use crate::termination::setting_up;
 use anyhow::{Context, Result, anyhow};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -42,7 +43,7 @@ impl Ipc {
     pub fn node(&self, name: &str, handle_signals: bool) -> Result<Node> {
         set_log_level(LogLevel::Error);
         guard_segments()?;
-        let node = self.build_node(name, handle_signals)?;
+        let node = setting_up(|| self.build_node(name, handle_signals))?;
         guard_segments()?;
         Ok(node)
     }
@@ -146,7 +147,7 @@ pub fn publishers<T: Debug + ZeroCopySend + 'static>(service: &Service<T>) -> us
 
 /// Opens (or creates) a link's service with the contract's settings.
 pub fn service<T: Debug + ZeroCopySend + 'static>(node: &Node, names: &Names, link: Link) -> Result<Service<T>> {
-    pubsub::<T>(node, &names.link(link))
+    setting_up(|| pubsub::<T>(node, &names.link(link)))
 }
 
 fn pubsub<T: Debug + ZeroCopySend + 'static>(
@@ -177,12 +178,22 @@ pub struct Output<T: Debug + ZeroCopySend + 'static> {
 impl<T: Debug + ZeroCopySend + 'static> Output<T> {
     /// A link carrying up to `max_len` elements per sample.
     pub fn open(node: &Node, names: &Names, link: Link, max_len: usize) -> Result<Self> {
+        setting_up(|| Self::make(node, names, link, max_len))
+    }
+
+    fn make(node: &Node, names: &Names, link: Link, max_len: usize) -> Result<Self> {
         let service = pubsub::<T>(node, &names.link(link))?;
         // The ready listener exists before the publisher, so no notification can be missed.
         let ready = event(node, &names.ready(link))?
             .listener_builder()
             .create()
             .map_err(|e| anyhow!("{e:?}"))?;
+        let wake = event(node, &names.wake(link))?
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow!("{e:?}"))?;
+        // Last: the daemon reads a publisher as "ready" and SIGKILLs a ready stage that must
+        // stop, which must not land in the middle of making the other ports.
         let publisher = service
             .publisher_builder()
             .initial_max_slice_len(max_len.max(1))
@@ -191,10 +202,6 @@ impl<T: Debug + ZeroCopySend + 'static> Output<T> {
             .max_loaned_samples(2)
             .create()
             .map_err(|e| anyhow!("publisher on {}: {e:?}", link.name()))?;
-        let wake = event(node, &names.wake(link))?
-            .notifier_builder()
-            .create()
-            .map_err(|e| anyhow!("{e:?}"))?;
         Ok(Self {
             service,
             publisher,
@@ -242,6 +249,10 @@ pub struct Input<T: Debug + ZeroCopySend + 'static> {
 
 impl<T: Debug + ZeroCopySend + 'static> Input<T> {
     pub fn open(node: &Node, names: &Names, link: Link) -> Result<Self> {
+        setting_up(|| Self::make(node, names, link))
+    }
+
+    fn make(node: &Node, names: &Names, link: Link) -> Result<Self> {
         let service = pubsub::<T>(node, &names.link(link)).with_context(|| format!("opening {}", link.name()))?;
         let subscriber = service
             .subscriber_builder()

@@ -58,24 +58,6 @@ pub fn install_signal_handlers() {
     }
 }
 
-/// Runs `f` with SIGTERM and SIGINT held back (a signal that arrives meanwhile takes effect
-/// after it): an iceoryx2 node killed while being created is left on disk in a state that no
-/// dead-node cleanup removes. Call it before any other thread exists, as the mask is per thread.
-pub fn without_termination<T>(f: impl FnOnce() -> T) -> T {
-    // SAFETY: plain signal-mask calls on this thread, on sets we initialise here.
-    unsafe {
-        let mut set: libc::sigset_t = std::mem::zeroed();
-        let mut old: libc::sigset_t = std::mem::zeroed();
-        libc::sigemptyset(&mut set);
-        libc::sigaddset(&mut set, libc::SIGTERM);
-        libc::sigaddset(&mut set, libc::SIGINT);
-        libc::pthread_sigmask(libc::SIG_BLOCK, &set, &mut old);
-        let r = f();
-        libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut());
-        r
-    }
-}
-
 /// Termination signals received so far.
 pub fn signals() -> u32 {
     SIGNALS.load(Ordering::SeqCst)

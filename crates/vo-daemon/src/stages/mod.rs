@@ -45,13 +45,12 @@ pub fn run(cli: &StageCli) -> Result<()> {
     };
     let names = Names::new(&cli.id);
     let stage = cli.stage();
+    crate::termination::defer_while_setting_up();
     // Decode reacts to SIGTERM/SIGINT by draining; the others end with the stream.
-    let node = crate::process::without_termination(|| {
-        ipc.node(
-            &format!("{stage}-{}", cli.id),
-            matches!(cli.stage, StageArgs::Decode(_)),
-        )
-    })?;
+    let node = ipc.node(
+        &format!("{stage}-{}", cli.id),
+        matches!(cli.stage, StageArgs::Decode(_)),
+    )?;
     match &cli.stage {
         StageArgs::Decode(a) => decode::run(&node, &names, a),
         StageArgs::Cnn(a) => cnn::run(&node, &names, a),

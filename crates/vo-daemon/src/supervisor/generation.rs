@@ -181,10 +181,10 @@ impl Supervisor<'_> {
 }
 
 /// Stops a generation that cannot go on (a stage died, a forced exit). A ready stage is past
-/// creating its iceoryx2 node, so it is killed at once, as if it had crashed: what it had in
+/// making its iceoryx2 ports, so it is killed at once, as if it had crashed: what it had in
 /// flight is replayed, and waiting for it to drain into a dead neighbour would only stall the
-/// restart. A stage still starting gets SIGTERM (which a built-in stage never takes half-way
-/// through creating its node, so what it leaves is cleanable) and [`STOP_GRACE`] to go.
+/// restart. A stage still starting gets SIGTERM (which a built-in stage defers while it makes
+/// a node or port, so what it leaves is cleanable) and [`STOP_GRACE`] to go.
 pub(super) fn stop_all(stages: &mut [Running]) {
     for s in stages.iter() {
         let sig = if s.ready { libc::SIGKILL } else { libc::SIGTERM };
