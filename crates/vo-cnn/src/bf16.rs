@@ -19,7 +19,7 @@ struct Layer {
     a: PackedA16,
 }
 
-/// One thread's buffers: the tile's columns, their bf16 pairs, its outputs.
+/// One thread's buffers: two rows of the tile's columns, their bf16 pairs, its outputs.
 #[derive(Default)]
 struct Tile {
     col: Vec<f32>,
@@ -68,14 +68,19 @@ impl Bf16Encoder {
         })
     }
 
-    /// Layer `l` of input `h x w` into `out`, on `threads` threads.
+    /// Layer `l` of input `h x w` into `out`, on `threads` threads: work items of a tile
+    /// of [`TN`] pixels and a part of the output channels (one part, unless there are fewer
+    /// tiles than threads, as in conv6: then each part packs its tile again).
     fn layer(&mut self, l: usize, input: &[f32], (h, w): (usize, usize), out: &mut [f32], threads: usize) {
         let layer = &self.layers[l];
         let conv = &layer.conv;
         let (oh, ow) = conv.out_hw(h, w);
         let (n, kk) = (oh * ow, conv.cin * conv.kernel * conv.kernel);
         let tiles = n.div_ceil(TN);
-        let threads = threads.clamp(1, tiles);
+        let parts = threads.div_ceil(tiles).clamp(1, conv.cout.div_ceil(4));
+        let part_rows = conv.cout.div_ceil(parts).next_multiple_of(4);
+        let items = tiles * parts;
+        let threads = threads.clamp(1, items);
         self.tiles.resize_with(threads.max(self.tiles.len()), Tile::default);
         let (next, o, kernel) = (AtomicUsize::new(0), vo_threads::Disjoint::new(out), self.kernel);
         let o = &o;
@@ -85,21 +90,21 @@ impl Bf16Encoder {
             // SAFETY: tile buffer t is thread t's alone.
             let Tile { col, b, c } = unsafe { tiles_of.item_mut(t) };
             loop {
-                let ti = next.fetch_add(1, Ordering::Relaxed);
-                if ti >= tiles {
+                let item = next.fetch_add(1, Ordering::Relaxed);
+                if item >= items {
                     break;
                 }
+                let (ti, part) = (item / parts, item % parts);
                 let (p0, p1) = (ti * TN, ((ti + 1) * TN).min(n));
+                let rows = (part * part_rows).min(conv.cout)..((part + 1) * part_rows).min(conv.cout);
                 let tn = p1 - p0;
-                col.resize(kk * tn, 0.0);
-                conv.im2col(x, p0..p1, col);
                 let pb = b.get_or_insert_with(|| PackedB16::new(&[], 0, 0));
-                pb.fill(col, kk, tn);
-                c.resize(conv.cout * tn, 0.0);
-                kernel.gemm(&layer.a, pb, c);
-                for (co, row) in c.chunks_exact_mut(tn).enumerate() {
+                pb.fill_rows(kernel, kk, tn, col, |r, dst| conv.im2col_row(x, ow, r, p0, dst));
+                c.resize(rows.len() * tn, 0.0);
+                kernel.gemm_rows(&layer.a, rows.clone(), pb, c);
+                for (co, row) in rows.zip(c.chunks_exact_mut(tn)) {
                     epilogue(row, conv.bias[co], conv.activation);
-                    // SAFETY: columns p0..p1 of output row co are this tile's alone.
+                    // SAFETY: columns p0..p1 of output row co are this item's alone.
                     unsafe { o.slice_mut(co * n + p0, tn) }.copy_from_slice(row);
                 }
             }

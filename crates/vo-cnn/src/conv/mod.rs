@@ -229,8 +229,8 @@ impl Conv2d {
     }
 
     /// Row `r` = (ci, ky, kx) of the column matrix for output pixels `p0..p0 + dst.len()` of
-    /// an output `ow` wide.
-    fn im2col_row(&self, input: ChwRef<'_>, ow: usize, r: usize, p0: usize, dst: &mut [f32]) {
+    /// an output `ow` wide (a consumer that packs rows as they come needs no whole matrix).
+    pub fn im2col_row(&self, input: ChwRef<'_>, ow: usize, r: usize, p0: usize, dst: &mut [f32]) {
         let (k, s, pad) = (self.kernel, self.stride, self.padding as isize);
         let (h, w) = (input.h(), input.w());
         let (ci, ky, kx) = (r / (k * k), (r / k) % k, r % k);

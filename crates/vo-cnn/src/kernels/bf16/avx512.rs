@@ -13,43 +13,76 @@ fn mask(w: usize) -> __mmask16 {
     ((1u32 << w.min(16)) - 1) as __mmask16
 }
 
+/// 16 f32 rounded to bf16 (in the low halves of 16 u32) as [`super::round`] does: add
+/// 0x7fff plus the kept part's lowest bit, shift; a NaN keeps its top half, made quiet.
+#[target_feature(enable = "avx512f")]
+fn round16(x: __m512) -> __m512i {
+    let b = _mm512_castps_si512(x);
+    let lsb = _mm512_and_si512(_mm512_srli_epi32::<16>(b), _mm512_set1_epi32(1));
+    let up = _mm512_add_epi32(_mm512_add_epi32(b, _mm512_set1_epi32(0x7fff)), lsb);
+    let nan = _mm512_cmp_ps_mask::<_CMP_UNORD_Q>(x, x);
+    let quiet = _mm512_or_si512(_mm512_srli_epi32::<16>(b), _mm512_set1_epi32(0x40));
+    _mm512_mask_blend_epi32(nan, _mm512_srli_epi32::<16>(up), quiet)
+}
+
+/// [`super::Bf16Kernel::pairs`] 16 at a time; the tail masked.
+///
+/// # Safety
+/// The CPU has AVX-512F; the three slices are equally long.
+#[target_feature(enable = "avx512f")]
+pub unsafe fn pairs(even: &[f32], odd: &[f32], out: &mut [u32]) {
+    let n = out.len();
+    for i in (0..n).step_by(16) {
+        let m = mask(n - i);
+        // SAFETY: only the first n - i lanes (at most 16) are touched, inside the slices.
+        unsafe {
+            let e = _mm512_maskz_loadu_ps(m, even.as_ptr().add(i));
+            let o = _mm512_maskz_loadu_ps(m, odd.as_ptr().add(i));
+            let p = _mm512_or_si512(round16(e), _mm512_slli_epi32::<16>(round16(o)));
+            _mm512_mask_storeu_epi32(out.as_mut_ptr().add(i).cast(), m, p);
+        }
+    }
+}
+
 /// 16 u32 as the 32 bf16 they hold.
 fn bh(v: __m512i) -> __m512bh {
     // SAFETY: both are 64 bytes of plain bits.
     unsafe { std::mem::transmute::<__m512i, __m512bh>(v) }
 }
 
-/// `c = A · B`, row-major `m x n`.
+/// Rows `rows` of `A · B` into `c` (row-major, `rows.len() x n`).
 ///
 /// # Safety
-/// The CPU has AVX-512F and AVX512-BF16; `a.kp` pairs cover `b.k`, `c` is `m x n`.
+/// The CPU has AVX-512F and AVX512-BF16; `a.kp` pairs cover `b.k`, `rows` lie in A, `c` is
+/// `rows.len() x n`.
 #[target_feature(enable = "avx512f,avx512bf16")]
-pub unsafe fn gemm(a: &PackedA16, b: &PackedB16, c: &mut [f32]) {
-    let (m, n) = (a.m, b.n);
+pub unsafe fn gemm(a: &PackedA16, rows: std::ops::Range<usize>, b: &PackedB16, c: &mut [f32]) {
+    let n = b.n;
     for c0 in (0..n).step_by(32) {
         let w = (n - c0).min(32);
         let masks = [mask(w), mask(w.saturating_sub(16))];
-        for r0 in (0..m).step_by(ROWS) {
+        for r0 in rows.clone().step_by(ROWS) {
+            let at = (r0, r0 - rows.start, c0);
             // SAFETY: as the caller promised; the block stays inside A, B and C.
             unsafe {
-                match (m - r0).min(ROWS) {
-                    4 => block::<4>(a, b, c, (r0, c0), masks),
-                    3 => block::<3>(a, b, c, (r0, c0), masks),
-                    2 => block::<2>(a, b, c, (r0, c0), masks),
-                    _ => block::<1>(a, b, c, (r0, c0), masks),
+                match (rows.end - r0).min(ROWS) {
+                    4 => block::<4>(a, b, c, at, masks),
+                    3 => block::<3>(a, b, c, at, masks),
+                    2 => block::<2>(a, b, c, at, masks),
+                    _ => block::<1>(a, b, c, at, masks),
                 }
             }
         }
     }
 }
 
-/// Rows `r0 .. r0 + R`, columns `c0 ..` (up to 32, as `masks` say).
+/// Rows `r0 .. r0 + R` of A (rows `cr ..` of C), columns `c0 ..` (up to 32, as `masks` say).
 #[target_feature(enable = "avx512f,avx512bf16")]
 unsafe fn block<const R: usize>(
     a: &PackedA16,
     b: &PackedB16,
     c: &mut [f32],
-    (r0, c0): (usize, usize),
+    (r0, cr, c0): (usize, usize, usize),
     masks: [__mmask16; 2],
 ) {
     let (n, kp) = (b.n, a.kp);
@@ -73,8 +106,8 @@ unsafe fn block<const R: usize>(
         }
     }
     for (r, acc) in acc.iter().enumerate() {
-        let out = c.as_mut_ptr().wrapping_add((r0 + r) * n + c0);
-        // SAFETY: only the masked lanes, inside row r0 + r of C, are written.
+        let out = c.as_mut_ptr().wrapping_add((cr + r) * n + c0);
+        // SAFETY: only the masked lanes, inside row cr + r of C, are written.
         unsafe {
             _mm512_mask_storeu_ps(out, masks[0], acc[0]);
             _mm512_mask_storeu_ps(out.wrapping_add(16), masks[1], acc[1]);

@@ -81,15 +81,42 @@ impl PackedB16 {
     /// [`PackedB16::new`] into this one's buffer (a layer's tiles reuse it).
     pub fn fill(&mut self, b: &[f32], k: usize, n: usize) {
         assert_eq!(b.len(), k * n, "B is k x n");
+        self.fill_rows(Bf16Kernel::Reference, k, n, &mut Vec::new(), |r, row| {
+            row.copy_from_slice(&b[r * n..(r + 1) * n]);
+        });
+    }
+
+    /// B's `k` rows of `n` from `row(r, dst)`, two at a time into `rows` (grown to `2 n`), so
+    /// no `k x n` f32 matrix is ever written: an im2col row goes straight into its pairs.
+    /// `kernel` only picks how the pairs are rounded; every kernel gives the same bits.
+    pub fn fill_rows(
+        &mut self,
+        kernel: Bf16Kernel,
+        k: usize,
+        n: usize,
+        rows: &mut Vec<f32>,
+        mut row: impl FnMut(usize, &mut [f32]),
+    ) {
         (self.k, self.n) = (k, n);
-        self.pairs.clear();
-        for p in 0..k / 2 {
-            let (even, odd) = (&b[2 * p * n..(2 * p + 1) * n], &b[(2 * p + 1) * n..(2 * p + 2) * n]);
-            self.pairs.extend(even.iter().zip(odd).map(|(e, o)| pair(*e, *o)));
+        self.pairs.resize(k.div_ceil(2) * n, 0);
+        rows.resize(2 * n, 0.0);
+        let (even, odd) = rows.split_at_mut(n);
+        for (p, out) in self.pairs.chunks_exact_mut(n.max(1)).enumerate() {
+            row(2 * p, even);
+            if 2 * p + 1 < k {
+                row(2 * p + 1, odd);
+            } else {
+                odd.fill(0.0);
+            }
+            kernel.pairs(even, odd, out);
         }
-        if k % 2 == 1 {
-            self.pairs.extend(b[(k - 1) * n..].iter().map(|e| pair(*e, 0.0)));
-        }
+    }
+}
+
+/// `out[i]` = the pair (`even[i]`, `odd[i]`), each rounded to bf16.
+fn pairs_portable(even: &[f32], odd: &[f32], out: &mut [u32]) {
+    for ((o, e), d) in out.iter_mut().zip(even).zip(odd) {
+        *o = pair(*e, *d);
     }
 }
 
@@ -121,17 +148,41 @@ impl Bf16Kernel {
         }
     }
 
+    /// `out[i]` = the pair (`even[i]`, `odd[i]`) rounded as [`round`] does (bits equal on
+    /// every kernel: the SIMD rounding is the same integer arithmetic).
+    pub fn pairs(self, even: &[f32], odd: &[f32], out: &mut [u32]) {
+        assert!(even.len() == out.len() && odd.len() == out.len(), "one pair per output");
+        match self {
+            Self::Reference => pairs_portable(even, odd, out),
+            #[cfg(target_arch = "x86_64")]
+            Self::Avx512Bf16 => {
+                assert!(self.available(), "this CPU has no AVX512-BF16");
+                // SAFETY: the CPU has AVX-512F; lengths checked.
+                unsafe { avx512::pairs(even, odd, out) }
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            Self::Avx512Bf16 => unreachable!("not an x86_64 CPU"),
+        }
+    }
+
     /// `c = A · B` (`m x n`, row-major, replaced).
     pub fn gemm(self, a: &PackedA16, b: &PackedB16, c: &mut [f32]) {
+        self.gemm_rows(a, 0..a.m, b, c);
+    }
+
+    /// Rows `rows` of `A · B` into `c` (`rows.len() x n`): a layer with fewer column tiles
+    /// than threads splits its output channels too. Each output is summed as in the whole.
+    pub fn gemm_rows(self, a: &PackedA16, rows: std::ops::Range<usize>, b: &PackedB16, c: &mut [f32]) {
         assert_eq!(a.kp, b.k.div_ceil(2), "A's k is B's");
-        assert_eq!(c.len(), a.m * b.n, "C is m x n");
+        assert!(rows.end <= a.m, "rows of A");
+        assert_eq!(c.len(), rows.len() * b.n, "C is rows x n");
         match self {
-            Self::Reference => reference::gemm(a, b, c),
+            Self::Reference => reference::gemm(a, rows, b, c),
             #[cfg(target_arch = "x86_64")]
             Self::Avx512Bf16 => {
                 assert!(self.available(), "this CPU has no AVX512-BF16");
                 // SAFETY: the CPU has AVX512-BF16 (and AVX-512F with it); shapes checked.
-                unsafe { avx512::gemm(a, b, c) }
+                unsafe { avx512::gemm(a, rows, b, c) }
             }
             #[cfg(not(target_arch = "x86_64"))]
             Self::Avx512Bf16 => unreachable!("not an x86_64 CPU"),

@@ -15,10 +15,10 @@ pub fn dot(a: &[u32], b: impl Iterator<Item = u32>) -> f32 {
     acc
 }
 
-/// `c = A · B`, row-major `m x n`.
-pub fn gemm(a: &PackedA16, b: &PackedB16, c: &mut [f32]) {
+/// Rows `rows` of `A · B` into `c` (row-major, `rows.len() x n`).
+pub fn gemm(a: &PackedA16, rows: std::ops::Range<usize>, b: &PackedB16, c: &mut [f32]) {
     let n = b.n;
-    for (r, row) in c.chunks_exact_mut(n).enumerate() {
+    for (r, row) in rows.zip(c.chunks_exact_mut(n.max(1))) {
         let ar = &a.pairs[r * a.kp..(r + 1) * a.kp];
         for (col, out) in row.iter_mut().enumerate() {
             *out = dot(ar, (0..a.kp).map(|p| b.pairs[p * n + col]));

@@ -70,3 +70,57 @@ proptest! {
         prop_assert_eq!(w, g);
     }
 }
+
+/// Any f32 at all: NaNs of both signs and payloads, infinities, subnormals, ties.
+fn any_bits(len: std::ops::Range<usize>) -> impl Strategy<Value = Vec<f32>> {
+    prop::collection::vec(any::<u32>().prop_map(f32::from_bits), len)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The SIMD rounding gives `round`'s bits on every f32, tails included.
+    #[test]
+    fn simd_pairs_give_the_portable_bits(v in any_bits(0..80)) {
+        if !Bf16Kernel::Avx512Bf16.available() {
+            vo_testkit::cpu_lacks("bf16::simd_pairs_give_the_portable_bits", "AVX512-BF16");
+            return Ok(());
+        }
+        let n = v.len() / 2;
+        let (even, odd) = (&v[..n], &v[n..2 * n]);
+        let (mut want, mut got) = (vec![0u32; n], vec![0u32; n]);
+        Bf16Kernel::Reference.pairs(even, odd, &mut want);
+        Bf16Kernel::Avx512Bf16.pairs(even, odd, &mut got);
+        prop_assert_eq!(&want, &got);
+        for (i, w) in want.iter().enumerate() {
+            prop_assert_eq!(*w, round(even[i]) as u32 | (round(odd[i]) as u32) << 16);
+        }
+    }
+
+    /// Any rows of C alone are those rows of the whole C, on every kernel.
+    #[test]
+    fn some_rows_are_those_rows_of_the_whole((m, k, n) in shapes(), split in (0usize..11, 0usize..11), a in values(10 * 74), b in values(74 * 74)) {
+        let (lo, hi) = (split.0.min(split.1).min(m), split.0.max(split.1).min(m));
+        let (pa, pb) = (PackedA16::new(&a[..m * k], m, k), PackedB16::new(&b[..k * n], k, n));
+        for kernel in [Bf16Kernel::Reference, Bf16Kernel::best()] {
+            let (mut whole, mut part) = (vec![0.0; m * n], vec![f32::NAN; (hi - lo) * n]);
+            kernel.gemm(&pa, &pb, &mut whole);
+            kernel.gemm_rows(&pa, lo..hi, &pb, &mut part);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            prop_assert_eq!(bits(&whole[lo * n..hi * n]), bits(&part));
+        }
+    }
+
+    /// B packed row by row is B packed from its matrix, odd k (a zero partner) included.
+    #[test]
+    fn packing_rows_as_they_come_is_packing_the_matrix((k, n) in (1usize..9, 1usize..40), seed in any::<u64>()) {
+        let mut r = vo_core::rng::SplitMix64::new(seed);
+        let b: Vec<f32> = (0..k * n).map(|_| r.range(-3.0, 3.0) as f32).collect();
+        let whole = PackedB16::new(&b, k, n);
+        let mut rows = Vec::new();
+        let mut by_rows = PackedB16::new(&[], 0, 0);
+        by_rows.fill_rows(Bf16Kernel::best(), k, n, &mut rows, |i, dst| dst.copy_from_slice(&b[i * n..(i + 1) * n]));
+        prop_assert_eq!((whole.k, whole.n), (by_rows.k, by_rows.n));
+        prop_assert_eq!(whole.pairs, by_rows.pairs);
+    }
+}
