@@ -6,7 +6,7 @@
 #   bash tools/train-demo-model.sh [WORK_DIR]
 #
 # VARIANT picks the drives (the ablation of docs/training.md, "The bundled model on real
-# frames"); only the default, speed, writes models/deepvo-synth (DEST=dir writes elsewhere):
+# frames"); only the default, mirror, writes models/deepvo-synth (DEST=dir writes elsewhere):
 #   grid    20 drives through the street grid (seeds 1-20; validation 21, 22), colour (the
 #           bundled model until 2026-12-19)
 #   motion  10 grid drives (seeds 1-10) and 10 along KITTI ground truth (sequences 00, 02, 05,
@@ -19,19 +19,24 @@
 #   more    `mixed` with 10 more KITTI-motion windows (00, 02, 05, 08, 09 again, and 10) and
 #           36 epochs instead of 24
 #   speed   `mixed` and `more`'s 10 extra windows driven at twice the speed (every other pose
-#           row: `--every 2`), 24 epochs: the bundled model since 2026-12-20
+#           row: `--every 2`), 24 epochs (bundled 2026-12-20)
+#   mirror  `speed`'s drives, each also seen in a mirror (`vo-train --mirror`: frames flipped,
+#           turns and sideways moves reflected), 12 epochs of twice the windows (the same
+#           number of steps as `speed`'s 24), warm-up 3: the bundled model since 2026-12-20
+#           (best epoch 5, stopped at 11)
+# PATIENCE=N overrides the early stop's patience (6).
 # Every drive has KITTI's intrinsics scaled to 384 x 128 (the decoder resizes to 192 x 64).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-variant=${VARIANT:-speed}
+variant=${VARIANT:-mirror}
 work=${1:-target/demo-model-$variant}
 poses=${KITTI_POSES:-../shared/data/kitti-poses/poses}
 cargo build --release -p vo-synth -p vo-train
 bin=${CARGO_TARGET_DIR:-target}/release
 mkdir -p "$work"
 case $variant in
-  grid | motion | looks | mixed | more | speed) ;;
-  *) echo "VARIANT is grid, motion, looks, mixed, more or speed" >&2; exit 2 ;;
+  grid | motion | looks | mixed | more | speed | mirror) ;;
+  *) echo "VARIANT is grid, motion, looks, mixed, more, speed or mirror" >&2; exit 2 ;;
 esac
 # One drive: NAME SEED [POSES START [EVERY]].
 render() {
@@ -57,11 +62,11 @@ else
   # (validation 111) beside 20, so that no city is both trained on and validated on.
   # `more`'s extra windows take seeds 112-121, after the validation drive's.
   grid=10 s=10 vs=22
-  [ "$variant" = mixed ] || [ "$variant" = more ] || [ "$variant" = speed ] && grid=20 s=100 vs=111
+  case $variant in mixed | more | speed | mirror) grid=20 s=100 vs=111 ;; esac
   windows="00:0 00:2000 02:0 02:2500 05:0 05:1500 08:0 08:2000 09:0 09:1000"
   [ "$variant" = more ] && windows="$windows - 00:1000 00:3500 02:1200 02:3800 05:700 05:2300 08:1000 08:3200 09:500 10:0"
   # Twice as fast: 600 rows for 300 frames (05 from 2100, so that they fit).
-  [ "$variant" = speed ] && windows="$windows - 00:1000:2 00:3500:2 02:1200:2 02:3800:2 05:700:2 05:2100:2 08:1000:2 08:3200:2 09:500:2 10:0:2"
+  { [ "$variant" = speed ] || [ "$variant" = mirror ]; } && windows="$windows - 00:1000:2 00:3500:2 02:1200:2 02:3800:2 05:700:2 05:2100:2 08:1000:2 08:3200:2 09:500:2 10:0:2"
   for g in $(seq 1 $grid); do render "drive$g" "$g"; add train "drive$g"; done
   for w in $windows; do
     [ "$w" = - ] && { s=$vs; continue; }
@@ -73,16 +78,18 @@ else
   [ "$grid" = 20 ] && { render drive22 22; add val drive22; }
   render kitti07-0 $vs 07 0; add val kitti07-0
 fi
-epochs=24
+epochs=24 warmup=6 patience=6 extra=()
 [ "$variant" = more ] && epochs=36
+[ "$variant" = mirror ] && epochs=12 warmup=3 extra=(--mirror)
+patience=${PATIENCE:-$patience}
 rm -rf "$work/model"
 "$bin/vo-train" --train "$train" --val "$val" \
   --height 64 --width 192 --hidden 64 --channel-div 4 \
   --optimizer adam --lr 0.0001 --dropout 0 --batch 8 --seq-len 5-7 --stride 3 \
-  --warmup-epochs 6 --carry 100 --epochs "$epochs" --patience 6 --seed 1 \
-  --out "$work/model" 2>&1 | tee "$work/train.log"
+  --warmup-epochs "$warmup" --carry 100 --epochs "$epochs" --patience "$patience" --seed 1 \
+  "${extra[@]}" --out "$work/model" 2>&1 | tee "$work/train.log"
 dest=${DEST:-}
-[ -z "$dest" ] && [ "$variant" = speed ] && dest=models/deepvo-synth
+[ -z "$dest" ] && [ "$variant" = mirror ] && dest=models/deepvo-synth
 if [ -n "$dest" ]; then
   mkdir -p "$dest"
   cp "$work/model/config.json" "$work/model/model.safetensors" "$work/model/loss.csv" \

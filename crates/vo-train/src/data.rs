@@ -45,6 +45,29 @@ pub fn load(dirs: &[PathBuf], size: FrameSize, on_frame: &dyn Fn()) -> Result<Ve
     Ok(out)
 }
 
+/// `s` seen in a mirror: every frame (`3 x h x width`) flipped left to right and the motion
+/// reflected through the camera's y-z plane, `P' = M P M` with `M = diag(−1, 1, 1)`, so turns
+/// (yaw), roll and sideways moves change sign and the rest stays. Training on both halves
+/// leaves a model no reason to prefer one side (the bundled one's heading drifted on a
+/// straight real road).
+pub fn mirrored(s: &Sequence, width: usize) -> Sequence {
+    let flip = |f: &Vec<f32>| -> Vec<f32> {
+        let mut g = f.clone();
+        g.chunks_exact_mut(width).for_each(|row| row.reverse());
+        g
+    };
+    let m = [-1.0, 1.0, 1.0];
+    let reflect = |p: &Se3| Se3 {
+        r: std::array::from_fn(|i| std::array::from_fn(|j| m[i] * m[j] * p.r[i][j])),
+        t: std::array::from_fn(|i| m[i] * p.t[i]),
+    };
+    Sequence {
+        dir: s.dir.join("mirrored"),
+        frames: s.frames.iter().map(flip).collect(),
+        poses: s.poses.iter().map(reflect).collect(),
+    }
+}
+
 /// Per-channel mean and std of `p / 255` over all frames (the paper subtracts the mean RGB).
 pub fn channel_stats(seqs: &[Sequence], pixels: usize) -> ([f32; 3], [f32; 3]) {
     let (mut s, mut s2, mut n) = ([0.0f64; 3], [0.0f64; 3], 0.0f64);
@@ -116,4 +139,43 @@ pub fn mean_target(seqs: &[Sequence]) -> [f32; 6] {
         }
     }
     sum.map(|x| (x / n.max(1.0)) as f32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vo_io::geometry::{matrix_from_euler, relative_vectors};
+
+    /// A turn to one side, rolling and sliding to that side, in the mirror: yaw, roll and the
+    /// sideways move change sign; pitch, height and forward motion stay; the frames flip.
+    #[test]
+    fn the_mirror_flips_frames_and_the_sideways_motion() {
+        let (w, h) = (4, 2);
+        let frame: Vec<f32> = (0..3 * h * w).map(|i| i as f32).collect();
+        let s = Sequence {
+            dir: PathBuf::from("d"),
+            frames: vec![frame.clone(), frame],
+            poses: vec![
+                Se3::IDENTITY,
+                Se3 {
+                    r: matrix_from_euler([0.02, 0.1, 0.03]),
+                    t: [0.3, -0.05, 1.2],
+                },
+            ],
+        };
+        let m = mirrored(&s, w);
+        assert_eq!(&m.frames[0][..w], &[3.0, 2.0, 1.0, 0.0]);
+        assert_eq!(&m.frames[1][5 * w..], &[23.0, 22.0, 21.0, 20.0]);
+        let (a, b) = (relative_vectors(&s.poses)[0].0, relative_vectors(&m.poses)[0].0);
+        let mut sides = 0;
+        for i in 0..6 {
+            if (a[i] + b[i]).abs() < 1e-12 && a[i].abs() > 1e-3 {
+                sides += 1;
+            } else {
+                assert!((a[i] - b[i]).abs() < 1e-12, "component {i}: {} vs {}", a[i], b[i]);
+            }
+        }
+        assert_eq!(sides, 3, "yaw, roll and the sideways move change sign: {a:?} vs {b:?}");
+        assert_eq!(mirrored(&m, w).frames, s.frames, "twice is the original");
+    }
 }

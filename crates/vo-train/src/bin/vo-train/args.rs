@@ -83,6 +83,10 @@ pub(crate) struct Args {
     pub(crate) patience: usize,
     #[arg(long, default_value_t = 0)]
     pub(crate) seed: u64,
+    /// Also train on every training sequence seen in a mirror (frames flipped left to
+    /// right, turns and sideways moves reflected): twice the windows per epoch.
+    #[arg(long)]
+    pub(crate) mirror: bool,
     #[arg(long, default_value_t = 2)]
     pub(crate) threads: usize,
     /// Continue from --out/checkpoint.

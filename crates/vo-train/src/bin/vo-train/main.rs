@@ -111,6 +111,10 @@ fn load(
     let size = vo_io::frame::FrameSize::new(a.width, a.height)?;
     bar.set_message("decoding");
     let mut train = data::load(&a.train, size, &|| bar.inc(1))?;
+    if a.mirror {
+        let mirrors: Vec<_> = train.iter().map(|s| data::mirrored(s, a.width)).collect();
+        train.extend(mirrors);
+    }
     let mut val = data::load(&a.val, size, &|| bar.inc(1))?;
     let px = size.pixels();
     let (net, st) = if a.resume {
