@@ -24,7 +24,7 @@
 #           turns and sideways moves reflected), 12 epochs of twice the windows (the same
 #           number of steps as `speed`'s 24), warm-up 3: the bundled model since 2026-12-20
 #           (best epoch 5, stopped at 11)
-# PATIENCE=N overrides the early stop's patience (6).
+# PATIENCE=N overrides the early stop's patience (6), SEED=N the training seed (1).
 # Every drive has KITTI's intrinsics scaled to 384 x 128 (the decoder resizes to 192 x 64).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -86,7 +86,7 @@ rm -rf "$work/model"
 "$bin/vo-train" --train "$train" --val "$val" \
   --height 64 --width 192 --hidden 64 --channel-div 4 \
   --optimizer adam --lr 0.0001 --dropout 0 --batch 8 --seq-len 5-7 --stride 3 \
-  --warmup-epochs "$warmup" --carry 100 --epochs "$epochs" --patience "$patience" --seed 1 \
+  --warmup-epochs "$warmup" --carry 100 --epochs "$epochs" --patience "$patience" --seed "${SEED:-1}" \
   "${extra[@]}" --out "$work/model" 2>&1 | tee "$work/train.log"
 dest=${DEST:-}
 [ -z "$dest" ] && [ "$variant" = mirror ] && dest=models/deepvo-synth
