@@ -53,6 +53,33 @@ impl Corridor {
         best.sqrt()
     }
 
+    /// Which side of the path (x, z) lies on, by its nearest path point: +1 on the right
+    /// (towards +x when heading +z), -1 on the left, 0 when no path point is within `reach`.
+    pub fn side(&self, x: f64, z: f64, reach: f64) -> f64 {
+        let (cx, cz) = key(x, z);
+        let r = (reach / CELL).ceil() as i64 + 1;
+        let mut best = (reach * reach, usize::MAX);
+        for i in cx - r..=cx + r {
+            for j in cz - r..=cz + r {
+                for &k in self.cells.get(&(i, j)).into_iter().flatten() {
+                    let p = self.pts[k as usize];
+                    let d = (p[0] - x).powi(2) + (p[1] - z).powi(2);
+                    if d < best.0 {
+                        best = (d, k as usize);
+                    }
+                }
+            }
+        }
+        if best.1 == usize::MAX || self.pts.len() < 2 {
+            return 0.0;
+        }
+        let k = best.1.min(self.pts.len() - 2);
+        let (a, b) = (self.pts[k], self.pts[k + 1]);
+        let (dx, dz) = (b[0] - a[0], b[1] - a[1]);
+        let cross = dz * (x - a[0]) - dx * (z - a[1]);
+        if cross >= 0.0 { 1.0 } else { -1.0 }
+    }
+
     /// Whether the ground rectangle [x0, x1] x [z0, z1] comes within `clear` of the path.
     pub fn near(&self, (x0, x1): (f64, f64), (z0, z1): (f64, f64), clear: f64) -> bool {
         let (lo, hi) = (key(x0 - clear, z0 - clear), key(x1 + clear, z1 + clear));
@@ -81,5 +108,17 @@ mod tests {
         assert!((c.distance(10.0, 16.0) - 4.0).abs() < 1e-9);
         assert!(c.distance(100.0, 100.0).is_infinite());
         assert!(c.near((2.0, 5.0), (5.0, 6.0), 3.0) && !c.near((12.0, 15.0), (5.0, 6.0), 3.0));
+    }
+
+    #[test]
+    fn sides_of_a_bent_path() {
+        // North along z, then east along x: right is +x on the first leg, -z on the second.
+        let c = Corridor::new(&[[0.0, 0.0], [0.0, 20.0], [20.0, 20.0]], 7.0);
+        assert_eq!(c.side(3.0, 10.0, 5.0), 1.0);
+        assert_eq!(c.side(-3.0, 10.0, 5.0), -1.0);
+        assert_eq!(c.side(-25.0, 10.0, 30.0), -1.0);
+        assert_eq!(c.side(12.0, 17.0, 5.0), 1.0);
+        assert_eq!(c.side(12.0, 23.0, 5.0), -1.0);
+        assert_eq!(c.side(100.0, 100.0, 30.0), 0.0);
     }
 }

@@ -47,6 +47,22 @@ impl Default for SynthConfig {
     }
 }
 
+/// Ground kept clear beside a drive's road, metres beyond its sidewalks, on the left and the
+/// right of the path. Real streets are often open on one side (a field, a car park, a wide
+/// verge) where the grid's are walled on both: there the two sides' flow differs without any
+/// turn, which a model must learn not to read as one.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct OpenSides {
+    pub left: f64,
+    pub right: f64,
+}
+
+impl OpenSides {
+    pub fn is_none(&self) -> bool {
+        self.left == 0.0 && self.right == 0.0
+    }
+}
+
 /// Pinhole intrinsics in pixels.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Intrinsics {
@@ -122,6 +138,8 @@ pub struct Drive {
     /// Where the motion came from, for synth.json: a pose file, its first row and the rows
     /// between two frames.
     pub motion: Option<(std::path::PathBuf, usize, usize)>,
+    /// The ground kept clear beside the road of a drive along given poses.
+    pub open: OpenSides,
 }
 
 impl Drive {
@@ -143,15 +161,19 @@ impl Drive {
             world,
             looks: Looks::default(),
             motion: None,
+            open: OpenSides::default(),
         })
     }
 
     /// A drive along `path` (camera-to-world poses at 10 Hz, e.g. a KITTI ground truth): the
     /// city of `config.seed` with a road laid along the path and nothing standing on it. The
     /// path is flattened onto the city's ground (its height dropped; its rotations kept), and
-    /// the poses written are the ones rendered.
-    pub fn along(config: SynthConfig, path: &[Se3]) -> Result<Self> {
+    /// the poses written are the ones rendered. `open` clears the ground beside the road.
+    pub fn along(config: SynthConfig, path: &[Se3], open: OpenSides) -> Result<Self> {
         check(&config)?;
+        if !(open.left.is_finite() && open.right.is_finite() && open.left >= 0.0 && open.right >= 0.0) {
+            return Err(Error::Invalid(format!("open sides must be metres >= 0, not {open:?}")));
+        }
         if path.len() != config.frames {
             return Err(Error::Invalid(format!(
                 "{} poses for a drive of {} frames",
@@ -172,7 +194,7 @@ impl Drive {
             .collect();
         let ground: Vec<[f64; 2]> = world_poses.iter().map(|p| [p.t[0], p.t[2]]).collect();
         let mut world = World::new(config.seed, grid, extent(&world_poses), &mut rng);
-        world.lay_road(corridor::Corridor::new(&ground, grid.half_width));
+        world.lay_road(corridor::Corridor::new(&ground, grid.half_width), open);
         Ok(Self {
             config,
             intrinsics: Intrinsics::kitti_like(config.width, config.height),
@@ -181,6 +203,7 @@ impl Drive {
             world,
             looks: Looks::default(),
             motion: None,
+            open,
         })
     }
 
@@ -298,6 +321,9 @@ impl Drive {
         if !self.looks.is_plain() {
             meta["looks"] = serde_json::json!(self.looks);
         }
+        if !self.open.is_none() {
+            meta["open_sides_m"] = serde_json::json!(self.open);
+        }
         if let Some((file, start, every)) = &self.motion {
             meta["motion"] = serde_json::json!({ "poses": file, "first_row": start, "every": every });
         }
@@ -377,7 +403,7 @@ mod tests {
             frames: 40,
             seed: 7,
         };
-        let d = Drive::along(cfg, &path).unwrap();
+        let d = Drive::along(cfg, &path, OpenSides::default()).unwrap();
         assert_eq!(d.len(), 40);
         for (got, want) in d.poses.iter().zip(&path) {
             assert!((got.t[0] - want.t[0]).abs() < 1e-9 && got.t[1] == 0.0 && (got.t[2] - want.t[2]).abs() < 1e-9);
@@ -393,6 +419,33 @@ mod tests {
                 "frame {k}: {r} {g} {b} is not asphalt"
             );
         }
-        assert!(Drive::along(SynthConfig { frames: 39, ..cfg }, &path).is_err());
+        assert!(Drive::along(SynthConfig { frames: 39, ..cfg }, &path, OpenSides::default()).is_err());
+    }
+
+    /// An open side keeps nothing standing within its metres beyond the sidewalk, and the
+    /// other side as it was.
+    #[test]
+    fn an_open_side_is_cleared_and_the_other_kept() {
+        let path: Vec<Se3> = (0..60).map(|k| Se3::new(Se3::IDENTITY.r, [0.0, 0.0, k as f64])).collect();
+        let cfg = SynthConfig {
+            width: 32,
+            height: 16,
+            frames: 60,
+            seed: 5,
+        };
+        let walled = Drive::along(cfg, &path, OpenSides::default()).unwrap();
+        let open = OpenSides { left: 25.0, right: 0.0 };
+        let d = Drive::along(cfg, &path, open).unwrap();
+        let kerb = d.world.grid.half_width + world::SIDEWALK;
+        // Heading +z, the left is -x: boxes along the path's length, by side and distance.
+        let near = |b: &world::Block, side: f64| {
+            let x = if side < 0.0 { -b.max[0] } else { b.min[0] };
+            b.max[2] > 0.0 && b.min[2] < 59.0 && (0.0..kerb + 25.0).contains(&x)
+        };
+        let count = |d: &Drive, side| d.world.boxes().filter(|b| near(b, side)).count();
+        assert_eq!(count(&d, -1.0), 0, "the open left side");
+        assert!(count(&walled, -1.0) > 0, "seed 5 has boxes there when walled");
+        assert_eq!(count(&d, 1.0), count(&walled, 1.0), "the right side unchanged");
+        assert!(Drive::along(cfg, &path, OpenSides { left: -1.0, right: 0.0 }).is_err());
     }
 }

@@ -5,6 +5,7 @@ use super::blocks::make_block;
 use super::corridor::Corridor;
 use super::noise::{band, fbm, interval, value2};
 use super::path::{CAMERA_HEIGHT, Grid};
+use super::OpenSides;
 use vo_io::rng::SplitMix64;
 
 const FAR: f64 = 260.0;
@@ -80,13 +81,29 @@ impl World {
         }
     }
 
-    /// Lays the road of `corridor` through the city: every box on it or its sidewalks goes.
-    pub fn lay_road(&mut self, corridor: Corridor) {
-        let clear = corridor.half_width + SIDEWALK;
+    /// Lays the road of `corridor` through the city: every box on it or its sidewalks goes,
+    /// and on each side every box within that side's `open` metres beyond the sidewalk.
+    pub fn lay_road(&mut self, corridor: Corridor, open: OpenSides) {
+        let kerb = corridor.half_width + SIDEWALK;
+        let reach = kerb + open.left.max(open.right) + 40.0;
         for blocks in &mut self.cells {
-            blocks.retain(|b| !corridor.near((b.min[0], b.max[0]), (b.min[2], b.max[2]), clear));
+            blocks.retain(|b| {
+                let (cx, cz) = ((b.min[0] + b.max[0]) / 2.0, (b.min[2] + b.max[2]) / 2.0);
+                let extra = match corridor.side(cx, cz, reach) {
+                    s if s > 0.0 => open.right,
+                    s if s < 0.0 => open.left,
+                    _ => 0.0,
+                };
+                !corridor.near((b.min[0], b.max[0]), (b.min[2], b.max[2]), kerb + extra)
+            });
         }
         self.corridor = Some(corridor);
+    }
+
+    /// Every box of the city.
+    #[cfg(test)]
+    pub(super) fn boxes(&self) -> impl Iterator<Item = &Block> {
+        self.cells.iter().flatten()
     }
 
     fn cell(&self, i: i64, j: i64) -> Option<&[Block]> {

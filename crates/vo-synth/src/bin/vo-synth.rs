@@ -4,7 +4,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use std::path::PathBuf;
 use std::time::Instant;
-use vo_synth::{Drive, Looks, SynthConfig};
+use vo_synth::{Drive, Looks, OpenSides, SynthConfig};
 
 /// Render a synthetic drive (camera on a car through a procedural city) into DIR:
 /// image_2/000000.png..., poses.txt (KITTI, first pose identity), times.txt (10 Hz), calib.txt.
@@ -41,6 +41,13 @@ struct Args {
     /// Every Nth row of --poses: the same road driven N times as fast (speed augmentation).
     #[arg(long, default_value_t = 1, requires = "poses", value_parser = clap::value_parser!(u64).range(1..))]
     every: u64,
+    /// With --poses: nothing stands within this many metres beyond the left sidewalk (a field,
+    /// a car park), so the two sides of the road are unlike, as in many real streets.
+    #[arg(long, default_value_t = 0.0, value_name = "METRES", requires = "poses")]
+    open_left: f64,
+    /// With --poses: nothing stands within this many metres beyond the right sidewalk.
+    #[arg(long, default_value_t = 0.0, value_name = "METRES", requires = "poses")]
+    open_right: f64,
     /// Grayscale frames (R = G = B), as KITTI's odometry cameras give.
     #[arg(long)]
     grayscale: bool,
@@ -129,7 +136,11 @@ fn along(args: &Args, cfg: SynthConfig, file: &std::path::Path) -> Result<Drive>
         .step_by(every)
         .copied()
         .collect();
-    let mut d = Drive::along(cfg, &rows).context("cannot generate the drive")?;
+    let open = OpenSides {
+        left: args.open_left,
+        right: args.open_right,
+    };
+    let mut d = Drive::along(cfg, &rows, open).context("cannot generate the drive")?;
     d.motion = Some((file.to_owned(), args.start, every));
     Ok(d)
 }
