@@ -426,7 +426,9 @@ mod tests {
     /// other side as it was.
     #[test]
     fn an_open_side_is_cleared_and_the_other_kept() {
-        let path: Vec<Se3> = (0..60).map(|k| Se3::new(Se3::IDENTITY.r, [0.0, 0.0, k as f64])).collect();
+        let path: Vec<Se3> = (0..60)
+            .map(|k| Se3::new(Se3::IDENTITY.r, [0.0, 0.0, k as f64]))
+            .collect();
         let cfg = SynthConfig {
             width: 32,
             height: 16,

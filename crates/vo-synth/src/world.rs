@@ -1,11 +1,11 @@
 //! The procedural city: textured road grid, buildings, parked cars and poles as boxes, sky with
 //! clouds. Ray cast per pixel with a 2D walk over the grid's blocks.
 
+use super::OpenSides;
 use super::blocks::make_block;
 use super::corridor::Corridor;
 use super::noise::{band, fbm, interval, value2};
 use super::path::{CAMERA_HEIGHT, Grid};
-use super::OpenSides;
 use vo_io::rng::SplitMix64;
 
 const FAR: f64 = 260.0;
