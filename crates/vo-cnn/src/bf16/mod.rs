@@ -1,30 +1,27 @@
-//! `bf16`: every layer as im2col and the bf16 GEMM ([`crate::kernels::bf16`]): the weights
-//! rounded to bf16 once at load, each layer's input rounded as it is packed, f32 sums, bias
-//! and activation in f32. Tiles of [`TN`] output pixels are handed to threads from a counter;
-//! a tile is computed the same way by any thread, so the bits do not depend on the schedule,
-//! and the kernels give one another's bits, so neither on the CPU's bf16 instructions.
+//! `bf16`: every layer as one bf16 GEMM ([`crate::kernels::bf16`]) over its input's channel
+//! pairs ([`planes`]): the weights rounded to bf16 once at load, each layer's input rounded
+//! once into its pair planes, f32 sums over k in tap-major order, bias and activation in
+//! f32. Tiles of [`TN`] output pixels are handed to threads from a counter; a tile is
+//! computed the same way by any thread, so the bits do not depend on the schedule, and the
+//! kernels give one another's bits, so neither on the CPU's bf16 instructions.
+
+mod planes;
 
 use crate::chw::ChwRef;
 use crate::conv::{Conv2d, epilogue};
-use crate::kernels::bf16::{Bf16Kernel, PackedA16, PackedB16};
+use crate::kernels::bf16::{Bf16Kernel, PackedA16, PairsB};
 use crate::{Encoder, Error, PairEncoder, Result};
+use planes::Geometry;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// Output pixels per tile: the tile's packed input (k/2 x 64 pairs) stays in L2.
+/// Output pixels per tile (the GEMM's columns: 4 vectors of 16).
 const TN: usize = 64;
 
 struct Layer {
     conv: Conv2d,
+    /// The weights, tap-major ([`planes::tap_major`]).
     a: PackedA16,
-}
-
-/// One thread's buffers: two rows of the tile's columns, their bf16 pairs, its outputs.
-#[derive(Default)]
-struct Tile {
-    col: Vec<f32>,
-    b: Option<PackedB16>,
-    c: Vec<f32>,
 }
 
 pub struct Bf16Encoder {
@@ -35,7 +32,9 @@ pub struct Bf16Encoder {
     shapes: Arc<Vec<(usize, usize, usize)>>,
     kernel: Bf16Kernel,
     acts: [Vec<f32>; 2],
-    tiles: Vec<Tile>,
+    /// The layer's input pairs, and each thread's tile of outputs.
+    planes: Vec<u32>,
+    tiles: Vec<Vec<f32>>,
 }
 
 impl Bf16Encoder {
@@ -53,7 +52,11 @@ impl Bf16Encoder {
             .layers
             .iter()
             .map(|c| Layer {
-                a: PackedA16::new(&c.weight, c.cout, c.cin * c.kernel * c.kernel),
+                a: PackedA16::new(
+                    &planes::tap_major(c),
+                    c.cout,
+                    c.kernel * c.kernel * c.cin.div_ceil(2) * 2,
+                ),
                 conv: c.clone(),
             })
             .collect();
@@ -64,48 +67,61 @@ impl Bf16Encoder {
             shapes: Arc::new(encoder.shapes()),
             kernel,
             acts: [Vec::new(), Vec::new()],
+            planes: Vec::new(),
             tiles: Vec::new(),
         })
     }
 
-    /// Layer `l` of input `h x w` into `out`, on `threads` threads: work items of a tile
-    /// of [`TN`] pixels and a part of the output channels (one part, unless there are fewer
-    /// tiles than threads, as in conv6: then each part packs its tile again).
+    /// Layer `l` of input `h x w` into `out`, on `threads` threads: the input's pair planes,
+    /// then work items of a tile of [`TN`] columns and a part of the output channels (one
+    /// part, unless there are fewer tiles than threads, as in conv6).
     fn layer(&mut self, l: usize, input: &[f32], (h, w): (usize, usize), out: &mut [f32], threads: usize) {
         let layer = &self.layers[l];
         let conv = &layer.conv;
-        let (oh, ow) = conv.out_hw(h, w);
-        let (n, kk) = (oh * ow, conv.cin * conv.kernel * conv.kernel);
-        let tiles = n.div_ceil(TN);
+        let g = Geometry::new(conv, (h, w));
+        self.planes.resize(g.len(), 0);
+        let x = ChwRef::new(input, conv.cin, h, w);
+        planes::fill(self.kernel, x, conv.padding, g, &mut self.planes, threads);
+        let rows_at = g.rows(conv.kernel);
+        let (n, cols) = (g.oh * g.ow, g.columns());
+        let tiles = cols.div_ceil(TN);
         let parts = threads.div_ceil(tiles).clamp(1, conv.cout.div_ceil(4));
         let part_rows = conv.cout.div_ceil(parts).next_multiple_of(4);
         let items = tiles * parts;
         let threads = threads.clamp(1, items);
-        self.tiles.resize_with(threads.max(self.tiles.len()), Tile::default);
+        self.tiles.resize_with(threads.max(self.tiles.len()), Vec::new);
         let (next, o, kernel) = (AtomicUsize::new(0), vo_threads::Disjoint::new(out), self.kernel);
-        let o = &o;
+        let (o, pairs) = (&o, &self.planes[..]);
         let tiles_of = vo_threads::Disjoint::new(&mut self.tiles[..threads]);
-        let x = ChwRef::new(input, conv.cin, h, w);
         vo_threads::run(threads, &|t| {
             // SAFETY: tile buffer t is thread t's alone.
-            let Tile { col, b, c } = unsafe { tiles_of.item_mut(t) };
+            let c = unsafe { tiles_of.item_mut(t) };
             loop {
                 let item = next.fetch_add(1, Ordering::Relaxed);
                 if item >= items {
                     break;
                 }
                 let (ti, part) = (item / parts, item % parts);
-                let (p0, p1) = (ti * TN, ((ti + 1) * TN).min(n));
+                let (q0, q1) = (ti * TN, ((ti + 1) * TN).min(cols));
                 let rows = (part * part_rows).min(conv.cout)..((part + 1) * part_rows).min(conv.cout);
-                let tn = p1 - p0;
-                let pb = b.get_or_insert_with(|| PackedB16::new(&[], 0, 0));
-                pb.fill_rows(kernel, kk, tn, col, |r, dst| conv.im2col_row(x, ow, r, p0, dst));
+                let tn = q1 - q0;
                 c.resize(rows.len() * tn, 0.0);
-                kernel.gemm_rows(&layer.a, rows.clone(), pb, c);
+                kernel.gemm_rows(&layer.a, rows.clone(), PairsB::new(pairs, &rows_at, q0, tn), c);
                 for (co, row) in rows.zip(c.chunks_exact_mut(tn)) {
-                    epilogue(row, conv.bias[co], conv.activation);
-                    // SAFETY: columns p0..p1 of output row co are this item's alone.
-                    unsafe { o.slice_mut(co * n + p0, tn) }.copy_from_slice(row);
+                    // The kept columns of each output row the tile crosses.
+                    let mut q = q0;
+                    while q < q1 {
+                        let (oy, ox) = (q / g.wph, q % g.wph);
+                        let run = (g.wph - ox).min(q1 - q);
+                        let kept = run.min(g.ow.saturating_sub(ox));
+                        if kept > 0 {
+                            let seg = &mut row[q - q0..q - q0 + kept];
+                            epilogue(seg, conv.bias[co], conv.activation);
+                            // SAFETY: output pixels of columns q0..q1 are this item's alone.
+                            unsafe { o.slice_mut(co * n + oy * g.ow + ox, kept) }.copy_from_slice(seg);
+                        }
+                        q += run;
+                    }
                 }
             }
         });
@@ -175,6 +191,7 @@ impl PairEncoder for Bf16Encoder {
             shapes: self.shapes.clone(),
             kernel: self.kernel,
             acts: [Vec::new(), Vec::new()],
+            planes: Vec::new(),
             tiles: Vec::new(),
         })
     }

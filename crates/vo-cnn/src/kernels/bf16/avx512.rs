@@ -1,12 +1,14 @@
-//! The bf16 GEMM with `VDPBF16PS`: blocks of up to 4 rows x 32 columns of C in registers over
+//! The bf16 GEMM with `VDPBF16PS`: blocks of up to 6 rows x 64 columns of C in registers over
 //! all of k, a row's pair broadcast against 16 columns' pairs per instruction. Column tails
 //! are masked loads and stores (a zero mask touches no memory).
 
-use super::{PackedA16, PackedB16};
+use super::{PackedA16, PairsB};
 use std::arch::x86_64::*;
 
 /// Rows of C per block.
-const ROWS: usize = 4;
+const ROWS: usize = 6;
+/// Vectors of 16 columns per block, at most: 6 x 4 accumulators, 4 of B, one of A (29 of 32).
+const COLS: usize = 4;
 
 /// The first `w` of 16 lanes.
 fn mask(w: usize) -> __mmask16 {
@@ -50,67 +52,85 @@ fn bh(v: __m512i) -> __m512bh {
     unsafe { std::mem::transmute::<__m512i, __m512bh>(v) }
 }
 
-/// Rows `rows` of `A · B` into `c` (row-major, `rows.len() x n`).
+/// Rows `rows` of `A · B` into `c` (row-major, `rows.len() x n`): blocks of [`ROWS`] rows
+/// by up to `16 COLS` columns, as many vectors as the columns left need.
 ///
 /// # Safety
 /// The CPU has AVX-512F and AVX512-BF16; `a.kp` pairs cover `b.k`, `rows` lie in A, `c` is
 /// `rows.len() x n`.
 #[target_feature(enable = "avx512f,avx512bf16")]
-pub unsafe fn gemm(a: &PackedA16, rows: std::ops::Range<usize>, b: &PackedB16, c: &mut [f32]) {
+pub unsafe fn gemm(a: &PackedA16, rows: std::ops::Range<usize>, b: PairsB<'_>, c: &mut [f32]) {
     let n = b.n;
-    for c0 in (0..n).step_by(32) {
-        let w = (n - c0).min(32);
-        let masks = [mask(w), mask(w.saturating_sub(16))];
-        for r0 in rows.clone().step_by(ROWS) {
+    for r0 in rows.clone().step_by(ROWS) {
+        let mut c0 = 0;
+        while c0 < n {
+            let w = (n - c0).min(16 * COLS);
             let at = (r0, r0 - rows.start, c0);
             // SAFETY: as the caller promised; the block stays inside A, B and C.
             unsafe {
                 match (rows.end - r0).min(ROWS) {
-                    4 => block::<4>(a, b, c, at, masks),
-                    3 => block::<3>(a, b, c, at, masks),
-                    2 => block::<2>(a, b, c, at, masks),
-                    _ => block::<1>(a, b, c, at, masks),
+                    6 => columns::<6>(a, b, c, at, w),
+                    5 => columns::<5>(a, b, c, at, w),
+                    4 => columns::<4>(a, b, c, at, w),
+                    3 => columns::<3>(a, b, c, at, w),
+                    2 => columns::<2>(a, b, c, at, w),
+                    _ => columns::<1>(a, b, c, at, w),
                 }
             }
+            c0 += w;
         }
     }
 }
 
-/// Rows `r0 .. r0 + R` of A (rows `cr ..` of C), columns `c0 ..` (up to 32, as `masks` say).
+/// The block of `R` rows and `w` (1 ..= `16 COLS`) columns with as few vectors as cover `w`.
 #[target_feature(enable = "avx512f,avx512bf16")]
-unsafe fn block<const R: usize>(
+unsafe fn columns<const R: usize>(a: &PackedA16, b: PairsB<'_>, c: &mut [f32], at: (usize, usize, usize), w: usize) {
+    // SAFETY: the caller's promise, passed on.
+    unsafe {
+        match w.div_ceil(16) {
+            4 => block::<R, 4>(a, b, c, at, w),
+            3 => block::<R, 3>(a, b, c, at, w),
+            2 => block::<R, 2>(a, b, c, at, w),
+            _ => block::<R, 1>(a, b, c, at, w),
+        }
+    }
+}
+
+/// Rows `r0 .. r0 + R` of A (rows `cr ..` of C), columns `c0 .. c0 + w` in `V` vectors.
+#[target_feature(enable = "avx512f,avx512bf16")]
+unsafe fn block<const R: usize, const V: usize>(
     a: &PackedA16,
-    b: &PackedB16,
+    b: PairsB<'_>,
     c: &mut [f32],
     (r0, cr, c0): (usize, usize, usize),
-    masks: [__mmask16; 2],
+    w: usize,
 ) {
     let (n, kp) = (b.n, a.kp);
-    let mut acc = [[_mm512_setzero_ps(); 2]; R];
-    let bp = b.pairs.as_ptr();
-    for p in 0..kp {
-        // SAFETY: lanes outside the masks are not read; the pointers are only formed
-        // (wrapping), never dereferenced outside B.
-        let (b0, b1) = unsafe {
-            let at = bp.wrapping_add(p * n + c0);
-            (
-                _mm512_maskz_loadu_epi32(masks[0], at.cast()),
-                _mm512_maskz_loadu_epi32(masks[1], at.wrapping_add(16).cast()),
-            )
-        };
-        let (b0, b1) = (bh(b0), bh(b1));
+    debug_assert_eq!(b.rows.len(), kp);
+    let masks: [__mmask16; V] = std::array::from_fn(|v| mask(w.saturating_sub(16 * v)));
+    let mut acc = [[_mm512_setzero_ps(); V]; R];
+    let bp = b.pairs.as_ptr().wrapping_add(b.base + c0);
+    let ap = a.pairs.as_ptr();
+    for (p, &row) in b.rows.iter().enumerate() {
+        // SAFETY: lanes outside the masks are not read (row p's n pairs lie in B: checked
+        // when the view was made); the pointers are only formed (wrapping) outside them.
+        let bv: [__m512bh; V] = std::array::from_fn(|v| {
+            let at = bp.wrapping_add(row + 16 * v);
+            bh(unsafe { _mm512_maskz_loadu_epi32(masks[v], at.cast()) })
+        });
         for (r, acc) in acc.iter_mut().enumerate() {
-            let av = bh(_mm512_set1_epi32(a.pairs[(r0 + r) * kp + p] as i32));
-            acc[0] = _mm512_dpbf16_ps(acc[0], av, b0);
-            acc[1] = _mm512_dpbf16_ps(acc[1], av, b1);
+            // SAFETY: row r0 + r < a.m and p < kp: inside A.
+            let av = bh(_mm512_set1_epi32(unsafe { *ap.add((r0 + r) * kp + p) } as i32));
+            for (acc, bv) in acc.iter_mut().zip(&bv) {
+                *acc = _mm512_dpbf16_ps(*acc, av, *bv);
+            }
         }
     }
     for (r, acc) in acc.iter().enumerate() {
         let out = c.as_mut_ptr().wrapping_add((cr + r) * n + c0);
-        // SAFETY: only the masked lanes, inside row cr + r of C, are written.
-        unsafe {
-            _mm512_mask_storeu_ps(out, masks[0], acc[0]);
-            _mm512_mask_storeu_ps(out.wrapping_add(16), masks[1], acc[1]);
+        for (v, acc) in acc.iter().enumerate() {
+            // SAFETY: only the masked lanes, inside row cr + r of C, are written.
+            unsafe { _mm512_mask_storeu_ps(out.wrapping_add(16 * v), masks[v], *acc) };
         }
     }
 }

@@ -64,6 +64,8 @@ pub struct PackedB16 {
     pub k: usize,
     pub n: usize,
     pub pairs: Vec<u32>,
+    /// `p * n` for each pair row p (what [`PairsB`] reads).
+    rows: Vec<usize>,
 }
 
 impl PackedB16 {
@@ -73,12 +75,13 @@ impl PackedB16 {
             k: 0,
             n: 0,
             pairs: Vec::new(),
+            rows: Vec::new(),
         };
         p.fill(b, k, n);
         p
     }
 
-    /// [`PackedB16::new`] into this one's buffer (a layer's tiles reuse it).
+    /// [`PackedB16::new`] into this one's buffer.
     pub fn fill(&mut self, b: &[f32], k: usize, n: usize) {
         assert_eq!(b.len(), k * n, "B is k x n");
         self.fill_rows(Bf16Kernel::Reference, k, n, &mut Vec::new(), |r, row| {
@@ -87,8 +90,8 @@ impl PackedB16 {
     }
 
     /// B's `k` rows of `n` from `row(r, dst)`, two at a time into `rows` (grown to `2 n`), so
-    /// no `k x n` f32 matrix is ever written: an im2col row goes straight into its pairs.
-    /// `kernel` only picks how the pairs are rounded; every kernel gives the same bits.
+    /// no `k x n` f32 matrix is ever written. `kernel` only picks how the pairs are rounded;
+    /// every kernel gives the same bits.
     pub fn fill_rows(
         &mut self,
         kernel: Bf16Kernel,
@@ -99,6 +102,7 @@ impl PackedB16 {
     ) {
         (self.k, self.n) = (k, n);
         self.pairs.resize(k.div_ceil(2) * n, 0);
+        self.rows = (0..k.div_ceil(2)).map(|p| p * n).collect();
         rows.resize(2 * n, 0.0);
         let (even, odd) = rows.split_at_mut(n);
         for (p, out) in self.pairs.chunks_exact_mut(n.max(1)).enumerate() {
@@ -110,6 +114,49 @@ impl PackedB16 {
             }
             kernel.pairs(even, odd, out);
         }
+    }
+
+    pub fn view(&self) -> PairsB<'_> {
+        PairsB::new(&self.pairs, &self.rows, 0, self.n)
+    }
+}
+
+/// B (`2 rows.len() x n`) as rows of pairs anywhere in one buffer: the pairs of row p are
+/// `pairs[base + rows[p] ..][..n]`. A convolution's B is its input's pair planes read at
+/// each tap's offset, so no im2col matrix is ever made (rows may overlap).
+#[derive(Clone, Copy, Debug)]
+pub struct PairsB<'a> {
+    pairs: &'a [u32],
+    rows: &'a [usize],
+    base: usize,
+    n: usize,
+}
+
+impl<'a> PairsB<'a> {
+    /// Panics unless every row's `n` pairs lie inside `pairs`.
+    pub fn new(pairs: &'a [u32], rows: &'a [usize], base: usize, n: usize) -> Self {
+        let last = rows.iter().max().map_or(0, |r| base + r + n);
+        assert!(
+            last <= pairs.len(),
+            "B's rows end at {last}, past its {} pairs",
+            pairs.len()
+        );
+        Self { pairs, rows, base, n }
+    }
+
+    /// Pair rows (`k / 2`).
+    pub fn kp(&self) -> usize {
+        self.rows.len()
+    }
+
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Row p's `n` pairs.
+    pub fn row(&self, p: usize) -> &'a [u32] {
+        let at = self.base + self.rows[p];
+        &self.pairs[at..at + self.n]
     }
 }
 
@@ -167,13 +214,13 @@ impl Bf16Kernel {
 
     /// `c = A · B` (`m x n`, row-major, replaced).
     pub fn gemm(self, a: &PackedA16, b: &PackedB16, c: &mut [f32]) {
-        self.gemm_rows(a, 0..a.m, b, c);
+        self.gemm_rows(a, 0..a.m, b.view(), c);
     }
 
     /// Rows `rows` of `A · B` into `c` (`rows.len() x n`): a layer with fewer column tiles
     /// than threads splits its output channels too. Each output is summed as in the whole.
-    pub fn gemm_rows(self, a: &PackedA16, rows: std::ops::Range<usize>, b: &PackedB16, c: &mut [f32]) {
-        assert_eq!(a.kp, b.k.div_ceil(2), "A's k is B's");
+    pub fn gemm_rows(self, a: &PackedA16, rows: std::ops::Range<usize>, b: PairsB<'_>, c: &mut [f32]) {
+        assert_eq!(a.kp, b.kp(), "A's k is B's");
         assert!(rows.end <= a.m, "rows of A");
         assert_eq!(c.len(), rows.len() * b.n, "C is rows x n");
         match self {

@@ -1,6 +1,6 @@
 //! The bf16 GEMM in plain Rust: the arithmetic of the module doc, on every CPU.
 
-use super::{PackedA16, PackedB16, widen};
+use super::{PackedA16, PairsB, widen};
 
 /// One output: the pairs of a row of A against a column of B, in order.
 pub fn dot(a: &[u32], b: impl Iterator<Item = u32>) -> f32 {
@@ -16,12 +16,12 @@ pub fn dot(a: &[u32], b: impl Iterator<Item = u32>) -> f32 {
 }
 
 /// Rows `rows` of `A · B` into `c` (row-major, `rows.len() x n`).
-pub fn gemm(a: &PackedA16, rows: std::ops::Range<usize>, b: &PackedB16, c: &mut [f32]) {
-    let n = b.n;
+pub fn gemm(a: &PackedA16, rows: std::ops::Range<usize>, b: PairsB<'_>, c: &mut [f32]) {
+    let n = b.n();
     for (r, row) in rows.zip(c.chunks_exact_mut(n.max(1))) {
         let ar = &a.pairs[r * a.kp..(r + 1) * a.kp];
         for (col, out) in row.iter_mut().enumerate() {
-            *out = dot(ar, (0..a.kp).map(|p| b.pairs[p * n + col]));
+            *out = dot(ar, (0..a.kp).map(|p| b.row(p)[col]));
         }
     }
 }

@@ -105,9 +105,40 @@ proptest! {
         for kernel in [Bf16Kernel::Reference, Bf16Kernel::best()] {
             let (mut whole, mut part) = (vec![0.0; m * n], vec![f32::NAN; (hi - lo) * n]);
             kernel.gemm(&pa, &pb, &mut whole);
-            kernel.gemm_rows(&pa, lo..hi, &pb, &mut part);
+            kernel.gemm_rows(&pa, lo..hi, pb.view(), &mut part);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             prop_assert_eq!(bits(&whole[lo * n..hi * n]), bits(&part));
+        }
+    }
+
+    /// B's pair rows scattered in one buffer, in any order, at any base: the same bits as
+    /// B packed, on every kernel.
+    #[test]
+    fn rows_anywhere_are_the_packed_rows((m, k, n) in shapes(), a in values(10 * 74), b in values(74 * 74), seed in any::<u64>()) {
+        let (pa, pb) = (PackedA16::new(&a[..m * k], m, k), PackedB16::new(&b[..k * n], k, n));
+        let mut r = vo_core::rng::SplitMix64::new(seed);
+        let (kp, base) = (k.div_ceil(2), r.range_usize(0, 20));
+        // The pair rows in a shuffled order of slots, each slot n wide plus a random gap.
+        let mut order: Vec<usize> = (0..kp).collect();
+        for i in (1..kp).rev() {
+            order.swap(i, r.range_usize(0, i));
+        }
+        let mut rows = vec![0; kp];
+        let mut end = 0;
+        for &p in &order {
+            rows[p] = end + r.range_usize(0, 5);
+            end = rows[p] + n;
+        }
+        let mut buf = vec![u32::MAX; base + end];
+        for (p, &at) in rows.iter().enumerate() {
+            buf[base + at..base + at + n].copy_from_slice(&pb.pairs[p * n..(p + 1) * n]);
+        }
+        for kernel in [Bf16Kernel::Reference, Bf16Kernel::best()] {
+            let (mut want, mut got) = (vec![0.0; m * n], vec![f32::NAN; m * n]);
+            kernel.gemm(&pa, &pb, &mut want);
+            kernel.gemm_rows(&pa, 0..m, PairsB::new(&buf, &rows, base, n), &mut got);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            prop_assert_eq!(bits(&want), bits(&got));
         }
     }
 
