@@ -7,6 +7,8 @@ use std::arch::x86_64::*;
 
 /// Rows of C per block.
 const ROWS: usize = 6;
+/// Pairs of k per pass over the row blocks: 96 pairs of 64 columns of B are 24 KB.
+const KC: usize = 96;
 /// Vectors of 16 columns per block, at most: 6 x 4 accumulators, 4 of B, one of A (29 of 32).
 const COLS: usize = 4;
 
@@ -52,8 +54,21 @@ fn bh(v: __m512i) -> __m512bh {
     unsafe { std::mem::transmute::<__m512i, __m512bh>(v) }
 }
 
-/// Rows `rows` of `A · B` into `c` (row-major, `rows.len() x n`): blocks of [`ROWS`] rows
-/// by up to `16 COLS` columns, as many vectors as the columns left need.
+/// Where a block lies: rows `r0 ..` of A (rows `cr ..` of C), columns `c0 .. c0 + w`, and
+/// the pairs `ks` it sums now (after the earlier ones, whose sums C holds).
+#[derive(Clone)]
+struct At {
+    r0: usize,
+    cr: usize,
+    c0: usize,
+    w: usize,
+    ks: std::ops::Range<usize>,
+}
+
+/// Rows `rows` of `A · B` into `c` (row-major, `rows.len() x n`): [`KC`] pairs at a time
+/// (that much of B stays in L1 across the row blocks), blocks of [`ROWS`] rows by up to
+/// `16 COLS` columns with as many vectors as the columns left need. A sum carried from one
+/// stretch of pairs to the next through C is the same sum, in the same order.
 ///
 /// # Safety
 /// The CPU has AVX-512F and AVX512-BF16; `a.kp` pairs cover `b.k`, `rows` lie in A, `c` is
@@ -61,57 +76,67 @@ fn bh(v: __m512i) -> __m512bh {
 #[target_feature(enable = "avx512f,avx512bf16")]
 pub unsafe fn gemm(a: &PackedA16, rows: std::ops::Range<usize>, b: PairsB<'_>, c: &mut [f32]) {
     let n = b.n;
-    for r0 in rows.clone().step_by(ROWS) {
-        let mut c0 = 0;
-        while c0 < n {
-            let w = (n - c0).min(16 * COLS);
-            let at = (r0, r0 - rows.start, c0);
-            // SAFETY: as the caller promised; the block stays inside A, B and C.
-            unsafe {
-                match (rows.end - r0).min(ROWS) {
-                    6 => columns::<6>(a, b, c, at, w),
-                    5 => columns::<5>(a, b, c, at, w),
-                    4 => columns::<4>(a, b, c, at, w),
-                    3 => columns::<3>(a, b, c, at, w),
-                    2 => columns::<2>(a, b, c, at, w),
-                    _ => columns::<1>(a, b, c, at, w),
+    for k0 in (0..a.kp.max(1)).step_by(KC) {
+        let ks = k0..(k0 + KC).min(a.kp);
+        for r0 in rows.clone().step_by(ROWS) {
+            let mut c0 = 0;
+            while c0 < n {
+                let w = (n - c0).min(16 * COLS);
+                let at = At {
+                    r0,
+                    cr: r0 - rows.start,
+                    c0,
+                    w,
+                    ks: ks.clone(),
+                };
+                // SAFETY: as the caller promised; the block stays inside A, B and C.
+                unsafe {
+                    match (rows.end - r0).min(ROWS) {
+                        6 => columns::<6>(a, b, c, at),
+                        5 => columns::<5>(a, b, c, at),
+                        4 => columns::<4>(a, b, c, at),
+                        3 => columns::<3>(a, b, c, at),
+                        2 => columns::<2>(a, b, c, at),
+                        _ => columns::<1>(a, b, c, at),
+                    }
                 }
+                c0 += w;
             }
-            c0 += w;
         }
     }
 }
 
-/// The block of `R` rows and `w` (1 ..= `16 COLS`) columns with as few vectors as cover `w`.
+/// The block of `R` rows with as few vectors as cover its columns.
 #[target_feature(enable = "avx512f,avx512bf16")]
-unsafe fn columns<const R: usize>(a: &PackedA16, b: PairsB<'_>, c: &mut [f32], at: (usize, usize, usize), w: usize) {
+unsafe fn columns<const R: usize>(a: &PackedA16, b: PairsB<'_>, c: &mut [f32], at: At) {
     // SAFETY: the caller's promise, passed on.
     unsafe {
-        match w.div_ceil(16) {
-            4 => block::<R, 4>(a, b, c, at, w),
-            3 => block::<R, 3>(a, b, c, at, w),
-            2 => block::<R, 2>(a, b, c, at, w),
-            _ => block::<R, 1>(a, b, c, at, w),
+        match at.w.div_ceil(16) {
+            4 => block::<R, 4>(a, b, c, at),
+            3 => block::<R, 3>(a, b, c, at),
+            2 => block::<R, 2>(a, b, c, at),
+            _ => block::<R, 1>(a, b, c, at),
         }
     }
 }
 
-/// Rows `r0 .. r0 + R` of A (rows `cr ..` of C), columns `c0 .. c0 + w` in `V` vectors.
+/// `R` rows by `V` vectors of C: its sums so far (zero before the first pair) plus pairs `ks`.
 #[target_feature(enable = "avx512f,avx512bf16")]
-unsafe fn block<const R: usize, const V: usize>(
-    a: &PackedA16,
-    b: PairsB<'_>,
-    c: &mut [f32],
-    (r0, cr, c0): (usize, usize, usize),
-    w: usize,
-) {
+unsafe fn block<const R: usize, const V: usize>(a: &PackedA16, b: PairsB<'_>, c: &mut [f32], at: At) {
     let (n, kp) = (b.n, a.kp);
     debug_assert_eq!(b.rows.len(), kp);
+    let At { r0, cr, c0, w, ks } = at;
     let masks: [__mmask16; V] = std::array::from_fn(|v| mask(w.saturating_sub(16 * v)));
-    let mut acc = [[_mm512_setzero_ps(); V]; R];
+    // The sums so far: C's masked lanes, or none (a zero mask reads nothing) at the start.
+    let carried = if ks.start > 0 { masks } else { [0; V] };
+    let mut acc: [[__m512; V]; R] = std::array::from_fn(|r| {
+        let from = c.as_ptr().wrapping_add((cr + r) * n + c0);
+        // SAFETY: only the masked lanes, inside row cr + r of C, are read.
+        std::array::from_fn(|v| unsafe { _mm512_maskz_loadu_ps(carried[v], from.wrapping_add(16 * v)) })
+    });
     let bp = b.pairs.as_ptr().wrapping_add(b.base + c0);
     let ap = a.pairs.as_ptr();
-    for (p, &row) in b.rows.iter().enumerate() {
+    for (p, &row) in ks.clone().zip(&b.rows[ks]) {
         // SAFETY: lanes outside the masks are not read (row p's n pairs lie in B: checked
         // when the view was made); the pointers are only formed (wrapping) outside them.
         let bv: [__m512bh; V] = std::array::from_fn(|v| {
