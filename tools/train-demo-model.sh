@@ -24,6 +24,8 @@
 #           turns and sideways moves reflected), 12 epochs of twice the windows (the same
 #           number of steps as `speed`'s 24), warm-up 3: the bundled model since 2026-12-20
 #           (best epoch 5, stopped at 11)
+#   trees   `mirror` in a city with trees along the streets and in the parks, and finer grass
+#           (`vo-synth --trees`), every drive, validation too
 # PATIENCE=N overrides the early stop's patience (6), SEED=N the training seed (1).
 # Every drive has KITTI's intrinsics scaled to 384 x 128 (the decoder resizes to 192 x 64).
 set -euo pipefail
@@ -35,8 +37,8 @@ cargo build --release -p vo-synth -p vo-train
 bin=${CARGO_TARGET_DIR:-target}/release
 mkdir -p "$work"
 case $variant in
-  grid | motion | looks | mixed | more | speed | mirror) ;;
-  *) echo "VARIANT is grid, motion, looks, mixed, more, speed or mirror" >&2; exit 2 ;;
+  grid | motion | looks | mixed | more | speed | mirror | trees) ;;
+  *) echo "VARIANT is grid, motion, looks, mixed, more, speed, mirror or trees" >&2; exit 2 ;;
 esac
 # One drive: NAME SEED [POSES START [EVERY]].
 render() {
@@ -46,6 +48,7 @@ render() {
     extra+=(--looks "$seed")
     [ $((seed % 2)) -eq 0 ] && extra+=(--grayscale)
   fi
+  [ "$variant" = trees ] && extra+=(--trees)
   [ -f "$work/$name/poses.txt" ] || "$bin/vo-synth" --out "$work/$name" --frames 300 \
     --width 384 --height 128 --seed "$seed" --quiet "${extra[@]}"
 }
@@ -62,11 +65,13 @@ else
   # (validation 111) beside 20, so that no city is both trained on and validated on.
   # `more`'s extra windows take seeds 112-121, after the validation drive's.
   grid=10 s=10 vs=22
-  case $variant in mixed | more | speed | mirror) grid=20 s=100 vs=111 ;; esac
+  case $variant in mixed | more | speed | mirror | trees) grid=20 s=100 vs=111 ;; esac
   windows="00:0 00:2000 02:0 02:2500 05:0 05:1500 08:0 08:2000 09:0 09:1000"
   [ "$variant" = more ] && windows="$windows - 00:1000 00:3500 02:1200 02:3800 05:700 05:2300 08:1000 08:3200 09:500 10:0"
   # Twice as fast: 600 rows for 300 frames (05 from 2100, so that they fit).
-  { [ "$variant" = speed ] || [ "$variant" = mirror ]; } && windows="$windows - 00:1000:2 00:3500:2 02:1200:2 02:3800:2 05:700:2 05:2100:2 08:1000:2 08:3200:2 09:500:2 10:0:2"
+  case $variant in
+    speed | mirror | trees) windows="$windows - 00:1000:2 00:3500:2 02:1200:2 02:3800:2 05:700:2 05:2100:2 08:1000:2 08:3200:2 09:500:2 10:0:2" ;;
+  esac
   for g in $(seq 1 $grid); do render "drive$g" "$g"; add train "drive$g"; done
   for w in $windows; do
     [ "$w" = - ] && { s=$vs; continue; }
@@ -80,7 +85,7 @@ else
 fi
 epochs=24 warmup=6 patience=6 extra=()
 [ "$variant" = more ] && epochs=36
-[ "$variant" = mirror ] && epochs=12 warmup=3 extra=(--mirror)
+case $variant in mirror | trees) epochs=12 warmup=3 extra=(--mirror) ;; esac
 patience=${PATIENCE:-$patience}
 rm -rf "$work/model"
 "$bin/vo-train" --train "$train" --val "$val" \

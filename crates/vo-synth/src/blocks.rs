@@ -7,7 +7,7 @@ use vo_io::rng::SplitMix64;
 
 /// The boxes of block (i, j): buildings on lots, parked cars along the kerbs, poles, all
 /// drawn from one seeded generator in this order (the drives rendered so far depend on it).
-pub(super) fn make_block(seed: u64, g: &Grid, i: i64, j: i64) -> Vec<Block> {
+pub(super) fn make_block(seed: u64, g: &Grid, i: i64, j: i64, with_trees: bool) -> Vec<Block> {
     let mut rng = SplitMix64::new(hash2(seed, i, j));
     let p = g.pitch;
     let at = BlockAt {
@@ -27,17 +27,22 @@ pub(super) fn make_block(seed: u64, g: &Grid, i: i64, j: i64) -> Vec<Block> {
     parked_cars(&mut rng, &at, &mut out, true);
     parked_cars(&mut rng, &at, &mut out, false);
     poles(&mut rng, &at, &mut out);
+    if with_trees {
+        // A generator of their own: the boxes above are those of a city without trees.
+        let mut rng = SplitMix64::new(hash2(seed ^ 0x7433_5EED, i, j));
+        super::trees::trees(&mut rng, &at, park, &mut out);
+    }
     out
 }
 
 /// Where a block lies: its low corner, the kerb margin, the street pitch and half width.
 #[derive(Clone, Copy)]
-struct BlockAt {
-    bx: f64,
-    bz: f64,
-    m: f64,
-    p: f64,
-    half_width: f64,
+pub(super) struct BlockAt {
+    pub bx: f64,
+    pub bz: f64,
+    pub m: f64,
+    pub p: f64,
+    pub half_width: f64,
 }
 
 /// Buildings on 2 x 2 or 3 x 3 lots, a few left empty.

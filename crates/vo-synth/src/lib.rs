@@ -8,6 +8,7 @@ mod corridor;
 mod looks;
 mod noise;
 mod path;
+mod trees;
 mod world;
 
 pub use looks::Looks;
@@ -61,6 +62,15 @@ impl OpenSides {
     pub fn is_none(&self) -> bool {
         self.left == 0.0 && self.right == 0.0
     }
+}
+
+/// What the city has beyond the seed's plain one: open sides along a given path, trees. The
+/// default is the plain city, the one every drive rendered before these had.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Scenery {
+    pub open: OpenSides,
+    /// Street trees and park trees, and finer grass ([`trees`](crate::trees)).
+    pub trees: bool,
 }
 
 /// Pinhole intrinsics in pixels.
@@ -138,18 +148,23 @@ pub struct Drive {
     /// Where the motion came from, for synth.json: a pose file, its first row and the rows
     /// between two frames.
     pub motion: Option<(std::path::PathBuf, usize, usize)>,
-    /// The ground kept clear beside the road of a drive along given poses.
-    pub open: OpenSides,
+    /// What the city has beyond the plain one (for synth.json).
+    pub scenery: Scenery,
 }
 
 impl Drive {
     pub fn generate(config: SynthConfig) -> Result<Self> {
+        Self::generate_in(config, Scenery::default())
+    }
+
+    /// [`Drive::generate`] in a city with `scenery` (its open sides apply to given paths only).
+    pub fn generate_in(config: SynthConfig, scenery: Scenery) -> Result<Self> {
         check(&config)?;
         let mut rng = SplitMix64::new(config.seed);
         let grid = street_grid(&mut rng);
         let path = CarPath::generate(&grid, &mut rng, config.frames as f64 * 1.5 + 20.0);
         let world_poses = drive_poses(&path, config.frames, &mut rng);
-        let world = World::new(config.seed, grid, extent(&world_poses), &mut rng);
+        let world = World::new(config.seed, grid, extent(&world_poses), scenery.trees, &mut rng);
         let first = world_poses[0];
         let mut poses: Vec<Se3> = world_poses.iter().map(|p| relative_pose(&first, p)).collect();
         poses[0] = Se3::IDENTITY;
@@ -161,15 +176,19 @@ impl Drive {
             world,
             looks: Looks::default(),
             motion: None,
-            open: OpenSides::default(),
+            scenery: Scenery {
+                open: OpenSides::default(),
+                ..scenery
+            },
         })
     }
 
     /// A drive along `path` (camera-to-world poses at 10 Hz, e.g. a KITTI ground truth): the
     /// city of `config.seed` with a road laid along the path and nothing standing on it. The
     /// path is flattened onto the city's ground (its height dropped; its rotations kept), and
-    /// the poses written are the ones rendered. `open` clears the ground beside the road.
-    pub fn along(config: SynthConfig, path: &[Se3], open: OpenSides) -> Result<Self> {
+    /// the poses written are the ones rendered. `scenery.open` clears the ground beside it.
+    pub fn along(config: SynthConfig, path: &[Se3], scenery: Scenery) -> Result<Self> {
+        let open = scenery.open;
         check(&config)?;
         if !(open.left.is_finite() && open.right.is_finite() && open.left >= 0.0 && open.right >= 0.0) {
             return Err(Error::Invalid(format!("open sides must be metres >= 0, not {open:?}")));
@@ -193,7 +212,7 @@ impl Drive {
             })
             .collect();
         let ground: Vec<[f64; 2]> = world_poses.iter().map(|p| [p.t[0], p.t[2]]).collect();
-        let mut world = World::new(config.seed, grid, extent(&world_poses), &mut rng);
+        let mut world = World::new(config.seed, grid, extent(&world_poses), scenery.trees, &mut rng);
         world.lay_road(corridor::Corridor::new(&ground, grid.half_width), open);
         Ok(Self {
             config,
@@ -203,7 +222,7 @@ impl Drive {
             world,
             looks: Looks::default(),
             motion: None,
-            open,
+            scenery,
         })
     }
 
@@ -321,8 +340,11 @@ impl Drive {
         if !self.looks.is_plain() {
             meta["looks"] = serde_json::json!(self.looks);
         }
-        if !self.open.is_none() {
-            meta["open_sides_m"] = serde_json::json!(self.open);
+        if !self.scenery.open.is_none() {
+            meta["open_sides_m"] = serde_json::json!(self.scenery.open);
+        }
+        if self.scenery.trees {
+            meta["trees"] = serde_json::json!(true);
         }
         if let Some((file, start, every)) = &self.motion {
             meta["motion"] = serde_json::json!({ "poses": file, "first_row": start, "every": every });
@@ -403,7 +425,7 @@ mod tests {
             frames: 40,
             seed: 7,
         };
-        let d = Drive::along(cfg, &path, OpenSides::default()).unwrap();
+        let d = Drive::along(cfg, &path, Scenery::default()).unwrap();
         assert_eq!(d.len(), 40);
         for (got, want) in d.poses.iter().zip(&path) {
             assert!((got.t[0] - want.t[0]).abs() < 1e-9 && got.t[1] == 0.0 && (got.t[2] - want.t[2]).abs() < 1e-9);
@@ -419,7 +441,7 @@ mod tests {
                 "frame {k}: {r} {g} {b} is not asphalt"
             );
         }
-        assert!(Drive::along(SynthConfig { frames: 39, ..cfg }, &path, OpenSides::default()).is_err());
+        assert!(Drive::along(SynthConfig { frames: 39, ..cfg }, &path, Scenery::default()).is_err());
     }
 
     /// An open side keeps nothing standing within its metres beyond the sidewalk, and the
@@ -435,9 +457,16 @@ mod tests {
             frames: 60,
             seed: 5,
         };
-        let walled = Drive::along(cfg, &path, OpenSides::default()).unwrap();
-        let open = OpenSides { left: 25.0, right: 0.0 };
+        // With trees: they are cleared as the rest, and a canopy never outlives its trunk.
+        let walled = Drive::along(cfg, &path, Scenery { trees: true, ..Scenery::default() }).unwrap();
+        let open = Scenery {
+            open: OpenSides { left: 25.0, right: 0.0 },
+            trees: true,
+        };
         let d = Drive::along(cfg, &path, open).unwrap();
+        let boxes: Vec<_> = d.world.boxes().collect();
+        assert!(boxes.windows(2).all(|w| w[1].kind != world::Kind::Foliage || w[0].kind == world::Kind::Trunk));
+        assert!(boxes.iter().any(|b| b.kind == world::Kind::Foliage), "trees are left on the right");
         let kerb = d.world.grid.half_width + world::SIDEWALK;
         // Heading +z, the left is -x: boxes along the path's length, by side and distance.
         let near = |b: &world::Block, side: f64| {
@@ -448,6 +477,10 @@ mod tests {
         assert_eq!(count(&d, -1.0), 0, "the open left side");
         assert!(count(&walled, -1.0) > 0, "seed 5 has boxes there when walled");
         assert_eq!(count(&d, 1.0), count(&walled, 1.0), "the right side unchanged");
-        assert!(Drive::along(cfg, &path, OpenSides { left: -1.0, right: 0.0 }).is_err());
+        let bad = Scenery {
+            open: OpenSides { left: -1.0, right: 0.0 },
+            trees: false,
+        };
+        assert!(Drive::along(cfg, &path, bad).is_err());
     }
 }

@@ -16,6 +16,9 @@ pub(super) enum Kind {
     Building { floor: f64, bay: f64, glass: [f32; 3] },
     Car,
     Pole,
+    Trunk,
+    /// A tree's canopy: always right after its trunk.
+    Foliage,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -40,6 +43,8 @@ pub struct World {
     grass: [f32; 3],
     /// The road of a given trajectory (`Drive::along`), when there is one.
     corridor: Option<Corridor>,
+    /// Trees in the city, and finer grass.
+    trees: bool,
 }
 
 pub struct Hit {
@@ -49,7 +54,7 @@ pub struct Hit {
 
 impl World {
     /// A world whose blocks cover the ground-plane box `[x0, x1] x [z0, z1]` plus a margin.
-    pub fn new(seed: u64, grid: Grid, extent: (f64, f64, f64, f64), rng: &mut SplitMix64) -> Self {
+    pub fn new(seed: u64, grid: Grid, extent: (f64, f64, f64, f64), trees: bool, rng: &mut SplitMix64) -> Self {
         let p = grid.pitch;
         let (x0, x1, z0, z1) = extent;
         let lo = (
@@ -61,7 +66,7 @@ impl World {
         let mut cells = Vec::with_capacity(dims.0 * dims.1);
         for j in 0..dims.1 as i64 {
             for i in 0..dims.0 as i64 {
-                cells.push(make_block(seed, &grid, lo.0 + i, lo.1 + j));
+                cells.push(make_block(seed, &grid, lo.0 + i, lo.1 + j, trees));
             }
         }
         let sun_el = rng.range(0.35, 0.9);
@@ -78,23 +83,37 @@ impl World {
             sky_horizon: [0.78, 0.84 + tint, 0.92],
             grass: [0.28 + tint, 0.38, 0.18],
             corridor: None,
+            trees,
         }
     }
 
     /// Lays the road of `corridor` through the city: every box on it or its sidewalks goes,
-    /// and on each side every box within that side's `open` metres beyond the sidewalk.
+    /// and on each side every box within that side's `open` metres beyond the sidewalk. A
+    /// trunk may stand on a sidewalk's outer metre and a canopy reach over it (not over the
+    /// road); a canopy goes with its trunk.
     pub fn lay_road(&mut self, corridor: Corridor, open: OpenSides) {
         let kerb = corridor.half_width + SIDEWALK;
         let reach = kerb + open.left.max(open.right) + 40.0;
+        let keeps = |b: &Block| {
+            let (cx, cz) = ((b.min[0] + b.max[0]) / 2.0, (b.min[2] + b.max[2]) / 2.0);
+            let extra = match corridor.side(cx, cz, reach) {
+                s if s > 0.0 => open.right,
+                s if s < 0.0 => open.left,
+                _ => 0.0,
+            };
+            let clear = match b.kind {
+                Kind::Trunk => kerb - 1.0,
+                Kind::Foliage => corridor.half_width,
+                _ => kerb,
+            } + extra;
+            !corridor.near((b.min[0], b.max[0]), (b.min[2], b.max[2]), clear)
+        };
         for blocks in &mut self.cells {
+            let mut trunk_kept = false;
             blocks.retain(|b| {
-                let (cx, cz) = ((b.min[0] + b.max[0]) / 2.0, (b.min[2] + b.max[2]) / 2.0);
-                let extra = match corridor.side(cx, cz, reach) {
-                    s if s > 0.0 => open.right,
-                    s if s < 0.0 => open.left,
-                    _ => 0.0,
-                };
-                !corridor.near((b.min[0], b.max[0]), (b.min[2], b.max[2]), kerb + extra)
+                let keep = keeps(b) && (b.kind != Kind::Foliage || trunk_kept);
+                trunk_kept = b.kind == Kind::Trunk && keep;
+                keep
             });
         }
         self.corridor = Some(corridor);
@@ -207,7 +226,12 @@ impl World {
         let patch = value2(self.seed ^ 0x5EED, x * 0.05, z * 0.05);
         let soil = [0.42f32, 0.34, 0.24];
         let base = mix(self.grass, soil, (patch - 0.35).clamp(0.0, 0.6));
-        scale(base, 0.7 + 0.6 * grain)
+        let blades = if self.trees {
+            0.75 + 0.5 * fbm(self.seed ^ 0x6A55, x, z, 0.25, 3, fw)
+        } else {
+            1.0
+        };
+        scale(base, (0.7 + 0.6 * grain) * blades)
     }
 
     /// The trajectory's road at distance `d` from its centre line: asphalt with edge lines,
@@ -303,6 +327,17 @@ impl World {
             Kind::Car if axis != 1 => {
                 let glass = interval(v, 0.95, 1.35, fw);
                 mix(scale(b.colour, 0.85 + 0.3 * grain), [0.1, 0.12, 0.15], glass)
+            }
+            Kind::Foliage => {
+                // Leaves: fine blobs of light and shadow, on every face (from below too).
+                let (a, c) = match axis {
+                    0 => (pt[2], v),
+                    2 => (pt[0], v),
+                    _ => (pt[0], pt[2]),
+                };
+                let leaf = fbm(b.tex_seed, a, c, 0.35, 4, fw);
+                let lit = ((leaf - 0.35) * 2.5).clamp(0.0, 1.0);
+                mix(scale(b.colour, 0.3), scale(b.colour, 1.25), lit)
             }
             _ => scale(b.colour, 0.85 + 0.3 * grain),
         };

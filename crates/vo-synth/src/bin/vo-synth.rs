@@ -4,7 +4,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use std::path::PathBuf;
 use std::time::Instant;
-use vo_synth::{Drive, Looks, OpenSides, SynthConfig};
+use vo_synth::{Drive, Looks, OpenSides, Scenery, SynthConfig};
 
 /// Render a synthetic drive (camera on a car through a procedural city) into DIR:
 /// image_2/000000.png..., poses.txt (KITTI, first pose identity), times.txt (10 Hz), calib.txt.
@@ -48,6 +48,10 @@ struct Args {
     /// With --poses: nothing stands within this many metres beyond the right sidewalk.
     #[arg(long, default_value_t = 0.0, value_name = "METRES", requires = "poses")]
     open_right: f64,
+    /// Trees along the streets and in the parks, and finer grass: foliage, as real streets
+    /// have (the plain city has none).
+    #[arg(long)]
+    trees: bool,
     /// Grayscale frames (R = G = B), as KITTI's odometry cameras give.
     #[arg(long)]
     grayscale: bool,
@@ -70,7 +74,7 @@ fn main() -> Result<()> {
     };
     let start = Instant::now();
     let drive = match &args.poses {
-        None => Drive::generate(cfg).context("cannot generate the drive")?,
+        None => Drive::generate_in(cfg, scenery(&args, OpenSides::default())).context("cannot generate the drive")?,
         Some(file) => along(&args, cfg, file)?,
     };
     let drive = match (args.looks, args.grayscale) {
@@ -117,6 +121,13 @@ fn main() -> Result<()> {
     Ok(())
 }
 
+fn scenery(args: &Args, open: OpenSides) -> Scenery {
+    Scenery {
+        open,
+        trees: args.trees,
+    }
+}
+
 /// The drive along rows `--start ..` (every `--every`th) of a KITTI pose file.
 fn along(args: &Args, cfg: SynthConfig, file: &std::path::Path) -> Result<Drive> {
     let all = vo_io::poses::read_kitti(file)?.poses;
@@ -140,7 +151,7 @@ fn along(args: &Args, cfg: SynthConfig, file: &std::path::Path) -> Result<Drive>
         left: args.open_left,
         right: args.open_right,
     };
-    let mut d = Drive::along(cfg, &rows, open).context("cannot generate the drive")?;
+    let mut d = Drive::along(cfg, &rows, scenery(args, open)).context("cannot generate the drive")?;
     d.motion = Some((file.to_owned(), args.start, every));
     Ok(d)
 }
