@@ -458,15 +458,30 @@ mod tests {
             seed: 5,
         };
         // With trees: they are cleared as the rest, and a canopy never outlives its trunk.
-        let walled = Drive::along(cfg, &path, Scenery { trees: true, ..Scenery::default() }).unwrap();
+        let walled = Drive::along(
+            cfg,
+            &path,
+            Scenery {
+                trees: true,
+                ..Scenery::default()
+            },
+        )
+        .unwrap();
         let open = Scenery {
             open: OpenSides { left: 25.0, right: 0.0 },
             trees: true,
         };
         let d = Drive::along(cfg, &path, open).unwrap();
         let boxes: Vec<_> = d.world.boxes().collect();
-        assert!(boxes.windows(2).all(|w| w[1].kind != world::Kind::Foliage || w[0].kind == world::Kind::Trunk));
-        assert!(boxes.iter().any(|b| b.kind == world::Kind::Foliage), "trees are left on the right");
+        assert!(
+            boxes
+                .windows(2)
+                .all(|w| w[1].kind != world::Kind::Foliage || w[0].kind == world::Kind::Trunk)
+        );
+        assert!(
+            boxes.iter().any(|b| b.kind == world::Kind::Foliage),
+            "trees are left on the right"
+        );
         let kerb = d.world.grid.half_width + world::SIDEWALK;
         // Heading +z, the left is -x: boxes along the path's length, by side and distance.
         let near = |b: &world::Block, side: f64| {

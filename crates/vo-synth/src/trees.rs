@@ -10,7 +10,13 @@ use vo_io::rng::SplitMix64;
 /// Trees along the four kerbs of a block (on the outer edge of its sidewalks), and scattered
 /// over it when it is a park. Every box stays inside the block's cell.
 pub(super) fn trees(rng: &mut SplitMix64, at: &BlockAt, park: bool, out: &mut Vec<Block>) {
-    let BlockAt { bx, bz, m, p, half_width } = *at;
+    let BlockAt {
+        bx,
+        bz,
+        m,
+        p,
+        half_width,
+    } = *at;
     let lat = half_width + SIDEWALK - 0.6;
     for side in 0..4 {
         if rng.next_f64() > 0.6 {
@@ -32,7 +38,10 @@ pub(super) fn trees(rng: &mut SplitMix64, at: &BlockAt, park: bool, out: &mut Ve
     }
     if park {
         for _ in 0..rng.range_usize(6, 16) {
-            let (x, z) = (bx + rng.range(m + 3.0, p - m - 3.0), bz + rng.range(m + 3.0, p - m - 3.0));
+            let (x, z) = (
+                bx + rng.range(m + 3.0, p - m - 3.0),
+                bz + rng.range(m + 3.0, p - m - 3.0),
+            );
             tree(rng, x, z, out);
         }
     }
@@ -81,10 +90,18 @@ mod tests {
     #[test]
     fn trees_come_in_pairs_beside_the_plain_city() {
         let (plain, treed) = (world(false), world(true));
-        let others: Vec<_> = treed.boxes().filter(|b| !matches!(b.kind, Kind::Trunk | Kind::Foliage)).collect();
+        let others: Vec<_> = treed
+            .boxes()
+            .filter(|b| !matches!(b.kind, Kind::Trunk | Kind::Foliage))
+            .collect();
         let plain: Vec<_> = plain.boxes().collect();
         assert_eq!(others.len(), plain.len());
-        assert!(others.iter().zip(&plain).all(|(a, b)| a.min == b.min && a.max == b.max && a.kind == b.kind));
+        assert!(
+            others
+                .iter()
+                .zip(&plain)
+                .all(|(a, b)| a.min == b.min && a.max == b.max && a.kind == b.kind)
+        );
         let all: Vec<_> = treed.boxes().collect();
         let mut trunks = 0;
         for (i, b) in all.iter().enumerate() {
@@ -93,7 +110,10 @@ mod tests {
                     let c = all[i + 1];
                     assert_eq!(c.kind, Kind::Foliage, "a canopy after each trunk");
                     let (x, z) = ((b.min[0] + b.max[0]) / 2.0, (b.min[2] + b.max[2]) / 2.0);
-                    assert!(c.min[0] < x && x < c.max[0] && c.min[2] < z && z < c.max[2], "the canopy over its trunk");
+                    assert!(
+                        c.min[0] < x && x < c.max[0] && c.min[2] < z && z < c.max[2],
+                        "the canopy over its trunk"
+                    );
                     assert!(c.max[1] <= b.min[1] + 0.31, "the canopy on top of the trunk");
                     trunks += 1;
                 }

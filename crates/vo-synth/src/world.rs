@@ -13,7 +13,11 @@ pub(super) const SIDEWALK: f64 = 3.0;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) enum Kind {
-    Building { floor: f64, bay: f64, glass: [f32; 3] },
+    Building {
+        floor: f64,
+        bay: f64,
+        glass: [f32; 3],
+    },
     Car,
     Pole,
     Trunk,
