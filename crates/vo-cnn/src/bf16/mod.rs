@@ -108,19 +108,10 @@ impl Bf16Encoder {
                 c.resize(rows.len() * tn, 0.0);
                 kernel.gemm_rows(&layer.a, rows.clone(), PairsB::new(pairs, &rows_at, q0, tn), c);
                 for (co, row) in rows.zip(c.chunks_exact_mut(tn)) {
-                    // The kept columns of each output row the tile crosses.
-                    let mut q = q0;
-                    while q < q1 {
-                        let (oy, ox) = (q / g.wph, q % g.wph);
-                        let run = (g.wph - ox).min(q1 - q);
-                        let kept = run.min(g.ow.saturating_sub(ox));
-                        if kept > 0 {
-                            let seg = &mut row[q - q0..q - q0 + kept];
-                            epilogue(seg, conv.bias[co], conv.activation);
-                            // SAFETY: output pixels of columns q0..q1 are this item's alone.
-                            unsafe { o.slice_mut(co * n + oy * g.ow + ox, kept) }.copy_from_slice(seg);
-                        }
-                        q += run;
+                    for (at, seg) in kept_runs(g, q0, row) {
+                        epilogue(seg, conv.bias[co], conv.activation);
+                        // SAFETY: output pixels of columns q0..q1 are this item's alone.
+                        unsafe { o.slice_mut(co * n + at, seg.len()) }.copy_from_slice(seg);
                     }
                 }
             }
@@ -164,6 +155,28 @@ impl Bf16Encoder {
         self.acts = acts;
         Ok(())
     }
+}
+
+/// The runs of `row` (one output channel's columns `q0 ..` of the planes' grid) that are
+/// output pixels, each with its index in the `oh x ow` output plane (the grid's columns past
+/// `ow` are dropped).
+fn kept_runs(g: Geometry, q0: usize, row: &mut [f32]) -> impl Iterator<Item = (usize, &mut [f32])> {
+    let mut rest = row;
+    let mut q = q0;
+    std::iter::from_fn(move || {
+        while !rest.is_empty() {
+            let (oy, ox) = (q / g.wph, q % g.wph);
+            let run = (g.wph - ox).min(rest.len());
+            let (head, tail) = std::mem::take(&mut rest).split_at_mut(run);
+            rest = tail;
+            q += run;
+            let kept = run.min(g.ow.saturating_sub(ox));
+            if kept > 0 {
+                return Some((oy * g.ow + ox, &mut head[..kept]));
+            }
+        }
+        None
+    })
 }
 
 impl PairEncoder for Bf16Encoder {
@@ -214,6 +227,23 @@ mod tests {
         let enc = Encoder::from_tensors(&mut t, &cfg).unwrap();
         let pair = (0..enc.input_len()).map(|_| rng.range(-1.0, 1.0) as f32).collect();
         (enc, pair)
+    }
+
+    /// Columns q 2..9 of a grid 5 wide over a 2 x 3 output: q 2 is pixel (0, 2), q 5..8
+    /// are (1, 0..3), q 3, 4 and 8 are past the output's width.
+    #[test]
+    fn the_kept_runs_are_the_output_pixels() {
+        let g = planes::Geometry {
+            s: 1,
+            pairs: 1,
+            hph: 4,
+            wph: 5,
+            oh: 2,
+            ow: 3,
+        };
+        let mut row: Vec<f32> = (2..9).map(|q| q as f32).collect();
+        let runs: Vec<(usize, Vec<f32>)> = kept_runs(g, 2, &mut row).map(|(at, r)| (at, r.to_vec())).collect();
+        assert_eq!(runs, [(2, vec![2.0]), (3, vec![5.0, 6.0, 7.0])]);
     }
 
     fn bits(v: &[f32]) -> Vec<u32> {
