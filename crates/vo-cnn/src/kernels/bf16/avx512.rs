@@ -1,6 +1,7 @@
 //! The bf16 GEMM with `VDPBF16PS`: blocks of up to 6 rows x 64 columns of C in registers over
-//! all of k, a row's pair broadcast against 16 columns' pairs per instruction. Column tails
-//! are masked loads and stores (a zero mask touches no memory).
+//! a stretch of k (the sums carried through C between stretches), a row's pair broadcast
+//! against 16 columns' pairs per instruction. Column tails are masked loads and stores (a
+//! zero mask touches no memory).
 
 use super::{PackedA16, PairsB};
 use std::arch::x86_64::*;
