@@ -22,6 +22,10 @@ struct Layer {
     conv: Conv2d,
     /// The weights, tap-major ([`planes::tap_major`]).
     a: PackedA16,
+    /// The input's size, where its pairs lie, and each pair row's offset: fixed at load.
+    input: (usize, usize),
+    g: Geometry,
+    rows_at: Vec<usize>,
 }
 
 pub struct Bf16Encoder {
@@ -48,16 +52,25 @@ impl Bf16Encoder {
                 feature: "AVX512-BF16",
             });
         }
+        let mut input = (encoder.height, encoder.width);
         let layers = encoder
             .layers
             .iter()
-            .map(|c| Layer {
-                a: PackedA16::new(
-                    &planes::tap_major(c),
-                    c.cout,
-                    c.kernel * c.kernel * c.cin.div_ceil(2) * 2,
-                ),
-                conv: c.clone(),
+            .map(|c| {
+                let g = Geometry::new(c, input);
+                let layer = Layer {
+                    a: PackedA16::new(
+                        &planes::tap_major(c),
+                        c.cout,
+                        c.kernel * c.kernel * c.cin.div_ceil(2) * 2,
+                    ),
+                    conv: c.clone(),
+                    input,
+                    g,
+                    rows_at: g.rows(c.kernel),
+                };
+                input = (g.oh, g.ow);
+                layer
             })
             .collect();
         Ok(Self {
@@ -72,17 +85,16 @@ impl Bf16Encoder {
         })
     }
 
-    /// Layer `l` of input `h x w` into `out`, on `threads` threads: the input's pair planes,
+    /// Layer `l` into `out`, on `threads` threads: the input's pair planes,
     /// then work items of a tile of [`TN`] columns and a part of the output channels (one
     /// part, unless there are fewer tiles than threads, as in conv6).
-    fn layer(&mut self, l: usize, input: &[f32], (h, w): (usize, usize), out: &mut [f32], threads: usize) {
+    fn layer(&mut self, l: usize, input: &[f32], out: &mut [f32], threads: usize) {
         let layer = &self.layers[l];
-        let conv = &layer.conv;
-        let g = Geometry::new(conv, (h, w));
+        let (conv, g, (h, w)) = (&layer.conv, layer.g, layer.input);
         self.planes.resize(g.len(), 0);
         let x = ChwRef::new(input, conv.cin, h, w);
         planes::fill(self.kernel, x, conv.padding, g, &mut self.planes, threads);
-        let rows_at = g.rows(conv.kernel);
+        let rows_at = &layer.rows_at;
         let (n, cols) = (g.oh * g.ow, g.columns());
         let tiles = cols.div_ceil(TN);
         let parts = threads.div_ceil(tiles).clamp(1, conv.cout.div_ceil(4));
@@ -106,7 +118,7 @@ impl Bf16Encoder {
                 let rows = (part * part_rows).min(conv.cout)..((part + 1) * part_rows).min(conv.cout);
                 let tn = q1 - q0;
                 c.resize(rows.len() * tn, 0.0);
-                kernel.gemm_rows(&layer.a, rows.clone(), PairsB::new(pairs, &rows_at, q0, tn), c);
+                kernel.gemm_rows(&layer.a, rows.clone(), PairsB::new(pairs, rows_at, q0, tn), c);
                 for (co, row) in rows.zip(c.chunks_exact_mut(tn)) {
                     for (at, seg) in kept_runs(g, q0, row) {
                         epilogue(seg, conv.bias[co], conv.activation);
@@ -133,7 +145,6 @@ impl Bf16Encoder {
         let max = shapes.iter().map(|(c, h, w)| c * h * w).max().unwrap_or(0);
         let mut acts = std::mem::take(&mut self.acts);
         acts.iter_mut().for_each(|a| a.resize(max, 0.0));
-        let (mut h, mut w) = (self.height, self.width);
         let last = shapes.len() - 1;
         for (l, &(c, oh, ow)) in shapes.iter().enumerate() {
             let [a, b] = &mut acts;
@@ -142,15 +153,15 @@ impl Bf16Encoder {
                 (_, 1) => (&a[..], &mut b[..c * oh * ow]),
                 _ => (&b[..], &mut a[..c * oh * ow]),
             };
+            let (h, w) = self.layers[l].input;
             let src = &src[..self.layers[l].conv.cin * h * w];
             if l == last {
-                self.layer(l, src, (h, w), feature, threads);
+                self.layer(l, src, feature, threads);
                 each(l, feature);
             } else {
-                self.layer(l, src, (h, w), dst, threads);
+                self.layer(l, src, dst, threads);
                 each(l, dst);
             }
-            (h, w) = (oh, ow);
         }
         self.acts = acts;
         Ok(())

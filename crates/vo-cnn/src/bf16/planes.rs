@@ -11,6 +11,7 @@
 use crate::chw::ChwRef;
 use crate::conv::Conv2d;
 use crate::kernels::bf16::Bf16Kernel;
+use crate::kernels::im2col::{Phases, phase_plane};
 
 /// Where a layer's pairs lie: `s²` phases of `pairs` planes of `hph x wph`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -25,16 +26,17 @@ pub(super) struct Geometry {
 }
 
 impl Geometry {
-    /// The planes of `conv` on an `h x w` input: wide enough that every tap of a kept
-    /// column stays on its row, one row more so that the dropped columns stay inside.
+    /// The planes of `conv` on an `h x w` input: im2col's phase planes ([`Phases`]: every
+    /// tap of a kept column stays on its row), one row more so that the dropped columns stay
+    /// inside.
     pub fn new(conv: &Conv2d, (h, w): (usize, usize)) -> Self {
         let (oh, ow) = conv.out_hw(h, w);
-        let (s, reach) = (conv.stride, (conv.kernel - 1) / conv.stride);
+        let phases = Phases::new(conv.stride, conv.kernel, (oh, ow));
         Self {
-            s,
+            s: conv.stride,
             pairs: conv.cin.div_ceil(2),
-            hph: oh + reach + 1,
-            wph: ow + reach,
+            hph: phases.rows + 1,
+            wph: phases.cols,
             oh,
             ow,
         }
@@ -103,27 +105,13 @@ pub(super) fn fill(kernel: Bf16Kernel, x: ChwRef<'_>, pad: usize, g: Geometry, o
 }
 
 /// `dst[j]` = channel `ci` of the input padded by `pad`, at padded row `py`, column
-/// `s·j + b`; zero outside the input or for a channel past the last.
+/// `s·j + b` (one row of im2col's phase plane); zero for a channel past the last.
 fn gather(x: ChwRef<'_>, ci: usize, (py, b): (usize, usize), pad: usize, s: usize, dst: &mut [f32]) {
-    let (h, w) = (x.h(), x.w());
-    if ci >= x.c() || py < pad || py - pad >= h {
+    if ci >= x.c() {
         dst.fill(0.0);
         return;
     }
-    let row = &x.plane(ci)[(py - pad) * w..(py - pad + 1) * w];
-    // Columns j with pad <= s·j + b < pad + w, and the input column the first reads.
-    let ja = (pad.saturating_sub(b)).div_ceil(s).min(dst.len());
-    let jb = (pad + w).saturating_sub(b).div_ceil(s).clamp(ja, dst.len());
-    dst[..ja].fill(0.0);
-    dst[jb..].fill(0.0);
-    let first = s * ja + b - pad;
-    if s == 1 {
-        dst[ja..jb].copy_from_slice(&row[first..first + jb - ja]);
-    } else {
-        for (d, v) in dst[ja..jb].iter_mut().zip(row[first..].iter().step_by(s)) {
-            *d = *v;
-        }
-    }
+    phase_plane(x.plane(ci), x.h(), x.w(), s, pad, (py, b), dst.len(), dst);
 }
 
 #[cfg(test)]
