@@ -40,40 +40,37 @@ impl Corridor {
 
     /// Distance from (x, z) to the path, or `f64::INFINITY` beyond one cell from it.
     pub fn distance(&self, x: f64, z: f64) -> f64 {
-        let (cx, cz) = key(x, z);
-        let mut best = f64::INFINITY;
-        for i in cx - 1..=cx + 1 {
-            for j in cz - 1..=cz + 1 {
-                for &k in self.cells.get(&(i, j)).into_iter().flatten() {
-                    let p = self.pts[k as usize];
-                    best = best.min((p[0] - x).powi(2) + (p[1] - z).powi(2));
-                }
-            }
-        }
-        best.sqrt()
+        self.nearest(x, z, 1, f64::INFINITY)
+            .map_or(f64::INFINITY, |(d2, _)| d2.sqrt())
     }
 
-    /// Which side of the path (x, z) lies on, by its nearest path point: +1 on the right
-    /// (towards +x when heading +z), -1 on the left, 0 when no path point is within `reach`.
-    pub fn side(&self, x: f64, z: f64, reach: f64) -> f64 {
+    /// The path point nearest (x, z) among the cells within `r` of its own, closer than
+    /// `sqrt(within2)`: its squared distance and index.
+    fn nearest(&self, x: f64, z: f64, r: i64, within2: f64) -> Option<(f64, usize)> {
         let (cx, cz) = key(x, z);
-        let r = (reach / CELL).ceil() as i64 + 1;
-        let mut best = (reach * reach, usize::MAX);
+        let mut best: Option<(f64, usize)> = None;
         for i in cx - r..=cx + r {
             for j in cz - r..=cz + r {
                 for &k in self.cells.get(&(i, j)).into_iter().flatten() {
                     let p = self.pts[k as usize];
                     let d = (p[0] - x).powi(2) + (p[1] - z).powi(2);
-                    if d < best.0 {
-                        best = (d, k as usize);
+                    if d < best.map_or(within2, |b| b.0) {
+                        best = Some((d, k as usize));
                     }
                 }
             }
         }
-        if best.1 == usize::MAX || self.pts.len() < 2 {
+        best
+    }
+
+    /// Which side of the path (x, z) lies on, by its nearest path point: +1 on the right
+    /// (towards +x when heading +z), -1 on the left, 0 when no path point is within `reach`.
+    pub fn side(&self, x: f64, z: f64, reach: f64) -> f64 {
+        let r = (reach / CELL).ceil() as i64 + 1;
+        let Some((_, k)) = self.nearest(x, z, r, reach * reach).filter(|_| self.pts.len() >= 2) else {
             return 0.0;
-        }
-        let k = best.1.min(self.pts.len() - 2);
+        };
+        let k = k.min(self.pts.len() - 2);
         let (a, b) = (self.pts[k], self.pts[k + 1]);
         let (dx, dz) = (b[0] - a[0], b[1] - a[1]);
         let cross = dz * (x - a[0]) - dx * (z - a[1]);

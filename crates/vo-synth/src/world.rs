@@ -100,10 +100,15 @@ impl World {
         let reach = kerb + open.left.max(open.right) + 40.0;
         let keeps = |b: &Block| {
             let (cx, cz) = ((b.min[0] + b.max[0]) / 2.0, (b.min[2] + b.max[2]) / 2.0);
-            let extra = match corridor.side(cx, cz, reach) {
-                s if s > 0.0 => open.right,
-                s if s < 0.0 => open.left,
-                _ => 0.0,
+            // Which side, only where a side is open (it searches far).
+            let extra = if open.is_none() {
+                0.0
+            } else {
+                match corridor.side(cx, cz, reach) {
+                    s if s > 0.0 => open.right,
+                    s if s < 0.0 => open.left,
+                    _ => 0.0,
+                }
             };
             let clear = match b.kind {
                 Kind::Trunk => kerb - 1.0,
