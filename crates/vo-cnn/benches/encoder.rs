@@ -88,7 +88,8 @@ fn main() {
     }
 }
 
-/// The bf16 encoder (where the CPU has AVX512-BF16) against `fast`, alternated, medians;
+/// The bf16 encoder (where the CPU has AVX512-BF16: the portable reference elsewhere is a
+/// numerics oracle, 60x slower, not a contender) against `fast`, alternated, medians;
 /// its per-layer table (each layer's time from the previous layer's output to its own).
 fn bf16_line(
     enc: &vo_cnn::Encoder,
@@ -97,7 +98,7 @@ fn bf16_line(
     layer_flops: &[f64],
     (w, h, th): (usize, usize, usize),
 ) {
-    let Ok(mut b) = vo_cnn::Bf16Encoder::new(enc, vo_cnn::kernels::bf16::Bf16Kernel::best()) else {
+    let Ok(mut b) = vo_cnn::Bf16Encoder::new(enc, vo_cnn::kernels::bf16::Bf16Kernel::Avx512Bf16) else {
         println!("bf16: this CPU has no AVX512-BF16");
         return;
     };
