@@ -1,7 +1,7 @@
 //! `bf16`: every layer as one bf16 GEMM ([`crate::kernels::bf16`]) over its input's channel
-//! pairs ([`planes`]): the weights rounded to bf16 once at load, each layer's input rounded
+//! pairs (`planes.rs`): the weights rounded to bf16 once at load, each layer's input rounded
 //! once into its pair planes, f32 sums over k in tap-major order, bias and activation in
-//! f32. Tiles of [`TN`] output pixels are handed to threads from a counter; a tile is
+//! f32. Tiles of `TN` output pixels are handed to threads from a counter; a tile is
 //! computed the same way by any thread, so the bits do not depend on the schedule, and the
 //! kernels give one another's bits, so neither on the CPU's bf16 instructions.
 

@@ -231,12 +231,12 @@ unsafe fn run(isa: Isa, t: &Tile<'_>) {
     match isa {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: Isa::Avx512 is only chosen where the CPU has it; the tile is in bounds.
-        Isa::Avx512 => unsafe { super::avx512::tile(t) },
+        Isa::Avx512 => unsafe { super::x86_64::avx512::gemm::tile(t) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above, for AVX2 + FMA.
-        Isa::Avx2 => unsafe { super::avx2::tile(t) },
+        Isa::Avx2 => unsafe { super::x86_64::avx2::gemm::tile(t) },
         // SAFETY: the tile is in bounds.
-        _ => unsafe { super::generic::tile(t) },
+        _ => unsafe { super::generic::gemm::tile(t) },
     }
 }
 

@@ -1,4 +1,4 @@
-//! im2col straight into the packed B layout of [`super::gemm`], from the input split into its
+//! im2col straight into the packed B layout of [`super::gemm`](mod@super::gemm), from the input split into its
 //! stride phases ([`phase_plane`]): there the tap (ky, kx) of output pixel (oy, ox) is plane
 //! (ky % s, kx % s) at (oy + ky / s, ox + kx / s), with the padding already in the planes, so
 //! the pixels of one output row are consecutive floats and a panel's row of the column matrix

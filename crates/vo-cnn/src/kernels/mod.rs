@@ -1,14 +1,16 @@
 //! Kernels apart from the layers that use them: a GEMM over operands packed in panels
-//! ([`gemm`]), with micro-kernels for AVX-512, AVX2 + FMA and a portable one, chosen once at
-//! run time ([`Isa::selected`]; `VO_ISA=generic|avx2|avx512` lowers it, for tests and
-//! comparisons). The portable kernel is the oracle the others are tested against (`twins.rs`:
-//! property tests of every SIMD kernel against its portable twin).
+//! ([`gemm`](mod@gemm)), the Winograd transforms ([`winograd`]), conv1's phased rows ([`phased`]), the
+//! bf16 GEMM ([`bf16`]), with micro-kernels for AVX-512, AVX2 + FMA and a portable one, chosen
+//! once at run time ([`Isa::selected`]; `VO_ISA=generic|avx2|avx512` lowers it, for tests and
+//! comparisons).
+//!
+//! Laid out as tract lays out its linalg: the operation modules here hold the shapes, the
+//! packing and the dispatch; the kernels live by instruction set, `generic/` (portable) and
+//! `x86_64/{avx2, avx512}/`, each folder with its one `activate`. The portable kernels are
+//! the oracles the others are tested against (`twins.rs`: property tests of every SIMD
+//! kernel against its portable twin; `bf16/tests.rs` for `VDPBF16PS`).
 
 pub mod aligned;
-#[cfg(target_arch = "x86_64")]
-mod avx2;
-#[cfg(target_arch = "x86_64")]
-mod avx512;
 pub mod bf16;
 pub mod gemm;
 mod generic;
@@ -17,6 +19,8 @@ pub mod phased;
 #[cfg(test)]
 mod twins;
 pub mod winograd;
+#[cfg(target_arch = "x86_64")]
+mod x86_64;
 
 pub use aligned::AlignedBuf;
 pub use gemm::{Activation, Epilogue, MR, NR, PackedA, gemm, pack_b_rows};

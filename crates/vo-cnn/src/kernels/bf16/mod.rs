@@ -3,17 +3,19 @@
 //! The arithmetic is fixed by the hardware's dot product of bf16 pairs (`VDPBF16PS`, and the
 //! AMX tiles' `TDPBF16PS` are built on the same pairs): an output is the sum over k in pairs
 //! (2p, 2p + 1), in order of p, each pair added as `(acc + a[2p+1]·b[2p+1]) + a[2p]·b[2p]`,
-//! every addition rounded to f32 (the products of two bf16 are exact in f32). [`reference`]
-//! is that in plain Rust, for every CPU; [`avx512`] gives its bits with `VDPBF16PS` wherever
-//! the values stay out of f32's subnormal range (where the instruction flushes to zero).
+//! every addition rounded to f32 (the products of two bf16 are exact in f32).
+//! `generic/bf16.rs` is that in plain Rust, for every CPU; `x86_64/avx512/bf16.rs` gives its
+//! bits with `VDPBF16PS` wherever the values stay out of f32's subnormal range (where the
+//! instruction flushes to zero). Whether AMX's `TDPBF16PS` sums the same way is what
+//! `examples/amx_probe.rs` finds out on a CPU that has it.
 //!
 //! Layouts: A (weights, `m x k`) as one u32 per row and k pair (even k in the low half), k
 //! padded to even with zero; B (`k x n`) as one u32 per k pair and column ("VNNI" order), so
 //! one vector load gives 16 columns' pairs.
 
+use super::generic::bf16 as reference;
 #[cfg(target_arch = "x86_64")]
-pub mod avx512;
-pub mod reference;
+use super::x86_64::avx512::bf16 as avx512;
 
 /// The bf16 bits of `x`, rounded to nearest, ties to even (a NaN stays a quiet NaN).
 pub fn round(x: f32) -> u16 {
@@ -151,6 +153,13 @@ impl<'a> PairsB<'a> {
 
     pub fn n(&self) -> usize {
         self.n
+    }
+
+    /// `(pairs, rows, base)` for a SIMD kernel's own loop: row p's `n` pairs start at
+    /// `pairs[base + rows[p]]` (checked by [`PairsB::new`]; the fields stay private so
+    /// nothing else makes a view unchecked).
+    pub(crate) fn parts(&self) -> (&'a [u32], &'a [usize], usize) {
+        (self.pairs, self.rows, self.base)
     }
 
     /// Row p's `n` pairs.

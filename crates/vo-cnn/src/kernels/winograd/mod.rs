@@ -9,44 +9,9 @@
 //! AVX-512 gathers the patches and scatters the results; AVX2 loads and transposes tiles
 //! side by side (gathers the others); the portable version is the oracle.
 
-// The transforms index rows and columns of small matrices by position; iterators would hide
-// the transposition.
-#![allow(clippy::needless_range_loop)]
-
-use super::{Activation, Isa, NR};
-
-/// `Bᵀ d` of a column of six lanes-vectors.
-#[inline(always)]
-fn bt6(d: &[[f32; NR]; 6]) -> [[f32; NR]; 6] {
-    let mut o = [[0.0; NR]; 6];
-    for l in 0..NR {
-        let (d0, d1, d2, d3, d4, d5) = (d[0][l], d[1][l], d[2][l], d[3][l], d[4][l], d[5][l]);
-        let (a, b) = (d4 - 0.25 * d2, 2.0 * d3 - 0.5 * d1);
-        let (c, e) = (d4 - 4.0 * d2, 0.5 * d3 - 2.0 * d1);
-        o[0][l] = d0 - 4.25 * d2 + d4;
-        o[1][l] = a + b;
-        o[2][l] = a - b;
-        o[3][l] = c + e;
-        o[4][l] = c - e;
-        o[5][l] = d1 - 4.25 * d3 + d5;
-    }
-    o
-}
-
-/// `Aᵀ m` of a column of six lanes-vectors.
-#[inline(always)]
-fn at6(m: &[[f32; NR]; 6]) -> [[f32; NR]; 4] {
-    let mut o = [[0.0; NR]; 4];
-    for l in 0..NR {
-        let (s12, d12) = (m[1][l] + m[2][l], m[1][l] - m[2][l]);
-        let (s34, d34) = (m[3][l] + m[4][l], m[3][l] - m[4][l]);
-        o[0][l] = m[0][l] + s12 + s34;
-        o[1][l] = 2.0 * d12 + 0.5 * d34;
-        o[2][l] = 4.0 * s12 + 0.25 * s34;
-        o[3][l] = 8.0 * d12 + 0.125 * d34 + m[5][l];
-    }
-    o
-}
+#[cfg(target_arch = "x86_64")]
+use super::x86_64::{avx2, avx512};
+use super::{Activation, Isa, NR, generic};
 
 /// Where a lane's outputs go: `off[l]` (or `None` for a lane with no tile), and how many of
 /// its 4 x 4 rows and columns lie inside the output.
@@ -68,39 +33,15 @@ pub unsafe fn input16(isa: Isa, plane: &[f32], wp: usize, base: &[u32; NR], dst:
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx512 {
         // SAFETY: AVX-512 is present (the ISA was detected); the caller bounds everything.
-        return unsafe { avx512::input16(plane.as_ptr(), wp, base, dst, stride) };
+        return unsafe { avx512::winograd::input16(plane.as_ptr(), wp, base, dst, stride) };
     }
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx2 {
         // SAFETY: AVX2 is present; as above.
-        return unsafe { avx2::input16(plane, wp, base, dst, stride) };
+        return unsafe { avx2::winograd::input16(plane, wp, base, dst, stride) };
     }
     // SAFETY: the caller's contract.
-    unsafe { portable_input16(plane, wp, base, dst, stride) }
-}
-
-/// [`input16`] in plain Rust: the oracle of the others.
-///
-/// # Safety
-/// As [`input16`].
-unsafe fn portable_input16(plane: &[f32], wp: usize, base: &[u32; NR], dst: *mut f32, stride: usize) {
-    let mut rows = [[[0.0f32; NR]; 6]; 6]; // rows[i][c] = (Bᵀ d)[i] of column c
-    for c in 0..6 {
-        let col: [[f32; NR]; 6] = std::array::from_fn(|r| {
-            // SAFETY: the caller bounds the patches.
-            std::array::from_fn(|l| unsafe { *plane.get_unchecked(base[l] as usize + r * wp + c) })
-        });
-        let t = bt6(&col);
-        for i in 0..6 {
-            rows[i][c] = t[i];
-        }
-    }
-    for (i, row) in rows.iter().enumerate() {
-        for (j, v) in bt6(row).iter().enumerate() {
-            // SAFETY: the caller's contract.
-            unsafe { std::ptr::copy_nonoverlapping(v.as_ptr(), dst.add((i * 6 + j) * stride), NR) };
-        }
-    }
+    unsafe { generic::winograd::input16(plane, wp, base, dst, stride) }
 }
 
 /// Where 16 tiles' 6 x 6 patches lie in an unpadded input plane: element (r, c) of lane l's
@@ -125,7 +66,7 @@ pub struct Patches {
 #[cfg(target_arch = "x86_64")]
 pub unsafe fn input16_at(src: *const f32, at: &Patches, dst: *mut f32, stride: usize) {
     // SAFETY: the caller's contract.
-    unsafe { avx512::input16_at(src, at, dst, stride) }
+    unsafe { avx512::winograd::input16_at(src, at, dst, stride) }
 }
 
 /// `Aᵀ m A` of 16 tiles (row t of `m` at `m + t · stride`, 16 lanes), `act(y + bias)` written
@@ -148,50 +89,15 @@ pub unsafe fn output16(
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx512 {
         // SAFETY: as above.
-        return unsafe { avx512::output16(m, stride, bias, act, pw, lanes, out) };
+        return unsafe { avx512::winograd::output16(m, stride, bias, act, pw, lanes, out) };
     }
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx2 {
         // SAFETY: AVX2 is present; as above.
-        return unsafe { avx2::output16(m, stride, bias, act, pw, lanes, out) };
+        return unsafe { avx2::winograd::output16(m, stride, bias, act, pw, lanes, out) };
     }
     // SAFETY: the caller's contract.
-    unsafe { portable_output16(m, stride, bias, act, pw, lanes, out) }
-}
-
-/// [`output16`] in plain Rust: the oracle of the others.
-///
-/// # Safety
-/// As [`output16`].
-unsafe fn portable_output16(
-    m: *const f32,
-    stride: usize,
-    bias: f32,
-    act: Activation,
-    pw: usize,
-    lanes: &[OutLane; NR],
-    out: *mut f32,
-) {
-    // SAFETY: the caller's contract.
-    let m: [[f32; NR]; 36] = std::array::from_fn(|t| unsafe { *(m.add(t * stride) as *const [f32; NR]) });
-    let mut rows = [[[0.0f32; NR]; 4]; 6]; // rows[j][i] = (Aᵀ m)[i] of column j
-    for (j, r) in rows.iter_mut().enumerate() {
-        let col: [[f32; NR]; 6] = std::array::from_fn(|i| m[i * 6 + j]);
-        *r = at6(&col);
-    }
-    for i in 0..4 {
-        let row: [[f32; NR]; 6] = std::array::from_fn(|j| rows[j][i]);
-        let y = at6(&row);
-        for (l, lane) in lanes.iter().enumerate() {
-            if i >= lane.rows as usize {
-                continue;
-            }
-            for (j, yv) in y.iter().enumerate().take(lane.cols as usize) {
-                // SAFETY: the caller's contract.
-                unsafe { *out.add(lane.off as usize + i * pw + j) = act.apply(yv[l] + bias) };
-            }
-        }
-    }
+    unsafe { generic::winograd::output16(m, stride, bias, act, pw, lanes, out) }
 }
 
 /// `bt6` and `at6` on one ISA's vectors: the same operations in the same order for AVX2 and
@@ -237,17 +143,7 @@ macro_rules! simd_transforms {
     };
 }
 #[cfg(target_arch = "x86_64")]
-use simd_transforms;
-
-/// AVX2 + FMA: 16 lanes as two halves of 8. Tiles side by side in a row (the common case)
-/// are loaded as rows and transposed in registers instead of gathered (tiles anywhere too,
-/// with a few more loads); the output of such
-/// tiles is transposed back and stored. The same arithmetic as the AVX-512 version.
-#[cfg(target_arch = "x86_64")]
-mod avx2;
-
-#[cfg(target_arch = "x86_64")]
-mod avx512;
+pub(crate) use simd_transforms;
 
 #[cfg(test)]
 mod tests;

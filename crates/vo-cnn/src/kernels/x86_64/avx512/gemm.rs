@@ -1,7 +1,8 @@
 //! AVX-512 micro-kernel: 8 rows x up to 48 columns of accumulators (24 zmm), one broadcast of
 //! A and three loads of B per k.
 
-use super::gemm::{Activation, MR, NR, Tile};
+use super::activate;
+use crate::kernels::gemm::{MR, NR, Tile};
 use std::arch::x86_64::*;
 
 /// K steps the streams are fetched ahead.
@@ -10,19 +11,6 @@ const PREFETCH: usize = 8;
 fn col_mask(cols: usize, q: usize) -> __mmask16 {
     let c = cols.saturating_sub(q * NR).min(NR);
     ((1u32 << c) - 1) as __mmask16
-}
-
-/// The activation of every AVX-512 kernel (GEMM epilogue, Winograd output, phased conv1).
-#[target_feature(enable = "avx512f")]
-pub(super) fn activate(v: __m512, act: Activation) -> __m512 {
-    match act {
-        Activation::None => v,
-        Activation::Relu => _mm512_max_ps(v, _mm512_setzero_ps()),
-        Activation::LeakyRelu(a) => {
-            let keep = _mm512_cmp_ps_mask::<_CMP_GE_OQ>(v, _mm512_setzero_ps());
-            _mm512_mask_blend_ps(keep, _mm512_mul_ps(v, _mm512_set1_ps(a)), v)
-        }
-    }
 }
 
 /// # Safety

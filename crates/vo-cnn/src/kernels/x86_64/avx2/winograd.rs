@@ -1,7 +1,17 @@
-use super::{Activation, NR, OutLane};
+//! AVX2 + FMA: 16 lanes as two halves of 8. Tiles side by side in a row (the common case)
+//! are loaded as rows and transposed in registers instead of gathered (tiles anywhere too,
+//! with a few more loads); the output of such
+//! tiles is transposed back and stored. The same arithmetic as the AVX-512 version.
+
+// The transforms index rows and columns of small matrices by position; iterators would hide
+// the transposition.
+#![allow(clippy::needless_range_loop)]
+
+use crate::kernels::winograd::{OutLane, simd_transforms};
+use crate::kernels::{Activation, NR};
 use std::arch::x86_64::*;
 
-super::simd_transforms!(
+simd_transforms!(
     __m256,
     _mm256_set1_ps,
     _mm256_add_ps,
@@ -74,7 +84,7 @@ unsafe fn row_corners(p: *const f32, lanes: &[u32], off: usize) -> [__m256; 6] {
 /// # Safety
 /// AVX2 + FMA; as [`super::input16`].
 #[target_feature(enable = "avx2,fma")]
-pub(super) unsafe fn input16(plane: &[f32], wp: usize, base: &[u32; NR], dst: *mut f32, stride: usize) {
+pub(crate) unsafe fn input16(plane: &[f32], wp: usize, base: &[u32; NR], dst: *mut f32, stride: usize) {
     let side = (1..NR).all(|l| base[l] == base[0] + 4 * l as u32) && base[0] as usize + 5 * wp + 68 <= plane.len();
     // Tiles anywhere are loaded row by row as well where 8 floats of every patch row lie
     // inside the plane (all but a patch in the plane's last columns of its last row);
@@ -122,7 +132,7 @@ pub(super) unsafe fn input16(plane: &[f32], wp: usize, base: &[u32; NR], dst: *m
 /// # Safety
 /// AVX2 + FMA; as [`super::output16`].
 #[target_feature(enable = "avx2,fma")]
-pub(super) unsafe fn output16(
+pub(crate) unsafe fn output16(
     m: *const f32,
     stride: usize,
     bias: f32,
@@ -145,7 +155,7 @@ pub(super) unsafe fn output16(
         for i in 0..4 {
             let mut y = at6(std::array::from_fn(|j| at[j][i]));
             for v in y.iter_mut() {
-                *v = crate::kernels::avx2::activate(_mm256_add_ps(*v, b), act);
+                *v = super::activate(_mm256_add_ps(*v, b), act);
             }
             if side_by_side {
                 // SAFETY: the 32 outputs of row i of these 8 tiles are inside the plane.

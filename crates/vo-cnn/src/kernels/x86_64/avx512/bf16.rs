@@ -3,7 +3,7 @@
 //! against 16 columns' pairs per instruction. Column tails are masked loads and stores (a
 //! zero mask touches no memory).
 
-use super::{PackedA16, PairsB};
+use crate::kernels::bf16::{PackedA16, PairsB};
 use std::arch::x86_64::*;
 
 /// Rows of C per block.
@@ -76,7 +76,7 @@ struct At {
 /// `rows.len() x n`.
 #[target_feature(enable = "avx512f,avx512bf16")]
 pub unsafe fn gemm(a: &PackedA16, rows: std::ops::Range<usize>, b: PairsB<'_>, c: &mut [f32]) {
-    let n = b.n;
+    let n = b.n();
     for k0 in (0..a.kp.max(1)).step_by(KC) {
         let ks = k0..(k0 + KC).min(a.kp);
         for r0 in rows.clone().step_by(ROWS) {
@@ -124,8 +124,9 @@ unsafe fn columns<const R: usize>(a: &PackedA16, b: PairsB<'_>, c: &mut [f32], a
 /// `R` rows by `V` vectors of C: its sums so far (zero before the first pair) plus pairs `ks`.
 #[target_feature(enable = "avx512f,avx512bf16")]
 unsafe fn block<const R: usize, const V: usize>(a: &PackedA16, b: PairsB<'_>, c: &mut [f32], at: At) {
-    let (n, kp) = (b.n, a.kp);
-    debug_assert_eq!(b.rows.len(), kp);
+    let (n, kp) = (b.n(), a.kp);
+    let (pairs, rows, base) = b.parts();
+    debug_assert_eq!(rows.len(), kp);
     let At { r0, cr, c0, w, ks } = at;
     let masks: [__mmask16; V] = std::array::from_fn(|v| mask(w.saturating_sub(16 * v)));
     // The sums so far: C's masked lanes, or none (a zero mask reads nothing) at the start.
@@ -135,9 +136,9 @@ unsafe fn block<const R: usize, const V: usize>(a: &PackedA16, b: PairsB<'_>, c:
         // SAFETY: only the masked lanes, inside row cr + r of C, are read.
         std::array::from_fn(|v| unsafe { _mm512_maskz_loadu_ps(carried[v], from.wrapping_add(16 * v)) })
     });
-    let bp = b.pairs.as_ptr().wrapping_add(b.base + c0);
+    let bp = pairs.as_ptr().wrapping_add(base + c0);
     let ap = a.pairs.as_ptr();
-    for (p, &row) in ks.clone().zip(&b.rows[ks]) {
+    for (p, &row) in ks.clone().zip(&rows[ks]) {
         // SAFETY: lanes outside the masks are not read (row p's n pairs lie in B: checked
         // when the view was made); the pointers are only formed (wrapping) outside them.
         let bv: [__m512bh; V] = std::array::from_fn(|v| {

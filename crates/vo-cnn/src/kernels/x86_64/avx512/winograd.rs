@@ -1,7 +1,10 @@
-use super::{Activation, NR, OutLane};
+//! AVX-512F: the 16 lanes in one zmm; patches gathered, outputs scattered.
+
+use crate::kernels::winograd::{OutLane, simd_transforms};
+use crate::kernels::{Activation, NR};
 use std::arch::x86_64::*;
 
-super::simd_transforms!(
+simd_transforms!(
     __m512,
     _mm512_set1_ps,
     _mm512_add_ps,
@@ -14,7 +17,7 @@ super::simd_transforms!(
 /// # Safety
 /// AVX-512F; the patches in bounds.
 #[target_feature(enable = "avx512f")]
-pub(super) unsafe fn input16(plane: *const f32, wp: usize, base: &[u32; NR], dst: *mut f32, stride: usize) {
+pub(crate) unsafe fn input16(plane: *const f32, wp: usize, base: &[u32; NR], dst: *mut f32, stride: usize) {
     // SAFETY: 16 u32 lanes.
     let lanes = unsafe { _mm512_loadu_si512(base.as_ptr().cast()) };
     let load = |r: usize, c: usize| {
@@ -29,7 +32,7 @@ pub(super) unsafe fn input16(plane: *const f32, wp: usize, base: &[u32; NR], dst
 /// # Safety
 /// AVX-512F; as [`super::input16_at`].
 #[target_feature(enable = "avx512f")]
-pub(super) unsafe fn input16_at(src: *const f32, at: &super::Patches, dst: *mut f32, stride: usize) {
+pub(crate) unsafe fn input16_at(src: *const f32, at: &crate::kernels::winograd::Patches, dst: *mut f32, stride: usize) {
     // SAFETY: 16 i32 lanes.
     let lanes = unsafe { _mm512_loadu_si512(at.base.as_ptr().cast()) };
     let load = |r: usize, c: usize| {
@@ -84,7 +87,7 @@ unsafe fn transform_store(load: impl Fn(usize, usize) -> __m512, dst: *mut f32, 
 /// # Safety
 /// AVX-512F; the output positions in bounds.
 #[target_feature(enable = "avx512f")]
-pub(super) unsafe fn output16(
+pub(crate) unsafe fn output16(
     m: *const f32,
     stride: usize,
     bias: f32,
@@ -126,7 +129,7 @@ pub(super) unsafe fn output16(
         }
         let mut y = at6(row);
         for yv in y.iter_mut() {
-            *yv = crate::kernels::avx512::activate(_mm512_add_ps(*yv, b), act);
+            *yv = super::activate(_mm512_add_ps(*yv, b), act);
         }
         if side_by_side {
             // SAFETY: the 64 outputs of row i from lanes[0].off are inside the plane.

@@ -1,7 +1,7 @@
 //! The portable micro-kernel: plain loops the compiler vectorises for whatever it targets.
 //! The oracle of the others.
 
-use super::gemm::{MR, NR, Tile};
+use crate::kernels::gemm::{MR, NR, Tile};
 
 /// # Safety
 /// `t.c` must be valid for `t.rows` rows of `t.cols` columns at stride `t.ldc`.

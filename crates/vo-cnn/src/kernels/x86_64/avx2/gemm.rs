@@ -1,21 +1,9 @@
 //! AVX2 + FMA micro-kernels: an 8-row A panel is computed in passes of a few rows whose
 //! accumulators fill most of the 16 ymm registers.
 
-use super::gemm::{Activation, MR, NR, Tile};
+use super::activate;
+use crate::kernels::gemm::{MR, NR, Tile};
 use std::arch::x86_64::*;
-
-/// The activation of every AVX2 kernel (GEMM epilogue, Winograd output, phased conv1).
-#[target_feature(enable = "avx2,fma")]
-pub(super) fn activate(v: __m256, act: Activation) -> __m256 {
-    match act {
-        Activation::None => v,
-        Activation::Relu => _mm256_max_ps(v, _mm256_setzero_ps()),
-        Activation::LeakyRelu(a) => {
-            let keep = _mm256_cmp_ps::<_CMP_GE_OQ>(v, _mm256_setzero_ps());
-            _mm256_blendv_ps(_mm256_mul_ps(v, _mm256_set1_ps(a)), v, keep)
-        }
-    }
-}
 
 /// Rows `r0..r0 + R` against the `V` column vectors (8 columns each) from vector `g0` of
 /// the tile (vector g is half `g % 2` of B panel `g / 2`). A partial tile goes through a

@@ -1,6 +1,6 @@
 //! The bf16 GEMM in plain Rust: the arithmetic of the module doc, on every CPU.
 
-use super::{PackedA16, PairsB, widen};
+use crate::kernels::bf16::{PackedA16, PairsB, widen};
 
 /// One output: the pairs of a row of A against a column of B, in order.
 pub fn dot(a: &[u32], b: impl Iterator<Item = u32>) -> f32 {
