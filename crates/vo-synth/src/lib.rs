@@ -8,6 +8,7 @@ mod corridor;
 mod looks;
 mod noise;
 mod path;
+mod textures;
 mod trees;
 mod world;
 
@@ -71,6 +72,14 @@ pub struct Scenery {
     pub open: OpenSides,
     /// Street trees and park trees, and finer grass ([`trees`](crate::trees)).
     pub trees: bool,
+    /// Every wall, car and patch of ground its own random texture ([`textures`](crate::textures)).
+    #[serde(default)]
+    pub textures: bool,
+    /// Along a given path: metres the car drives right of the road's centre line (the road
+    /// laid that far to its left). KITTI's car keeps to the right lane, where the right side
+    /// is nearer than the left; the grid's drives, and this at 0, keep to the middle.
+    #[serde(default)]
+    pub keep_right: f64,
 }
 
 /// Pinhole intrinsics in pixels.
@@ -164,7 +173,7 @@ impl Drive {
         let grid = street_grid(&mut rng);
         let path = CarPath::generate(&grid, &mut rng, config.frames as f64 * 1.5 + 20.0);
         let world_poses = drive_poses(&path, config.frames, &mut rng);
-        let world = World::new(config.seed, grid, extent(&world_poses), scenery.trees, &mut rng);
+        let world = World::new(config.seed, grid, extent(&world_poses), &scenery, &mut rng);
         let first = world_poses[0];
         let mut poses: Vec<Se3> = world_poses.iter().map(|p| relative_pose(&first, p)).collect();
         poses[0] = Se3::IDENTITY;
@@ -193,6 +202,12 @@ impl Drive {
         if !(open.left.is_finite() && open.right.is_finite() && open.left >= 0.0 && open.right >= 0.0) {
             return Err(Error::Invalid(format!("open sides must be metres >= 0, not {open:?}")));
         }
+        if scenery.keep_right.is_nan() || scenery.keep_right.abs() > 4.0 {
+            return Err(Error::Invalid(format!(
+                "keep-right must be metres within ±4 of the road's centre, not {}",
+                scenery.keep_right
+            )));
+        }
         if path.len() != config.frames {
             return Err(Error::Invalid(format!(
                 "{} poses for a drive of {} frames",
@@ -211,8 +226,20 @@ impl Drive {
                 r
             })
             .collect();
-        let ground: Vec<[f64; 2]> = world_poses.iter().map(|p| [p.t[0], p.t[2]]).collect();
-        let mut world = World::new(config.seed, grid, extent(&world_poses), scenery.trees, &mut rng);
+        // The road's centre line: `keep_right` to the left of the camera (heading = its z axis
+        // on the ground plane, its right (hz, -hx)).
+        let ground: Vec<[f64; 2]> = world_poses
+            .iter()
+            .map(|p| {
+                let (hx, hz) = (p.r[0][2], p.r[2][2]);
+                let n = hx.hypot(hz).max(1e-9);
+                [
+                    p.t[0] - scenery.keep_right * hz / n,
+                    p.t[2] + scenery.keep_right * hx / n,
+                ]
+            })
+            .collect();
+        let mut world = World::new(config.seed, grid, extent(&world_poses), &scenery, &mut rng);
         world.lay_road(corridor::Corridor::new(&ground, grid.half_width), open);
         Ok(Self {
             config,
@@ -346,6 +373,12 @@ impl Drive {
         if self.scenery.trees {
             meta["trees"] = serde_json::json!(true);
         }
+        if self.scenery.textures {
+            meta["textures"] = serde_json::json!(true);
+        }
+        if self.scenery.keep_right != 0.0 {
+            meta["keep_right_m"] = serde_json::json!(self.scenery.keep_right);
+        }
         if let Some((file, start, every)) = &self.motion {
             meta["motion"] = serde_json::json!({ "poses": file, "first_row": start, "every": every });
         }
@@ -359,143 +392,4 @@ pub fn frame_name(k: usize) -> String {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn deterministic_and_seed_dependent() {
-        let cfg = SynthConfig {
-            width: 64,
-            height: 32,
-            frames: 5,
-            seed: 3,
-        };
-        let a = Drive::generate(cfg).unwrap();
-        let b = Drive::generate(cfg).unwrap();
-        let c = Drive::generate(SynthConfig { seed: 4, ..cfg }).unwrap();
-        let (mut ia, mut ib, mut ic) = (vec![0; 64 * 32 * 3], vec![0; 64 * 32 * 3], vec![0; 64 * 32 * 3]);
-        a.render_rgb(4, &mut ia);
-        b.render_rgb(4, &mut ib);
-        c.render_rgb(4, &mut ic);
-        assert_eq!(ia, ib);
-        assert_ne!(ia, ic);
-        assert_eq!(a.poses, b.poses);
-        assert_ne!(a.poses[4], c.poses[4]);
-        assert!(a.poses[0].max_abs_diff(&Se3::IDENTITY) < 1e-12);
-    }
-
-    #[test]
-    fn consecutive_frames_differ_and_have_texture() {
-        let d = Drive::generate(SynthConfig {
-            width: 128,
-            height: 64,
-            frames: 12,
-            seed: 1,
-        })
-        .unwrap();
-        let (mut a, mut b) = (vec![0; 128 * 64 * 3], vec![0; 128 * 64 * 3]);
-        d.render_rgb(10, &mut a);
-        d.render_rgb(11, &mut b);
-        let mad = a
-            .iter()
-            .zip(&b)
-            .map(|(x, y)| (*x as f64 - *y as f64).abs())
-            .sum::<f64>()
-            / a.len() as f64;
-        assert!(mad > 1.0, "frames barely differ: {mad}");
-        let mean = a.iter().map(|&v| v as f64).sum::<f64>() / a.len() as f64;
-        let var = a.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / a.len() as f64;
-        assert!(var.sqrt() > 15.0, "flat image: std {}", var.sqrt());
-    }
-
-    #[test]
-    fn a_drive_along_given_poses_renders_them_on_a_clear_road() {
-        // A curve through the city (1 m a frame, turning 1° a frame), 8 m up a hill at the end.
-        let path: Vec<Se3> = (0..40)
-            .map(|k| {
-                let yaw = (k as f64).to_radians();
-                let r = vo_io::geometry::matrix_from_euler([0.0, yaw, 0.0]);
-                let (x, z) = ((1.0 - yaw.cos()) * 57.3, yaw.sin() * 57.3);
-                Se3::new(r, [x, -0.2 * k as f64, z])
-            })
-            .collect();
-        let cfg = SynthConfig {
-            width: 96,
-            height: 32,
-            frames: 40,
-            seed: 7,
-        };
-        let d = Drive::along(cfg, &path, Scenery::default()).unwrap();
-        assert_eq!(d.len(), 40);
-        for (got, want) in d.poses.iter().zip(&path) {
-            assert!((got.t[0] - want.t[0]).abs() < 1e-9 && got.t[1] == 0.0 && (got.t[2] - want.t[2]).abs() < 1e-9);
-        }
-        // Straight ahead, just below the horizon, is open road (no box stands on it).
-        let mut rgb = vec![0; 96 * 32 * 3];
-        for k in [0, 20, 39] {
-            d.render_rgb(k, &mut rgb);
-            let o = 3 * (20 * 96 + 48);
-            let (r, g, b) = (rgb[o] as i32, rgb[o + 1] as i32, rgb[o + 2] as i32);
-            assert!(
-                (r - g).abs() < 12 && (g - b).abs() < 16 && r < 170,
-                "frame {k}: {r} {g} {b} is not asphalt"
-            );
-        }
-        assert!(Drive::along(SynthConfig { frames: 39, ..cfg }, &path, Scenery::default()).is_err());
-    }
-
-    /// An open side keeps nothing standing within its metres beyond the sidewalk, and the
-    /// other side as it was.
-    #[test]
-    fn an_open_side_is_cleared_and_the_other_kept() {
-        let path: Vec<Se3> = (0..60)
-            .map(|k| Se3::new(Se3::IDENTITY.r, [0.0, 0.0, k as f64]))
-            .collect();
-        let cfg = SynthConfig {
-            width: 32,
-            height: 16,
-            frames: 60,
-            seed: 5,
-        };
-        // With trees: they are cleared as the rest, and a canopy never outlives its trunk.
-        let walled = Drive::along(
-            cfg,
-            &path,
-            Scenery {
-                trees: true,
-                ..Scenery::default()
-            },
-        )
-        .unwrap();
-        let open = Scenery {
-            open: OpenSides { left: 25.0, right: 0.0 },
-            trees: true,
-        };
-        let d = Drive::along(cfg, &path, open).unwrap();
-        let boxes: Vec<_> = d.world.boxes().collect();
-        assert!(
-            boxes
-                .windows(2)
-                .all(|w| w[1].kind != world::Kind::Foliage || w[0].kind == world::Kind::Trunk)
-        );
-        assert!(
-            boxes.iter().any(|b| b.kind == world::Kind::Foliage),
-            "trees are left on the right"
-        );
-        let kerb = d.world.grid.half_width + world::SIDEWALK;
-        // Heading +z, the left is -x: boxes along the path's length, by side and distance.
-        let near = |b: &world::Block, side: f64| {
-            let x = if side < 0.0 { -b.max[0] } else { b.min[0] };
-            b.max[2] > 0.0 && b.min[2] < 59.0 && (0.0..kerb + 25.0).contains(&x)
-        };
-        let count = |d: &Drive, side| d.world.boxes().filter(|b| near(b, side)).count();
-        assert_eq!(count(&d, -1.0), 0, "the open left side");
-        assert!(count(&walled, -1.0) > 0, "seed 5 has boxes there when walled");
-        assert_eq!(count(&d, 1.0), count(&walled, 1.0), "the right side unchanged");
-        let bad = Scenery {
-            open: OpenSides { left: -1.0, right: 0.0 },
-            trees: false,
-        };
-        assert!(Drive::along(cfg, &path, bad).is_err());
-    }
-}
+mod tests;

@@ -82,7 +82,11 @@ mod tests {
             z0: 30.0,
             half_width: 7.0,
         };
-        World::new(9, grid, (-50.0, 50.0, 0.0, 120.0), trees, &mut SplitMix64::new(9))
+        let scenery = crate::Scenery {
+            trees,
+            ..crate::Scenery::default()
+        };
+        World::new(9, grid, (-50.0, 50.0, 0.0, 120.0), &scenery, &mut SplitMix64::new(9))
     }
 
     /// Trees add trunks and canopies, each canopy right after its trunk and above it, inside

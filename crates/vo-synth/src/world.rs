@@ -1,11 +1,12 @@
 //! The procedural city: textured road grid, buildings, parked cars and poles as boxes, sky with
 //! clouds. Ray cast per pixel with a 2D walk over the grid's blocks.
 
-use super::OpenSides;
 use super::blocks::make_block;
 use super::corridor::Corridor;
-use super::noise::{band, fbm, interval, value2};
+use super::noise::{band, fbm, hash2, interval, value2};
 use super::path::{CAMERA_HEIGHT, Grid};
+use super::textures::Texture;
+use super::{OpenSides, Scenery};
 use vo_io::rng::SplitMix64;
 
 const FAR: f64 = 260.0;
@@ -49,6 +50,10 @@ pub struct World {
     corridor: Option<Corridor>,
     /// Trees in the city, and finer grass.
     trees: bool,
+    /// Every surface its own random texture ([`textures`](crate::textures)).
+    textures: bool,
+    /// Where the textured ground's 17 m patches start, metres (from the seed).
+    patch_offset: f64,
 }
 
 pub struct Hit {
@@ -58,7 +63,7 @@ pub struct Hit {
 
 impl World {
     /// A world whose blocks cover the ground-plane box `[x0, x1] x [z0, z1]` plus a margin.
-    pub fn new(seed: u64, grid: Grid, extent: (f64, f64, f64, f64), trees: bool, rng: &mut SplitMix64) -> Self {
+    pub fn new(seed: u64, grid: Grid, extent: (f64, f64, f64, f64), scenery: &Scenery, rng: &mut SplitMix64) -> Self {
         let p = grid.pitch;
         let (x0, x1, z0, z1) = extent;
         let lo = (
@@ -70,7 +75,7 @@ impl World {
         let mut cells = Vec::with_capacity(dims.0 * dims.1);
         for j in 0..dims.1 as i64 {
             for i in 0..dims.0 as i64 {
-                cells.push(make_block(seed, &grid, lo.0 + i, lo.1 + j, trees));
+                cells.push(make_block(seed, &grid, lo.0 + i, lo.1 + j, scenery.trees));
             }
         }
         let sun_el = rng.range(0.35, 0.9);
@@ -87,7 +92,9 @@ impl World {
             sky_horizon: [0.78, 0.84 + tint, 0.92],
             grass: [0.28 + tint, 0.38, 0.18],
             corridor: None,
-            trees,
+            trees: scenery.trees,
+            textures: scenery.textures,
+            patch_offset: (hash2(seed, 0x6D0D, 0) >> 40) as f64 / (1u64 << 24) as f64 * 17.0,
         }
     }
 
@@ -126,6 +133,12 @@ impl World {
             });
         }
         self.corridor = Some(corridor);
+    }
+
+    /// The road laid by [`World::lay_road`], if any.
+    #[cfg(test)]
+    pub(super) fn corridor(&self) -> Option<&Corridor> {
+        self.corridor.as_ref()
     }
 
     /// Every box of the city.
@@ -188,6 +201,18 @@ impl World {
     }
 
     fn ground(&self, x: f64, z: f64, fw: f64) -> [f32; 3] {
+        let c = self.plain_ground(x, z, fw);
+        if !self.textures {
+            return c;
+        }
+        // A texture per 17 m patch of ground (patched asphalt, worn paving, uneven grass), the
+        // patches' edges shifted by the seed: not always under the camera's path (x = 0).
+        let patch = |a: f64| ((a + self.patch_offset) / 17.0).floor() as i64;
+        let seed = hash2(self.seed ^ 0x6D0D, patch(x), patch(z));
+        Texture::draw(seed).shade(seed, c, x, z, fw)
+    }
+
+    fn plain_ground(&self, x: f64, z: f64, fw: f64) -> [f32; 3] {
         if let Some(c) = &self.corridor {
             let d = c.distance(x, z);
             if d < c.half_width + SIDEWALK {
@@ -329,13 +354,14 @@ impl World {
                 let win = band(u - b.min[0] - b.min[2], 0.25 * bay, 0.75 * bay, bay, fw)
                     * band(v, 0.35 * floor, 0.8 * floor, floor, fw)
                     * if v > 1.0 { 1.0 } else { 0.0 };
-                let wall = scale(b.colour, 0.8 + 0.4 * grain);
+                let wall = self.surface(b, u, v, fw, scale(b.colour, 0.8 + 0.4 * grain));
                 let lit = value2(b.tex_seed ^ 0xF1, (u / bay).floor() * 3.1, (v / floor).floor() * 1.7);
                 mix(wall, scale(glass, 0.6 + 0.5 * lit), win)
             }
             Kind::Car if axis != 1 => {
                 let glass = interval(v, 0.95, 1.35, fw);
-                mix(scale(b.colour, 0.85 + 0.3 * grain), [0.1, 0.12, 0.15], glass)
+                let body = self.surface(b, u, v, fw, scale(b.colour, 0.85 + 0.3 * grain));
+                mix(body, [0.1, 0.12, 0.15], glass)
             }
             Kind::Foliage => {
                 // Leaves: fine blobs of light and shadow, on every face (from below too).
@@ -348,9 +374,19 @@ impl World {
                 let lit = ((leaf - 0.35) * 2.5).clamp(0.0, 1.0);
                 mix(scale(b.colour, 0.3), scale(b.colour, 1.25), lit)
             }
-            _ => scale(b.colour, 0.85 + 0.3 * grain),
+            _ => self.surface(b, u, v, fw, scale(b.colour, 0.85 + 0.3 * grain)),
         };
         scale(rgb, light)
+    }
+
+    /// A face's colour before windows and light: the plain city's grain, or with `textures`
+    /// the block's own random texture.
+    fn surface(&self, b: &Block, u: f64, v: f64, fw: f64, plain: [f32; 3]) -> [f32; 3] {
+        if self.textures {
+            Texture::draw(b.tex_seed).shade(b.tex_seed, b.colour, u, v, fw)
+        } else {
+            plain
+        }
     }
 }
 

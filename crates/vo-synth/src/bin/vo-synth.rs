@@ -45,6 +45,16 @@ struct Args {
     /// a car park), so the two sides of the road are unlike, as in many real streets.
     #[arg(long, default_value_t = 0.0, value_name = "METRES", requires = "poses")]
     open_left: f64,
+    /// With --poses: drive this many metres right of the road's centre line (KITTI's car keeps
+    /// to the right lane, about 2-4 m; negative: left of it). At most 4.
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "METRES",
+        requires = "poses",
+        allow_negative_numbers = true
+    )]
+    keep_right: f64,
     /// With --poses: nothing stands within this many metres beyond the right sidewalk.
     #[arg(long, default_value_t = 0.0, value_name = "METRES", requires = "poses")]
     open_right: f64,
@@ -52,6 +62,10 @@ struct Args {
     /// have (the plain city has none).
     #[arg(long)]
     trees: bool,
+    /// Every wall, car and patch of ground its own random texture (scale, contrast, two-tone
+    /// blotches, courses), where the plain city has one weak grain: texture variety.
+    #[arg(long)]
+    textures: bool,
     /// Grayscale frames (R = G = B), as KITTI's odometry cameras give.
     #[arg(long)]
     grayscale: bool,
@@ -125,6 +139,8 @@ fn scenery(args: &Args, open: OpenSides) -> Scenery {
     Scenery {
         open,
         trees: args.trees,
+        textures: args.textures,
+        keep_right: args.keep_right,
     }
 }
 
