@@ -31,6 +31,8 @@
 #   lanes   `mirror` with every KITTI-motion training drive keeping to the right lane, 1.5 to
 #           3.5 m right of the road's centre by seed (`vo-synth --keep-right`), as KITTI's car
 #           does (the mirror adds the left lane); grid and validation drives in the middle
+#   lanes-grid `lanes` with the odd-seed grid drives keeping right too, 1.5 to 3 m by seed
+#           (`vo-synth --keep-right` in the grid); the even ones and validation in the middle
 # PATIENCE=N overrides the early stop's patience (6), SEED=N the training seed (1).
 # Every drive has KITTI's intrinsics scaled to 384 x 128 (the decoder resizes to 192 x 64).
 set -euo pipefail
@@ -42,7 +44,7 @@ cargo build --release -p vo-synth -p vo-train
 bin=${CARGO_TARGET_DIR:-target}/release
 mkdir -p "$work"
 case $variant in
-  grid | motion | looks | mixed | more | speed | mirror | trees | textures | lanes) ;;
+  grid | motion | looks | mixed | more | speed | mirror | trees | textures | lanes | lanes-grid) ;;
   *) echo "VARIANT is grid, motion, looks, mixed, more, speed, mirror, trees, textures or lanes" >&2; exit 2 ;;
 esac
 # One drive: NAME SEED [POSES START [EVERY]].
@@ -54,9 +56,13 @@ render() {
     [ $((seed % 2)) -eq 0 ] && extra+=(--grayscale)
   fi
   [ "$variant" = trees ] && extra+=(--trees)
-  if [ "$variant" = lanes ] && [ $# -gt 2 ] && [ "$name" != kitti07-0 ]; then
-    extra+=(--keep-right "$(awk -v s="$seed" 'BEGIN { print 1.5 + (s % 5) * 0.5 }')")
-  fi
+  case $variant in lanes | lanes-grid)
+    if [ $# -gt 2 ] && [ "$name" != kitti07-0 ]; then
+      extra+=(--keep-right "$(awk -v s="$seed" 'BEGIN { print 1.5 + (s % 5) * 0.5 }')")
+    elif [ "$variant" = lanes-grid ] && [ $((seed % 2)) -eq 1 ] && [ "$seed" -le 20 ]; then
+      extra+=(--keep-right "$(awk -v s="$seed" 'BEGIN { print 1.5 + (int(s / 2) % 4) * 0.5 }')")
+    fi ;;
+  esac
   if [ "$variant" = textures ] && [ $((seed % 2)) -eq 1 ]; then
     case $name in drive21 | drive22 | kitti07-0) ;; *) extra+=(--textures) ;; esac
   fi
@@ -76,12 +82,12 @@ else
   # (validation 111) beside 20, so that no city is both trained on and validated on.
   # `more`'s extra windows take seeds 112-121, after the validation drive's.
   grid=10 s=10 vs=22
-  case $variant in mixed | more | speed | mirror | trees | textures | lanes) grid=20 s=100 vs=111 ;; esac
+  case $variant in mixed | more | speed | mirror | trees | textures | lanes | lanes-grid) grid=20 s=100 vs=111 ;; esac
   windows="00:0 00:2000 02:0 02:2500 05:0 05:1500 08:0 08:2000 09:0 09:1000"
   [ "$variant" = more ] && windows="$windows - 00:1000 00:3500 02:1200 02:3800 05:700 05:2300 08:1000 08:3200 09:500 10:0"
   # Twice as fast: 600 rows for 300 frames (05 from 2100, so that they fit).
   case $variant in
-    speed | mirror | trees | textures | lanes) windows="$windows - 00:1000:2 00:3500:2 02:1200:2 02:3800:2 05:700:2 05:2100:2 08:1000:2 08:3200:2 09:500:2 10:0:2" ;;
+    speed | mirror | trees | textures | lanes | lanes-grid) windows="$windows - 00:1000:2 00:3500:2 02:1200:2 02:3800:2 05:700:2 05:2100:2 08:1000:2 08:3200:2 09:500:2 10:0:2" ;;
   esac
   for g in $(seq 1 $grid); do render "drive$g" "$g"; add train "drive$g"; done
   for w in $windows; do
@@ -96,7 +102,7 @@ else
 fi
 epochs=24 warmup=6 patience=6 extra=()
 [ "$variant" = more ] && epochs=36
-case $variant in mirror | trees | textures | lanes) epochs=12 warmup=3 extra=(--mirror) ;; esac
+case $variant in mirror | trees | textures | lanes | lanes-grid) epochs=12 warmup=3 extra=(--mirror) ;; esac
 patience=${PATIENCE:-$patience}
 rm -rf "$work/model"
 "$bin/vo-train" --train "$train" --val "$val" \

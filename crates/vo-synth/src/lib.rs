@@ -75,9 +75,10 @@ pub struct Scenery {
     /// Every wall, car and patch of ground its own random texture ([`textures`](crate::textures)).
     #[serde(default)]
     pub textures: bool,
-    /// Along a given path: metres the car drives right of the road's centre line (the road
-    /// laid that far to its left). KITTI's car keeps to the right lane, where the right side
-    /// is nearer than the left; the grid's drives, and this at 0, keep to the middle.
+    /// Metres the car drives right of the road's centre line (along a given path: the road
+    /// laid that far to its left; at most 4; in the grid: its path moved that far right, at
+    /// most 3, clear of the parked cars). KITTI's car keeps to the right lane, where the right
+    /// side is nearer than the left; at 0 a drive keeps to the middle.
     #[serde(default)]
     pub keep_right: f64,
 }
@@ -144,6 +145,16 @@ fn check(config: &SynthConfig) -> Result<()> {
     Ok(())
 }
 
+/// `keep_right` within `max` metres of the road's centre.
+fn check_keep_right(keep_right: f64, max: f64) -> Result<()> {
+    if keep_right.is_nan() || keep_right.abs() > max {
+        return Err(Error::Invalid(format!(
+            "keep-right must be metres within ±{max} of the road's centre here, not {keep_right}"
+        )));
+    }
+    Ok(())
+}
+
 /// A generated drive: world, intrinsics and the camera poses (first pose = identity).
 pub struct Drive {
     pub config: SynthConfig,
@@ -169,10 +180,11 @@ impl Drive {
     /// [`Drive::generate`] in a city with `scenery` (its open sides apply to given paths only).
     pub fn generate_in(config: SynthConfig, scenery: Scenery) -> Result<Self> {
         check(&config)?;
+        check_keep_right(scenery.keep_right, 3.0)?;
         let mut rng = SplitMix64::new(config.seed);
         let grid = street_grid(&mut rng);
         let path = CarPath::generate(&grid, &mut rng, config.frames as f64 * 1.5 + 20.0);
-        let world_poses = drive_poses(&path, config.frames, &mut rng);
+        let world_poses = drive_poses(&path, config.frames, scenery.keep_right, &mut rng);
         let world = World::new(config.seed, grid, extent(&world_poses), &scenery, &mut rng);
         let first = world_poses[0];
         let mut poses: Vec<Se3> = world_poses.iter().map(|p| relative_pose(&first, p)).collect();
@@ -202,12 +214,7 @@ impl Drive {
         if !(open.left.is_finite() && open.right.is_finite() && open.left >= 0.0 && open.right >= 0.0) {
             return Err(Error::Invalid(format!("open sides must be metres >= 0, not {open:?}")));
         }
-        if scenery.keep_right.is_nan() || scenery.keep_right.abs() > 4.0 {
-            return Err(Error::Invalid(format!(
-                "keep-right must be metres within ±4 of the road's centre, not {}",
-                scenery.keep_right
-            )));
-        }
+        check_keep_right(scenery.keep_right, 4.0)?;
         if path.len() != config.frames {
             return Err(Error::Invalid(format!(
                 "{} poses for a drive of {} frames",

@@ -123,13 +123,18 @@ fn advance(x: f64, z: f64, h: f64, kappa: f64, u: f64) -> (f64, f64, f64) {
     }
 }
 
-/// Camera-to-world poses at 10 Hz along `path` (world = the street grid frame).
-pub fn drive_poses(path: &CarPath, frames: usize, rng: &mut SplitMix64) -> Vec<Se3> {
+/// Camera-to-world poses at 10 Hz along `path` (world = the street grid frame), `keep_right`
+/// metres right of it (0: on it, as the plain drives are).
+pub fn drive_poses(path: &CarPath, frames: usize, keep_right: f64, rng: &mut SplitMix64) -> Vec<Se3> {
     let (phase_p, phase_r, phase_h) = (rng.range(0.0, 6.3), rng.range(0.0, 6.3), rng.range(0.0, 6.3));
     let mut poses = Vec::with_capacity(frames);
     let (mut s, mut v) = (0.0f64, rng.range(3.0, 6.0));
     for k in 0..frames {
-        let (x, z, heading, kappa) = path.at(s.min(path.end()));
+        let (mut x, mut z, heading, kappa) = path.at(s.min(path.end()));
+        if keep_right != 0.0 {
+            // The car's right on the ground, heading h being the direction (sin h, cos h).
+            (x, z) = (x + keep_right * heading.cos(), z - keep_right * heading.sin());
+        }
         let target = path.target_speed(s);
         let accel = ((target - v) / FRAME_DT).clamp(-2.5, 1.5);
         let t = k as f64 * FRAME_DT;
@@ -168,7 +173,7 @@ mod tests {
         };
         let mut rng = SplitMix64::new(5);
         let path = CarPath::generate(&grid, &mut rng, 3000.0);
-        let poses = drive_poses(&path, 2000, &mut rng);
+        let poses = drive_poses(&path, 2000, 0.0, &mut rng);
         let speeds: Vec<f64> = poses
             .windows(2)
             .map(|w| {

@@ -122,6 +122,42 @@ fn keeping_right_puts_the_road_to_the_cars_left() {
     assert!(Drive::along(cfg, &path, bad).is_err());
 }
 
+/// In the grid, `keep_right` moves every camera that far to its right of the plain drive's
+/// (the same seed: the same streets, speeds and turns), clear of every box of the city;
+/// past 3 m (the parked cars), refused.
+#[test]
+fn keeping_right_in_the_grid_moves_the_car_to_its_right() {
+    let cfg = SynthConfig {
+        width: 64,
+        height: 32,
+        frames: 250,
+        seed: 5,
+    };
+    let plain = Drive::generate(cfg).unwrap();
+    let keep = |k: f64| Scenery {
+        keep_right: k,
+        ..Scenery::default()
+    };
+    let right = Drive::generate_in(cfg, keep(2.5)).unwrap();
+    let mut turned = 0.0f64;
+    for (p, q) in plain.world_poses.iter().zip(&right.world_poses) {
+        // The camera's x axis on the ground is its right.
+        let (rx, rz) = (p.r[0][0], p.r[2][0]);
+        let (dx, dz) = (q.t[0] - p.t[0], q.t[2] - p.t[2]);
+        assert!((dx * rx + dz * rz - 2.5).abs() < 0.05, "{dx} {dz} against ({rx}, {rz})");
+        assert!((dx * rz - dz * rx).abs() < 0.05, "moved along the road: {dx} {dz}");
+        assert_eq!(p.r, q.r);
+        turned = turned.max(p.r[0][2].abs());
+        for b in right.world.boxes() {
+            let inside = (0..3).all(|i| q.t[i] > b.min[i] - 0.3 && q.t[i] < b.max[i] + 0.3);
+            assert!(!inside, "camera at {:?} in a box {:?}..{:?}", q.t, b.min, b.max);
+        }
+    }
+    assert!(turned > 0.9, "the drive never turned: {turned}");
+    assert!(Drive::generate_in(cfg, keep(3.5)).is_err());
+    assert!(Drive::generate_in(cfg, keep(f64::NAN)).is_err());
+}
+
 /// An open side keeps nothing standing within its metres beyond the sidewalk, and the
 /// other side as it was.
 #[test]

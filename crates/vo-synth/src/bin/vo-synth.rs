@@ -45,15 +45,10 @@ struct Args {
     /// a car park), so the two sides of the road are unlike, as in many real streets.
     #[arg(long, default_value_t = 0.0, value_name = "METRES", requires = "poses")]
     open_left: f64,
-    /// With --poses: drive this many metres right of the road's centre line (KITTI's car keeps
-    /// to the right lane, about 2-4 m; negative: left of it). At most 4.
-    #[arg(
-        long,
-        default_value_t = 0.0,
-        value_name = "METRES",
-        requires = "poses",
-        allow_negative_numbers = true
-    )]
+    /// Drive this many metres right of the road's centre line (KITTI's car keeps to the right
+    /// lane, about 2-4 m; negative: left of it). At most 4 with --poses, 3 in the grid (the
+    /// parked cars).
+    #[arg(long, default_value_t = 0.0, value_name = "METRES", allow_negative_numbers = true)]
     keep_right: f64,
     /// With --poses: nothing stands within this many metres beyond the right sidewalk.
     #[arg(long, default_value_t = 0.0, value_name = "METRES", requires = "poses")]
