@@ -11,7 +11,7 @@
 use crate::chw::ChwRef;
 use crate::conv::Conv2d;
 use crate::kernels::bf16::Bf16Kernel;
-use crate::kernels::im2col::{Phases, phase_plane};
+use crate::kernels::im2col::{Phase, Phases, phase_plane};
 
 /// Where a layer's pairs lie: `s²` phases of `pairs` planes of `hph x wph`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -111,7 +111,7 @@ fn gather(x: ChwRef<'_>, ci: usize, (py, b): (usize, usize), pad: usize, s: usiz
         dst.fill(0.0);
         return;
     }
-    phase_plane(x.plane(ci), x.h(), x.w(), s, pad, (py, b), dst.len(), dst);
+    phase_plane(x, ci, Phase { s, pad, py, px: b }, dst.len(), dst);
 }
 
 #[cfg(test)]

@@ -6,8 +6,8 @@
 use crate::chw::{ChwMut, ChwRef};
 use crate::conv::Conv2d;
 use crate::fast::layer::{ConvLayer, unpack};
-use crate::kernels::gemm::{KC, b_len, gemm_block, k_blocks};
-use crate::kernels::im2col::{PanelRuns, Phases, phase_plane};
+use crate::kernels::gemm::{CPtr, KC, b_len, gemm_block, k_blocks};
+use crate::kernels::im2col::{PanelRuns, Phase, Phases, phase_plane};
 use crate::kernels::{Activation, Epilogue, Isa, MR, NR, PackedA};
 use vo_threads::Disjoint;
 
@@ -76,7 +76,11 @@ impl DirectConv {
     ) {
         let (p0, nb) = (b * NB, NB.min(n - b * NB));
         let rows = panels.start * MR..(panels.end * MR).min(self.cout());
-        let c = out.ptr(rows.start * n + p0, (rows.len() - 1) * n + nb);
+        let c = CPtr {
+            c: out.ptr(rows.start * n + p0, (rows.len() - 1) * n + nb),
+            n: nb,
+            ldc: n,
+        };
         let px: Vec<PanelRuns> = (0..nb.div_ceil(NR))
             .map(|q| PanelRuns::new(p0 + q * NR, n, ow, ph.cols))
             .collect();
@@ -84,34 +88,19 @@ impl DirectConv {
             Self::pack(ph, planes, kb, &px, buf);
             // SAFETY: rows of `panels` x columns p0..p0 + nb of the `cout x n` output (inside
             // it: checked by `ptr`) belong to this call alone.
-            unsafe { gemm_block(isa, &self.a, bi, buf, nb, c, n, panels.clone(), epi) };
+            unsafe { gemm_block(isa, (&self.a, bi), buf, c, panels.clone(), epi) };
         }
     }
 
-    /// Splits `input` into the phase planes `ph` (this thread's share `t` of `threads`).
-    fn split(
-        &self,
-        input: &[f32],
-        (h, w): (usize, usize),
-        ph: &Phases,
-        planes: &Disjoint<f32>,
-        (t, threads): (usize, usize),
-    ) {
+    /// Splits `x` into the phase planes `ph` (this thread's share `t` of `threads`).
+    fn split(&self, x: ChwRef<'_>, ph: &Phases, planes: &Disjoint<f32>, (t, threads): (usize, usize)) {
         let (s, count) = (ph.stride, self.geom.cin * ph.per_channel());
         for i in (count * t / threads)..(count * (t + 1) / threads) {
             let (ci, py, px) = (i / (s * s), (i / s) % s, i % s);
             // SAFETY: plane i is this thread's alone until the callers' barrier.
             let plane = unsafe { planes.slice_mut(i * ph.plane_len(), ph.plane_len()) };
-            phase_plane(
-                &input[ci * h * w..(ci + 1) * h * w],
-                h,
-                w,
-                s,
-                self.geom.padding,
-                (py, px),
-                ph.cols,
-                plane,
-            );
+            let pad = self.geom.padding;
+            phase_plane(x, ci, Phase { s, pad, py, px }, ph.cols, plane);
         }
     }
 }
@@ -128,7 +117,8 @@ impl ConvLayer for DirectConv {
     }
 
     fn forward(&self, isa: Isa, input: ChwRef<'_>, out: ChwMut<'_>, scratch: &mut DirectScratch, threads: usize) {
-        let (input, (h, w), out) = unpack(self, self.geom.cin, input, out);
+        let x = input;
+        let (_, (h, w), out) = unpack(self, self.geom.cin, input, out);
         let (oh, ow) = self.out_hw(h, w);
         let n = oh * ow;
         let threads = threads.max(1);
@@ -154,7 +144,7 @@ impl ConvLayer for DirectConv {
         vo_threads::run(threads, &|t| {
             // SAFETY: buffer t is thread t's alone.
             let buf: &mut [f32] = unsafe { bufs.item_mut(t) };
-            self.split(input, (h, w), &ph, &planes, (t, threads));
+            self.split(x, &ph, &planes, (t, threads));
             barrier.wait();
             // SAFETY: written before the barrier, only read after it.
             let planes = unsafe { planes.slice(0, count) };

@@ -5,6 +5,7 @@
 use crate::chw::{ChwMut, ChwRef};
 use crate::conv::Conv2d;
 use crate::fast::layer::{ConvLayer, unpack};
+use crate::kernels::im2col::Phase;
 use crate::kernels::phased::{self, CO, CO_WIDE, PX};
 use crate::kernels::{Activation, Isa};
 use vo_threads::Disjoint;
@@ -75,10 +76,15 @@ impl PhasedConv {
 
     /// Plane `i` = (ci, py, px) of the split: `plane[r][c] = input[ci][2r + py - pad][2c + px
     /// - pad]`, zero outside.
-    fn split_plane(&self, input: &[f32], h: usize, w: usize, i: usize, pw: usize, plane: &mut [f32]) {
+    fn split_plane(&self, x: ChwRef<'_>, i: usize, pw: usize, plane: &mut [f32]) {
         let (ci, py, px) = (i / 4, (i / 2) % 2, i % 2);
-        let src = &input[ci * h * w..(ci + 1) * h * w];
-        crate::kernels::im2col::phase_plane(src, h, w, 2, self.padding, (py, px), pw, plane);
+        let phase = Phase {
+            s: 2,
+            pad: self.padding,
+            py,
+            px,
+        };
+        crate::kernels::im2col::phase_plane(x, ci, phase, pw, plane);
     }
 
     /// Output row `y` of channel block `b`, from the input's phase planes.
@@ -138,7 +144,8 @@ impl ConvLayer for PhasedConv {
     }
 
     fn forward(&self, isa: Isa, input: ChwRef<'_>, out: ChwMut<'_>, scratch: &mut PhasedScratch, threads: usize) {
-        let (input, (h, w), out) = unpack(self, self.cin, input, out);
+        let x = input;
+        let (_, (h, w), out) = unpack(self, self.cin, input, out);
         assert!(
             matches!(isa, Isa::Avx512 | Isa::Avx2) && isa.available(),
             "the phased kernel is AVX-512 or AVX2"
@@ -171,7 +178,7 @@ impl ConvLayer for PhasedConv {
             for i in (count * t / threads)..(count * (t + 1) / threads) {
                 // SAFETY: plane i is this thread's alone until the barrier.
                 let plane = unsafe { split.slice_mut(i * ph * pw, ph * pw) };
-                self.split_plane(input, h, w, i, pw, plane);
+                self.split_plane(x, i, pw, plane);
             }
             barrier.wait();
             // SAFETY: written before the barrier, only read after it.

@@ -152,19 +152,23 @@ pub fn gemm(isa: Isa, a: &PackedA, b: &[f32], c: COut<'_>, panels: std::ops::Ran
     for (bi, (k0, _)) in k_blocks(a.k).enumerate() {
         // SAFETY: `data` holds every row of the panels (checked), and is ours alone.
         unsafe {
-            gemm_block(
-                isa,
-                a,
-                bi,
-                &b[k0 * bp * NR..],
+            let out = CPtr {
+                c: data.as_mut_ptr(),
                 n,
-                data.as_mut_ptr(),
                 ldc,
-                panels.clone(),
-                epi,
-            )
+            };
+            gemm_block(isa, (a, bi), &b[k0 * bp * NR..], out, panels.clone(), epi)
         };
     }
+}
+
+/// [`COut`] as a pointer, for threads that write disjoint parts of one output
+/// ([`gemm_block`]'s callers hold it through `vo_threads::Disjoint`).
+#[derive(Clone, Copy, Debug)]
+pub struct CPtr {
+    pub c: *mut f32,
+    pub n: usize,
+    pub ldc: usize,
 }
 
 /// One KC block of [`gemm`]: `b` holds only that block of B (`kc x n`, packed), so a layer
@@ -172,20 +176,17 @@ pub fn gemm(isa: Isa, a: &PackedA, b: &[f32], c: COut<'_>, panels: std::ops::Ran
 /// `epi` is applied after the last.
 ///
 /// # Safety
-/// `c` must be valid for writes of every row of the panels in `panels` (bounded by `a.m`)
-/// and `n` columns at stride `ldc`, and not written by anyone else meanwhile.
-#[allow(clippy::too_many_arguments)]
+/// `out.c` must be valid for writes of every row of the panels in `panels` (bounded by
+/// `a.m`) and `out.n` columns at stride `out.ldc`, and not written by anyone else meanwhile.
 pub unsafe fn gemm_block(
     isa: Isa,
-    a: &PackedA,
-    block: usize,
+    (a, block): (&PackedA, usize),
     b: &[f32],
-    n: usize,
-    c: *mut f32,
-    ldc: usize,
+    out: CPtr,
     panels: std::ops::Range<usize>,
     epi: Epilogue<'_>,
 ) {
+    let CPtr { c, n, ldc } = out;
     let bp = n.div_ceil(NR);
     let (k0, kc) = k_blocks(a.k).nth(block).expect("block index");
     assert!(b.len() >= kc * bp * NR, "packed B block too short");

@@ -5,22 +5,25 @@
 //! is one to three plain copies ([`PanelRuns`]) — no per-lane index or bounds test.
 
 use super::NR;
+use crate::chw::ChwRef;
 
-/// Plane (py, px) of one channel `src` (`h x w`) split by stride `s`:
-/// `plane[r][c] = src[s·r + py − pad][s·c + px − pad]`, zero outside; `plane` has rows of
+/// One stride phase of a channel: plane (py, px) of the input padded by `pad` and split by
+/// stride `s`.
+#[derive(Clone, Copy, Debug)]
+pub struct Phase {
+    pub s: usize,
+    pub pad: usize,
+    pub py: usize,
+    pub px: usize,
+}
+
+/// Phase `(py, px)` of channel `ci` of `x` (`h x w` planes):
+/// `plane[r][c] = x[ci][s·r + py − pad][s·c + px − pad]`, zero outside; `plane` has rows of
 /// `cols` floats.
-#[allow(clippy::too_many_arguments)]
-pub fn phase_plane(
-    src: &[f32],
-    h: usize,
-    w: usize,
-    s: usize,
-    pad: usize,
-    (py, px): (usize, usize),
-    cols: usize,
-    plane: &mut [f32],
-) {
-    assert!(src.len() >= h * w && s > 0 && cols > 0);
+pub fn phase_plane(x: ChwRef<'_>, ci: usize, phase: Phase, cols: usize, plane: &mut [f32]) {
+    let Phase { s, pad, py, px } = phase;
+    let (src, h, w) = (x.plane(ci), x.h(), x.w());
+    assert!(s > 0 && cols > 0);
     // Columns c whose s·c + px − pad lies in 0..w: c0..c1.
     let c0 = pad.saturating_sub(px).div_ceil(s).min(cols);
     let c1 = (w + pad).saturating_sub(px).div_ceil(s).clamp(c0, cols);
@@ -196,9 +199,10 @@ mod tests {
             let (oh, ow) = ((h + 2 * pad - k) / s + 1, (w + 2 * pad - k) / s + 1);
             let ph = Phases::new(s, k, (oh, ow));
             let mut planes = vec![f32::NAN; cin * ph.per_channel() * ph.plane_len()];
+            let x = ChwRef::new(&input, cin, h, w);
             for (i, plane) in planes.chunks_exact_mut(ph.plane_len()).enumerate() {
                 let (ci, py, px) = (i / (s * s), (i / s) % s, i % s);
-                phase_plane(&input[ci * h * w..], h, w, s, pad, (py, px), ph.cols, plane);
+                phase_plane(x, ci, Phase { s, pad, py, px }, ph.cols, plane);
             }
             let n = oh * ow;
             for p0 in (0..n).step_by(NR) {
