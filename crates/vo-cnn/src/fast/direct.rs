@@ -22,6 +22,19 @@ pub struct DirectConv {
     act: Activation,
 }
 
+/// What every block of one forward pass shares: the phase planes, the output grid
+/// (`ow` columns, `n` pixels) and where the results go.
+#[derive(Clone, Copy)]
+struct Job<'a> {
+    isa: Isa,
+    ph: &'a Phases,
+    planes: &'a [f32],
+    ow: usize,
+    n: usize,
+    out: &'a Disjoint<'a, f32>,
+    epi: Epilogue<'a>,
+}
+
 /// Per-thread buffers (one packed B block each) and the input's phase planes.
 #[derive(Default)]
 pub struct DirectScratch {
@@ -62,18 +75,17 @@ impl DirectConv {
         }
     }
 
-    /// Output pixel block `b`, the rows of `panels`, into `out`.
-    #[allow(clippy::too_many_arguments)]
-    fn block(
-        &self,
-        isa: Isa,
-        (ph, planes, ow, n): (&Phases, &[f32], usize, usize),
-        b: usize,
-        panels: std::ops::Range<usize>,
-        buf: &mut [f32],
-        out: &Disjoint<f32>,
-        epi: Epilogue<'_>,
-    ) {
+    /// Output pixel block `b`, the rows of `panels`, into the job's output.
+    fn block(&self, job: &Job<'_>, b: usize, panels: std::ops::Range<usize>, buf: &mut [f32]) {
+        let Job {
+            isa,
+            ph,
+            planes,
+            ow,
+            n,
+            out,
+            epi,
+        } = *job;
         let (p0, nb) = (b * NB, NB.min(n - b * NB));
         let rows = panels.start * MR..(panels.end * MR).min(self.cout());
         let c = CPtr {
@@ -148,12 +160,20 @@ impl ConvLayer for DirectConv {
             barrier.wait();
             // SAFETY: written before the barrier, only read after it.
             let planes = unsafe { planes.slice(0, count) };
-            let geo = (&ph, planes, ow, n);
+            let job = Job {
+                isa,
+                ph: &ph,
+                planes,
+                ow,
+                n,
+                out,
+                epi,
+            };
             if by_rows {
                 let rows = (t * per).min(panels)..((t + 1) * per).min(panels);
                 if !rows.is_empty() {
                     for b in 0..blocks {
-                        self.block(isa, geo, b, rows.clone(), buf, out, epi);
+                        self.block(&job, b, rows.clone(), buf);
                     }
                 }
                 return;
@@ -161,7 +181,7 @@ impl ConvLayer for DirectConv {
             // Blocks from a shared counter: a thread that shares its core with another
             // process takes fewer; each block is computed the same way by anyone.
             items.each(blocks, 1, |b| {
-                self.block(isa, geo, b, 0..panels, buf, out, epi);
+                self.block(&job, b, 0..panels, buf);
             });
         });
     }

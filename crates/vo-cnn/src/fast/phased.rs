@@ -88,17 +88,14 @@ impl PhasedConv {
     }
 
     /// Output row `y` of channel block `b`, from the input's phase planes.
-    #[allow(clippy::too_many_arguments)]
-    fn row(
-        &self,
-        isa: Isa,
-        planes: &[f32],
-        (ph, pw): (usize, usize),
-        (oh, ow): (usize, usize),
-        (y, b): (usize, usize),
-        o: &Disjoint<f32>,
-        buf: &mut [f32],
-    ) {
+    fn row(&self, job: &Job<'_>, (y, b): (usize, usize), buf: &mut [f32]) {
+        let Job {
+            isa,
+            planes,
+            plane_hw: (ph, pw),
+            out_hw: (oh, ow),
+            o,
+        } = *job;
         let (co0, taps) = (b * self.block, self.cin * self.k * self.k);
         let cos = self.block.min(self.cout - co0);
         let row = phased::Row {
@@ -129,6 +126,17 @@ impl PhasedConv {
         #[cfg(not(target_arch = "x86_64"))]
         let _ = row;
     }
+}
+
+/// What every output row of one forward pass shares: the phase planes (`plane_hw`), the
+/// output's shape and the output.
+#[derive(Clone, Copy)]
+struct Job<'a> {
+    isa: Isa,
+    planes: &'a [f32],
+    plane_hw: (usize, usize),
+    out_hw: (usize, usize),
+    o: &'a Disjoint<'a, f32>,
 }
 
 impl ConvLayer for PhasedConv {
@@ -185,8 +193,15 @@ impl ConvLayer for PhasedConv {
             let planes = unsafe { split.slice(0, count * ph * pw) };
             // SAFETY: row buffer t is thread t's alone.
             let buf = unsafe { rows_buf.slice_mut(t * row_len, row_len) };
+            let job = Job {
+                isa,
+                planes,
+                plane_hw: (ph, pw),
+                out_hw: (oh, ow),
+                o,
+            };
             items.each(oh * blocks, 1, |item| {
-                self.row(isa, planes, (ph, pw), (oh, ow), (item / blocks, item % blocks), o, buf);
+                self.row(&job, (item / blocks, item % blocks), buf)
             });
             crate::kernels::fence();
         });
