@@ -6,7 +6,7 @@
 #   bash tools/train-demo-model.sh [WORK_DIR]
 #
 # VARIANT picks the drives (the ablation of docs/training.md, "The bundled model on real
-# frames"); only the default, mirror, writes models/deepvo-synth (DEST=dir writes elsewhere):
+# frames"); only the default, lanes-grid, writes models/deepvo-synth (DEST=dir writes elsewhere):
 #   grid    20 drives through the street grid (seeds 1-20; validation 21, 22), colour (the
 #           bundled model until 2026-12-19)
 #   motion  10 grid drives (seeds 1-10) and 10 along KITTI ground truth (sequences 00, 02, 05,
@@ -22,7 +22,7 @@
 #           row: `--every 2`), 24 epochs (bundled 2026-12-20)
 #   mirror  `speed`'s drives, each also seen in a mirror (`vo-train --mirror`: frames flipped,
 #           turns and sideways moves reflected), 12 epochs of twice the windows (the same
-#           number of steps as `speed`'s 24), warm-up 3: the bundled model since 2026-12-20
+#           number of steps as `speed`'s 24), warm-up 3: the bundled model 2026-12-20 to 24
 #           (best epoch 5, stopped at 11)
 #   trees   `mirror` in a city with trees along the streets and in the parks, and finer grass
 #           (`vo-synth --trees`), every drive, validation too
@@ -32,12 +32,13 @@
 #           3.5 m right of the road's centre by seed (`vo-synth --keep-right`), as KITTI's car
 #           does (the mirror adds the left lane); grid and validation drives in the middle
 #   lanes-grid `lanes` with the odd-seed grid drives keeping right too, 1.5 to 3 m by seed
-#           (`vo-synth --keep-right` in the grid); the even ones and validation in the middle
+#           (`vo-synth --keep-right` in the grid); the even ones and validation in the middle:
+#           the bundled model since 2026-12-24 (seed 1, best epoch 5, stopped at 11)
 # PATIENCE=N overrides the early stop's patience (6), SEED=N the training seed (1).
 # Every drive has KITTI's intrinsics scaled to 384 x 128 (the decoder resizes to 192 x 64).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-variant=${VARIANT:-mirror}
+variant=${VARIANT:-lanes-grid}
 work=${1:-target/demo-model-$variant}
 poses=${KITTI_POSES:-../shared/data/kitti-poses/poses}
 cargo build --release -p vo-synth -p vo-train
@@ -111,7 +112,7 @@ rm -rf "$work/model"
   --warmup-epochs "$warmup" --carry 100 --epochs "$epochs" --patience "$patience" --seed "${SEED:-1}" \
   "${extra[@]}" --out "$work/model" 2>&1 | tee "$work/train.log"
 dest=${DEST:-}
-[ -z "$dest" ] && [ "$variant" = mirror ] && dest=models/deepvo-synth
+[ -z "$dest" ] && [ "$variant" = lanes-grid ] && dest=models/deepvo-synth
 if [ -n "$dest" ]; then
   mkdir -p "$dest"
   cp "$work/model/config.json" "$work/model/model.safetensors" "$work/model/loss.csv" \
