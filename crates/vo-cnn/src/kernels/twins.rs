@@ -157,6 +157,6 @@ fn run_phased(isa: Isa, row: &phased::Row<'_>, out: &mut [f32], plane_out: usize
 fn output(isa: Isa, m: &[[f32; NR]; 36], act: Activation, pw: usize, lanes: &[OutLane; NR]) -> Vec<f32> {
     let mut o = vec![7.0f32; 4 * pw];
     // SAFETY: lane l writes at most 4 x 4 from column 4 l of 4 rows of pw > 4 · 16.
-    unsafe { winograd::output16(isa, m.as_ptr().cast(), NR, 0.25, act, pw, lanes, o.as_mut_ptr()) };
+    unsafe { winograd::output16(isa, m.as_ptr().cast(), NR, (0.25, act), pw, lanes, o.as_mut_ptr()) };
     o
 }

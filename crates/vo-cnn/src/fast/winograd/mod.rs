@@ -242,7 +242,7 @@ impl Run<'_> {
                 let corners = WinogradConv::corners(g, p0, n);
                 self.phases[1 + 3 * b].each(c.kin, 4, |ck| {
                     let plane = &padded[ck * plane..(ck + 1) * plane];
-                    c.transform_in(isa, plane, g.wp, &corners, ck, n, &self.v);
+                    c.transform_in(isa, (plane, g.wp), (&corners, n), ck, &self.v);
                 });
             }
             #[cfg(target_arch = "x86_64")]
@@ -279,7 +279,7 @@ impl Run<'_> {
         let lanes = WinogradConv::out_lanes(g, p0, n);
         self.phases[3 + 3 * b].each(c.cout, 4, |co| {
             let plane = self.o.ptr(co * g.ph * g.pw, g.ph * g.pw);
-            c.transform_out(isa, ms, g.pw, &lanes, co, n, plane);
+            c.transform_out(isa, ms, (&lanes, n), co, (plane, g.pw));
         });
         self.barrier.wait();
     }

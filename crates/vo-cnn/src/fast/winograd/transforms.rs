@@ -58,16 +58,14 @@ impl WinogradConv {
             .collect()
     }
 
-    /// Input transform of channel `ck` for the block's tiles into `v` (its 36 packed Bs).
-    #[allow(clippy::too_many_arguments)]
+    /// Input transform of channel `ck` (its padded plane, rows of `wp`) for the block's `n`
+    /// tiles into `v` (its 36 packed Bs).
     pub(super) fn transform_in(
         &self,
         isa: Isa,
-        plane: &[f32],
-        wp: usize,
-        corners: &[[u32; NR]],
+        (plane, wp): (&[f32], usize),
+        (corners, n): (&[[u32; NR]], usize),
         ck: usize,
-        n: usize,
         v: &Disjoint<f32>,
     ) {
         let (row0, step, blen) = self.b_rows(ck, n);
@@ -176,17 +174,15 @@ impl WinogradConv {
             .collect()
     }
 
-    /// Output transform of output channel `co` for the block's tiles into its plane `out`.
-    #[allow(clippy::too_many_arguments)]
+    /// Output transform of output channel `co` for the block's `n` tiles into its plane
+    /// `out` (rows of `pw`).
     pub(super) fn transform_out(
         &self,
         isa: Isa,
         m: &[f32],
-        pw: usize,
-        lanes: &[[OutLane; NR]],
+        (lanes, n): (&[[OutLane; NR]], usize),
         co: usize,
-        n: usize,
-        out: *mut f32,
+        (out, pw): (*mut f32, usize),
     ) {
         let stride = self.cout * n;
         // M carries NR floats of slack at its end, so a partial panel's 16 lanes are in bounds.
@@ -200,8 +196,7 @@ impl WinogradConv {
                     isa,
                     m.as_ptr().add(co * n + q * NR),
                     stride,
-                    self.bias[co],
-                    self.act,
+                    (self.bias[co], self.act),
                     pw,
                     lanes,
                     out,

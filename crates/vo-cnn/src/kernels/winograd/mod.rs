@@ -75,13 +75,11 @@ pub unsafe fn input16_at(src: *const f32, at: &Patches, dst: *mut f32, stride: u
 /// # Safety
 /// `m + t · stride` valid for 16 floats for t < 36; `out[lane.off + i · pw + j]` in bounds and
 /// this caller's for i < rows, j < cols.
-#[allow(clippy::too_many_arguments)]
 pub unsafe fn output16(
     isa: Isa,
     m: *const f32,
     stride: usize,
-    bias: f32,
-    act: Activation,
+    (bias, act): (f32, Activation),
     pw: usize,
     lanes: &[OutLane; NR],
     out: *mut f32,
