@@ -12,6 +12,8 @@ use super::noise::{band, fbm, hash2, value2};
 /// One surface's texture parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) struct Texture {
+    /// The seed it was drawn from, which its noise is also made from.
+    seed: u64,
     /// Coarsest noise scale, metres (0.08-3).
     scale: f64,
     octaves: u32,
@@ -33,6 +35,7 @@ impl Texture {
         let u = |k| unit(seed, k);
         let tone = 0.25 + 0.7 * u(6) as f32;
         Self {
+            seed,
             scale: 0.08 * 37.5f64.powf(u(0)),
             octaves: 2 + (u(1) * 4.0) as u32,
             contrast: (0.2 + 0.8 * u(2)) as f32,
@@ -43,7 +46,8 @@ impl Texture {
     }
 
     /// The surface colour at face coordinates (u, v), metres, for a pixel footprint `fw`.
-    pub(super) fn shade(&self, seed: u64, colour: [f32; 3], u: f64, v: f64, fw: f64) -> [f32; 3] {
+    pub(super) fn shade(&self, colour: [f32; 3], u: f64, v: f64, fw: f64) -> [f32; 3] {
+        let seed = self.seed;
         let grain = fbm(seed ^ 0x7E47, u, v, self.scale, self.octaves, fw);
         let mut c = colour.map(|x| x * (1.0 - 0.5 * self.contrast + self.contrast * grain));
         if self.blotch > 0.0 {
@@ -79,7 +83,7 @@ mod tests {
         let t = Texture::draw(11);
         let row = |fw: f64| -> (f32, f32) {
             (0..200)
-                .map(|i| t.shade(11, [0.5; 3], i as f64 * 0.01, 1.3, fw)[1])
+                .map(|i| t.shade([0.5; 3], i as f64 * 0.01, 1.3, fw)[1])
                 .fold((f32::MAX, 0.0f32), |(a, b), x| (a.min(x), b.max(x)))
         };
         let (sharp, far) = (row(0.001), row(10.0));

@@ -209,7 +209,7 @@ impl World {
         // patches' edges shifted by the seed: not always under the camera's path (x = 0).
         let patch = |a: f64| ((a + self.patch_offset) / 17.0).floor() as i64;
         let seed = hash2(self.seed ^ 0x6D0D, patch(x), patch(z));
-        Texture::draw(seed).shade(seed, c, x, z, fw)
+        Texture::draw(seed).shade(c, x, z, fw)
     }
 
     fn plain_ground(&self, x: f64, z: f64, fw: f64) -> [f32; 3] {
@@ -383,7 +383,7 @@ impl World {
     /// the block's own random texture.
     fn surface(&self, b: &Block, u: f64, v: f64, fw: f64, plain: [f32; 3]) -> [f32; 3] {
         if self.textures {
-            Texture::draw(b.tex_seed).shade(b.tex_seed, b.colour, u, v, fw)
+            Texture::draw(b.tex_seed).shade(b.colour, u, v, fw)
         } else {
             plain
         }
