@@ -34,7 +34,8 @@
 #   lanes-grid `lanes` with the odd-seed grid drives keeping right too, 1.5 to 3 m by seed
 #           (`vo-synth --keep-right` in the grid); the even ones and validation in the middle:
 #           the bundled model since 2026-12-24 (seed 1, best epoch 5, stopped at 11)
-# PATIENCE=N overrides the early stop's patience (6), SEED=N the training seed (1).
+# PATIENCE=N overrides the early stop's patience (6), SEED=N the training seed (1); AVERAGE=D
+# validates and keeps the weights' moving average with decay D per step (`vo-train --average`).
 # Every drive has KITTI's intrinsics scaled to 384 x 128 (the decoder resizes to 192 x 64).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -105,6 +106,7 @@ epochs=24 warmup=6 patience=6 extra=()
 [ "$variant" = more ] && epochs=36
 case $variant in mirror | trees | textures | lanes | lanes-grid) epochs=12 warmup=3 extra=(--mirror) ;; esac
 patience=${PATIENCE:-$patience}
+[ -n "${AVERAGE:-}" ] && extra+=(--average "$AVERAGE")
 rm -rf "$work/model"
 "$bin/vo-train" --train "$train" --val "$val" \
   --height 64 --width 192 --hidden 64 --channel-div 4 \

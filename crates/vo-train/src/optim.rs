@@ -1,5 +1,7 @@
 //! Adagrad (the paper's, lr 0.001) and Adam, with state that checkpoints serialise.
 
+use crate::average::Average;
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Kind {
@@ -27,6 +29,9 @@ pub struct Optimizer {
     pub m: Vec<Vec<f32>>,
     /// Adam: second moment.
     pub v: Vec<Vec<f32>>,
+    /// The weights' moving average, updated after every step (`vo-train --average`).
+    #[serde(default)]
+    pub average: Option<Average>,
 }
 
 impl Optimizer {
@@ -38,13 +43,21 @@ impl Optimizer {
             step: 0,
             m: z(),
             v: if kind == Kind::Adam { z() } else { Vec::new() },
+            average: None,
         }
     }
 
-    pub fn apply(&mut self, params: Vec<&mut Vec<f32>>, grads: &[Vec<f32>]) {
+    /// Starts averaging the weights from `params` on, unless an average is already kept.
+    pub fn keep_average(&mut self, decay: f32, params: &[&Vec<f32>]) {
+        if self.average.is_none() {
+            self.average = Some(Average::new(decay, params));
+        }
+    }
+
+    pub fn apply(&mut self, mut params: Vec<&mut Vec<f32>>, grads: &[Vec<f32>]) {
         self.step += 1;
         let t = self.step as i32;
-        for (i, (p, g)) in params.into_iter().zip(grads).enumerate() {
+        for (i, (p, g)) in params.iter_mut().zip(grads).enumerate() {
             match self.kind {
                 Kind::Adagrad => {
                     for ((w, gi), acc) in p.iter_mut().zip(g).zip(self.m[i].iter_mut()) {
@@ -64,6 +77,9 @@ impl Optimizer {
                     }
                 }
             }
+        }
+        if let Some(avg) = &mut self.average {
+            avg.update(&params.iter().map(|p| &**p).collect::<Vec<_>>());
         }
     }
 }

@@ -89,6 +89,11 @@ pub(crate) struct Args {
     pub(crate) mirror: bool,
     #[arg(long, default_value_t = 2)]
     pub(crate) threads: usize,
+    /// Validate and keep the weights' moving average (Polyak averaging) instead of the raw
+    /// weights: each step the average keeps this share of itself, e.g. 0.999 (a memory of
+    /// about 1000 steps). The raw weights keep training.
+    #[arg(long, value_parser = decay)]
+    pub(crate) average: Option<f32>,
     /// Continue from --out/checkpoint.
     #[arg(long)]
     pub(crate) resume: bool,
@@ -98,6 +103,14 @@ pub(crate) struct Args {
     /// Name mapping for --init-cnn: `theirs=ours,...` (default: the same names).
     #[arg(long, value_delimiter = ',')]
     pub(crate) init_map: Vec<String>,
+}
+
+fn decay(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(d) if (0.0..1.0).contains(&d) => Ok(d),
+        Ok(d) => Err(format!("{d} is not in [0, 1)")),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 pub(crate) fn parse_len(s: &str) -> Result<(usize, usize)> {

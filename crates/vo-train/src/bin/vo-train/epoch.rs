@@ -83,12 +83,13 @@ pub(crate) fn epoch_on_tracks(
     Ok(())
 }
 
-/// Books an epoch's losses: the best model to `--out`, the checkpoint, the curve. True if the
-/// validation loss improved.
+/// Books an epoch's losses: the best model to `--out` (the weights validated: `kept`), the
+/// checkpoint (the weights training goes on from: `net`), the curve. True if the validation
+/// loss improved.
 pub(crate) fn record_epoch(
     a: &Args,
     st: &mut TrainState,
-    net: &TrainNet,
+    [net, kept]: [&TrainNet; 2],
     [train, val]: [f64; 2],
     secs: f64,
     seen: usize,
@@ -100,7 +101,7 @@ pub(crate) fn record_epoch(
     if improved {
         st.best_val = val;
         st.bad_epochs = 0;
-        ModelDir::write(&a.out, &st.config, &net.to_tensors(), StoreAs::F32)?;
+        ModelDir::write(&a.out, &st.config, &kept.to_tensors(), StoreAs::F32)?;
     } else {
         st.bad_epochs += 1;
     }

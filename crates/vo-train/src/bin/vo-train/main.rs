@@ -68,15 +68,17 @@ fn run(a: Args) -> Result<()> {
             epoch_on_tracks(&a, &mut net, &mut st.optimizer, &train, hi, carry, &mut rng, &mut p)?;
         }
         let (train_loss, seen) = (p.sum / p.seen as f64, p.seen);
+        let kept = st.optimizer.average.as_ref().map(|avg| avg.applied_to(&net));
+        let kept = kept.as_ref().unwrap_or(&net);
         let val_loss = if carry == 0 {
-            trainer::evaluate(&net, &d.val_s, a.threads)
+            trainer::evaluate(kept, &d.val_s, a.threads)
         } else {
-            trainer::evaluate_tracks(&net, &d.val_tracks, a.threads)
+            trainer::evaluate_tracks(kept, &d.val_tracks, a.threads)
         };
         st.rng = rng.next_u64();
         rng = SplitMix64::new(st.rng);
         let secs = t0.elapsed().as_secs_f64();
-        let improved = record_epoch(&a, &mut st, &net, [train_loss, val_loss], secs, seen)?;
+        let improved = record_epoch(&a, &mut st, [&net, kept], [train_loss, val_loss], secs, seen)?;
         bar.suspend(|| {
             tracing::info!(
                 "epoch {}: train {train_loss:.5}, val {val_loss:.5}{} ({secs:.1} s, {:.1} samples/s)",
@@ -117,11 +119,15 @@ fn load(
     }
     let mut val = data::load(&a.val, size, &|| bar.inc(1))?;
     let px = size.pixels();
-    let (net, st) = if a.resume {
+    let (net, mut st) = if a.resume {
         resumed(a)?
     } else {
         fresh(a, sched.lr, &train, px)?
     };
+    if let Some(decay) = a.average {
+        let params: Vec<&Vec<f32>> = net.params().into_iter().map(|(_, _, p)| p).collect();
+        st.optimizer.keep_average(decay, &params);
+    }
     data::normalise(&mut train, px, st.config.mean, st.config.std);
     data::normalise(&mut val, px, st.config.mean, st.config.std);
     Ok((net, st, [train, val]))
