@@ -45,7 +45,6 @@ pub fn random(rng: &mut SplitMix64, n: usize, scale: f64) -> Vec<f32> {
 }
 
 /// A layer of this shape with random weights and biases (the kernel tests' cases).
-#[allow(clippy::too_many_arguments)]
 pub fn random_conv(
     rng: &mut SplitMix64,
     cin: usize,

@@ -45,7 +45,6 @@ macro_rules! kernel {
             /// AVX2, FMA, F16C; rows, vectors and columns in bounds.
             #[target_feature(enable = "avx2,fma,f16c")]
             #[inline]
-            #[allow(clippy::too_many_arguments)]
             unsafe fn block<const R: usize, const K: usize>(
                 a: &[$ty],
                 cols: usize,

@@ -55,7 +55,6 @@ macro_rules! kernel {
             /// AVX-512F, AVX2, FMA, F16C; rows, pairs and columns in bounds.
             #[target_feature(enable = "avx512f,avx2,fma,f16c")]
             #[inline]
-            #[allow(clippy::too_many_arguments)]
             unsafe fn block<const R: usize, const P: usize, const FETCH: bool>(
                 a: &[$ty],
                 cols: usize,

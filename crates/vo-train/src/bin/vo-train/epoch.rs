@@ -51,20 +51,17 @@ pub(crate) fn epoch_on_windows(
     }
 }
 
-/// One epoch on tracks of chained windows: a fresh cut every epoch (new first frames), tracks
-/// shuffled, `--batch` tracks advanced side by side, each with its own carried state.
-#[allow(clippy::too_many_arguments)]
+/// One epoch on tracks of chained windows (cut afresh every epoch by the caller: new first
+/// frames): tracks shuffled, `--batch` tracks advanced side by side, each with its own
+/// carried state.
 pub(crate) fn epoch_on_tracks(
     a: &Args,
     net: &mut TrainNet,
     opt: &mut Optimizer,
-    train: &[data::Sequence],
-    window: usize,
-    carry: usize,
+    mut tracks: Vec<Vec<data::Sample<'_>>>,
     rng: &mut SplitMix64,
     p: &mut Progress<'_>,
-) -> Result<()> {
-    let mut tracks = data::tracks(train, window, carry.max(window), rng.next_u64())?;
+) {
     rng.shuffle(&mut tracks);
     p.bar.set_length(tracks.iter().map(|t| t.len() as u64).sum());
     for group in tracks.chunks(a.batch.max(1)) {
@@ -80,7 +77,6 @@ pub(crate) fn epoch_on_tracks(
             p.add(l, batch.len());
         }
     }
-    Ok(())
 }
 
 /// Books an epoch's losses: the best model to `--out` (the weights validated: `kept`), the

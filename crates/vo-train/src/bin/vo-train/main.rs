@@ -65,7 +65,8 @@ fn run(a: Args) -> Result<()> {
         if carry == 0 {
             epoch_on_windows(&a, &mut net, &mut st.optimizer, &d.train_s, &mut rng, &mut p);
         } else {
-            epoch_on_tracks(&a, &mut net, &mut st.optimizer, &train, hi, carry, &mut rng, &mut p)?;
+            let tracks = data::tracks(&train, hi, carry.max(hi), rng.next_u64())?;
+            epoch_on_tracks(&a, &mut net, &mut st.optimizer, tracks, &mut rng, &mut p);
         }
         let (train_loss, seen) = (p.sum / p.seen as f64, p.seen);
         let kept = st.optimizer.average.as_ref().map(|avg| avg.applied_to(&net));
