@@ -83,7 +83,7 @@ fn check_dir(mdir: &std::path::Path, steps: usize) {
     every_impl_against_ort(&model, &pairs, (&ort_feat, &ort_pose), steps);
     // Where the fast encoder's error comes from: each layer's output against the reference's
     // (which equals onnxruntime's to ≈ 1e-6), on the first pair.
-    let pair = &pairs[..n];
+    let pair = vo_engine::Pair::stacked(&pairs[..n]);
     let (mut a, mut b) = (Vec::new(), Vec::new());
     let mut out = vec![0.0; f];
     model
@@ -160,7 +160,8 @@ fn every_impl_against_ort(model: &DeepVo, pairs: &[f32], (ort_feat, ort_pose): (
         let mut state = model.lstm.zero_state();
         let (mut worst_f, mut worst_p) = (0.0f64, 0.0f64);
         for t in 0..steps {
-            cnn.encode(&pairs[t * n..(t + 1) * n], &mut feat, 2).unwrap();
+            cnn.encode(vo_engine::Pair::stacked(&pairs[t * n..(t + 1) * n]), &mut feat, 2)
+                .unwrap();
             let df = rel_diff(&feat, &ort_feat[t * f..(t + 1) * f]);
             let pose = model.lstm.step(&feat, &mut state, 2).unwrap();
             let dp = rel_diff(&pose, &ort_pose[t * 6..(t + 1) * 6]);

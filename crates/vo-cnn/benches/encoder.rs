@@ -5,7 +5,7 @@
 //! `tools/bench/engine_vs_ort.sh`.
 
 use std::time::Instant;
-use vo_cnn::{Encoder, FastEncoder, PairEncoder, ReferenceEncoder, flops};
+use vo_cnn::{Encoder, FastEncoder, Pair, PairEncoder, ReferenceEncoder, flops};
 use vo_io::rng::SplitMix64;
 use vo_io::tensors::{Tensor, TensorMap};
 
@@ -67,12 +67,12 @@ fn main() {
     {
         let mut out = vec![0.0; fast.feature_len()];
         for _ in 0..n {
-            fast.encode(&input, &mut out, threads[0]).unwrap();
+            fast.encode(Pair::stacked(&input), &mut out, threads[0]).unwrap();
         }
         return;
     }
     if std::env::var_os("VO_BENCH_APART").is_some() {
-        pairs_apart(&enc, &input, 20);
+        pairs_apart(&enc, Pair::stacked(&input), 20);
     }
     let mut reference = ReferenceEncoder::new(enc);
     let shapes = reference.encoder().shapes();
@@ -83,8 +83,20 @@ fn main() {
         cin = *c;
     }
     for &th in &threads {
-        table(&mut reference, &mut fast, &input, &layer_flops, (w, h, th));
-        bf16_line(reference.encoder(), &mut fast, &input, &layer_flops, (w, h, th));
+        table(
+            &mut reference,
+            &mut fast,
+            Pair::stacked(&input),
+            &layer_flops,
+            (w, h, th),
+        );
+        bf16_line(
+            reference.encoder(),
+            &mut fast,
+            Pair::stacked(&input),
+            &layer_flops,
+            (w, h, th),
+        );
     }
 }
 
@@ -94,7 +106,7 @@ fn main() {
 fn bf16_line(
     enc: &vo_cnn::Encoder,
     fast: &mut FastEncoder,
-    input: &[f32],
+    input: Pair<'_>,
     layer_flops: &[f64],
     (w, h, th): (usize, usize, usize),
 ) {
@@ -138,7 +150,7 @@ fn bf16_line(
 fn table(
     reference: &mut ReferenceEncoder,
     fast: &mut FastEncoder,
-    input: &[f32],
+    input: Pair<'_>,
     layer_flops: &[f64],
     (w, h, th): (usize, usize, usize),
 ) {
@@ -196,7 +208,7 @@ fn table(
 
 /// Throughput of `fast` with two pairs in flight, one thread each (two encoders), against one
 /// pair at a time on two threads, alternated: whether the cores are better used apart.
-fn pairs_apart(enc: &Encoder, input: &[f32], pairs: usize) {
+fn pairs_apart(enc: &Encoder, input: Pair<'_>, pairs: usize) {
     let mut encs = [FastEncoder::new(enc), FastEncoder::new(enc)];
     let mut feats = vec![vec![0.0; encs[0].feature_len()]; 2];
     let (mut together, mut apart) = (Vec::new(), Vec::new());

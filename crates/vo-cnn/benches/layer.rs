@@ -56,7 +56,7 @@ fn main() {
         let mut t = [Vec::new(), Vec::new(), Vec::new(), Vec::new()];
         for _ in 0..30 {
             let t0 = Instant::now();
-            c.forward(&x, ih, iw, &mut out, &mut cs, threads);
+            c.forward(input, &mut out, &mut cs, threads);
             t[0].push(t0.elapsed().as_secs_f64() * 1e3);
             let t0 = Instant::now();
             d.forward(isa, input, ChwMut::new(&mut out, cout, oh, ow), &mut ds, threads);

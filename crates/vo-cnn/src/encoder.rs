@@ -1,8 +1,9 @@
 //! The Table I encoder loaded from DeepVO-pytorch state-dict names.
 
+use crate::chw::ChwRef;
 use crate::conv::{Activation, Conv2d, ConvScratch};
 use crate::table::{TABLE_I, TABLE_I_CHANNELS, layer_shapes_with};
-use crate::{Error, Result};
+use crate::{Error, Pair, Result};
 use vo_core::rng::SplitMix64;
 use vo_core::tensor::{Tensor, TensorMap};
 
@@ -200,7 +201,7 @@ impl Encoder {
     /// `pair` (6 x H x W) → `feature` (conv6 flattened, C·H·W).
     pub fn forward(
         &self,
-        pair: &[f32],
+        pair: Pair<'_>,
         feature: &mut [f32],
         scratch: &mut EncoderScratch,
         threads: usize,
@@ -211,7 +212,7 @@ impl Encoder {
     /// [`Encoder::forward`] that also returns the time spent in each layer (for benchmarks).
     pub fn forward_timed(
         &self,
-        pair: &[f32],
+        pair: Pair<'_>,
         feature: &mut [f32],
         scratch: &mut EncoderScratch,
         threads: usize,
@@ -225,7 +226,7 @@ impl Encoder {
     /// and the per-layer comparison of the implementations).
     pub fn forward_each(
         &self,
-        pair: &[f32],
+        pair: Pair<'_>,
         feature: &mut [f32],
         scratch: &mut EncoderScratch,
         threads: usize,
@@ -239,18 +240,18 @@ impl Encoder {
         let (mut h, mut w) = (self.height, self.width);
         let n = self.layers.len();
         for (i, (layer, &(c, oh, ow))) in self.layers.iter().zip(&shapes).enumerate() {
-            let len = c * oh * ow;
+            let (len, cin) = (c * oh * ow, layer.cin);
             let EncoderScratch { a, b, conv } = scratch;
-            let (src, dst): (&[f32], &mut [f32]) = match (i, i + 1 == n) {
-                (0, true) => (pair, &mut feature[..]),
-                (0, false) => (pair, &mut a[..len]),
-                (_, true) if i % 2 == 1 => (&a[..layer.cin * h * w], &mut feature[..]),
-                (_, true) => (&b[..layer.cin * h * w], &mut feature[..]),
-                _ if i % 2 == 1 => (&a[..layer.cin * h * w], &mut b[..len]),
-                _ => (&b[..layer.cin * h * w], &mut a[..len]),
+            let (x, dst): (ChwRef<'_>, &mut [f32]) = match (i, i + 1 == n) {
+                (0, true) => (pair.chw(h, w), &mut feature[..]),
+                (0, false) => (pair.chw(h, w), &mut a[..len]),
+                (_, true) if i % 2 == 1 => (ChwRef::new(&a[..cin * h * w], cin, h, w), &mut feature[..]),
+                (_, true) => (ChwRef::new(&b[..cin * h * w], cin, h, w), &mut feature[..]),
+                _ if i % 2 == 1 => (ChwRef::new(&a[..cin * h * w], cin, h, w), &mut b[..len]),
+                _ => (ChwRef::new(&b[..cin * h * w], cin, h, w), &mut a[..len]),
             };
             let t0 = std::time::Instant::now();
-            layer.forward(src, h, w, dst, conv, threads);
+            layer.forward(x, dst, conv, threads);
             each(i, t0.elapsed(), dst);
             (h, w) = (oh, ow);
         }

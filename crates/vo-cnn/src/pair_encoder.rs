@@ -2,18 +2,18 @@
 //! Implementations differ in arithmetic (im2col GEMM, Winograd, ...), not in what they mean;
 //! each is checked against the independent onnxruntime graph and against the reference.
 
-use crate::{Encoder, EncoderScratch, Result};
+use crate::{Encoder, EncoderScratch, Pair, Result};
 
 /// A pair encoder with its own scratch memory (allocated once, reused per frame).
 pub trait PairEncoder: Send {
     /// The implementation's name as users select it (`--cnn-impl`).
     fn name(&self) -> &'static str;
-    /// Floats of one stacked pair, `6 x H x W`.
+    /// Floats of one pair, `6 x H x W` (two frames of `3 x H x W`).
     fn input_len(&self) -> usize;
     /// Conv6's `(C, H, W)`; the feature is that tensor flattened.
     fn feature_shape(&self) -> (usize, usize, usize);
     /// `pair` (6 x H x W) → `feature` (C·H·W) on `threads` threads.
-    fn encode(&mut self, pair: &[f32], feature: &mut [f32], threads: usize) -> Result<()>;
+    fn encode(&mut self, pair: Pair<'_>, feature: &mut [f32], threads: usize) -> Result<()>;
 
     /// Another encoder of the same implementation and weights (shared, not copied) with its
     /// own scratch: pairs of a recorded sequence can then be computed at once, one per core,
@@ -32,7 +32,7 @@ pub trait PairEncoder: Send {
 /// bits each pair gets alone; the first error is returned.
 pub fn encode_apart(
     encoders: &[std::sync::Mutex<Box<dyn PairEncoder>>],
-    pairs: &[&[f32]],
+    pairs: &[Pair<'_>],
     features: Vec<&mut [f32]>,
 ) -> Result<()> {
     use std::sync::atomic::{AtomicUsize, Ordering};
@@ -94,7 +94,7 @@ impl PairEncoder for ReferenceEncoder {
         *self.encoder.shapes().last().expect("nine layers")
     }
 
-    fn encode(&mut self, pair: &[f32], feature: &mut [f32], threads: usize) -> Result<()> {
+    fn encode(&mut self, pair: Pair<'_>, feature: &mut [f32], threads: usize) -> Result<()> {
         self.encoder.forward(pair, feature, &mut self.scratch, threads)
     }
 
@@ -103,5 +103,63 @@ impl PairEncoder for ReferenceEncoder {
             scratch: self.encoder.scratch(),
             encoder: self.encoder.clone(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernels::bf16::Bf16Kernel;
+    use crate::{Bf16Encoder, ConvStyle, EncoderConfig, FastEncoder, TABLE_I_CHANNELS};
+    use vo_io::rng::SplitMix64;
+    use vo_io::tensors::TensorMap;
+
+    /// Two frames in buffers of their own give the bits of the same frames in one buffer, for
+    /// every implementation (conv1 reads each frame where it lies).
+    #[test]
+    fn a_pair_of_two_buffers_is_the_stacked_pair() {
+        let mut cfg = EncoderConfig::new(ConvStyle::Biased, 64, 96);
+        cfg.channels = TABLE_I_CHANNELS.map(|c| c / 8);
+        let (mut t, mut rng) = (TensorMap::new("random"), SplitMix64::new(5));
+        Encoder::init_tensors(&mut t, cfg.style, &cfg.channels, &mut rng, false);
+        let enc = Encoder::from_tensors(&mut t, &cfg).unwrap();
+        let frame = |rng: &mut SplitMix64| -> Vec<f32> {
+            (0..enc.input_len() / 2).map(|_| rng.range(-1.0, 1.0) as f32).collect()
+        };
+        let (a, b) = (frame(&mut rng), frame(&mut rng));
+        let stacked = [a.clone(), b.clone()].concat();
+        let encoders: [Box<dyn PairEncoder>; 3] = [
+            Box::new(ReferenceEncoder::new(enc.clone())),
+            Box::new(FastEncoder::new(&enc)),
+            Box::new(Bf16Encoder::new(&enc, Bf16Kernel::Reference).unwrap()),
+        ];
+        for mut e in encoders {
+            let mut one = vec![0.0; e.feature_len()];
+            let mut two = vec![f32::NAN; e.feature_len()];
+            e.encode(Pair::stacked(&stacked), &mut one, 2).unwrap();
+            e.encode(Pair::new(&a, &b), &mut two, 2).unwrap();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&one), bits(&two), "{}", e.name());
+            assert!(one.iter().any(|v| *v != 0.0), "{}: a feature, not zeros", e.name());
+        }
+        // conv1 of the split pair is conv1 of the one tensor (not read through the pair view).
+        let (mut first, mut scratch) = (Vec::new(), enc.scratch());
+        let mut feature = vec![0.0; enc.feature_len()];
+        enc.forward_each(Pair::new(&a, &b), &mut feature, &mut scratch, 2, |l, _, out| {
+            if l == 0 {
+                first = out.to_vec()
+            }
+        })
+        .unwrap();
+        let mut want = vec![f32::NAN; first.len()];
+        let x = crate::ChwRef::new(&stacked, 6, 64, 96);
+        enc.layers[0].forward(x, &mut want, &mut crate::ConvScratch::default(), 1);
+        assert_eq!(first, want, "conv1");
+        let mut e = FastEncoder::new(&enc);
+        let short = Pair::stacked(&stacked[1..]);
+        assert!(
+            e.encode(short, &mut vec![0.0; e.feature_len()], 1).is_err(),
+            "an odd length is refused"
+        );
     }
 }

@@ -41,7 +41,7 @@ impl Recorded {
     fn cnn_alone(&self, threads: usize) -> (String, Vec<f64>, Vec<f32>) {
         let fl = self.frame_len;
         let n = self.frames.len() / fl;
-        let pair = |k: usize| &self.frames[(k - 1) * fl..(k + 1) * fl];
+        let pair = |k: usize| vo_engine::Pair::stacked(&self.frames[(k - 1) * fl..(k + 1) * fl]);
         let cnn = CnnImpl::default().build(self.model.encoder.clone()).unwrap();
         let (name, fe) = (cnn.name(), cnn.feature_len());
         let encoders = [std::sync::Mutex::new(cnn.fork()), std::sync::Mutex::new(cnn)];

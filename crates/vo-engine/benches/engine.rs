@@ -33,7 +33,7 @@ fn main() {
     for rep in 0..reps + 2 {
         for ((_, cnn), (f, t)) in cnns.iter_mut().zip(feats.iter_mut().zip(times.iter_mut())) {
             let t0 = Instant::now();
-            cnn.encode(&pair, f, threads).unwrap();
+            cnn.encode(vo_engine::Pair::stacked(&pair), f, threads).unwrap();
             if rep >= 2 {
                 t.push(t0.elapsed().as_secs_f64() * 1e3);
             }

@@ -3,7 +3,7 @@
 //! pipeline, measured: apart on an AMD Zen 3, 14.4 against 11.8 frames/s; together on an
 //! AVX-512 Xeon, 20.0 against 16.2), so it is timed once on the machine at hand.
 
-use crate::{PairEncoder, Result};
+use crate::{Pair, PairEncoder, Result};
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -48,7 +48,7 @@ pub fn measure(encoders: &[Mutex<Box<dyn PairEncoder>>], threads: usize, rounds:
                 .collect()
         })
         .collect();
-    let refs: Vec<&[f32]> = pairs.iter().map(|p| &p[..]).collect();
+    let refs: Vec<Pair<'_>> = pairs.iter().map(|p| Pair::stacked(p)).collect();
     let (mut apart, mut together) = (vec![vec![0.0; fl]; 2], vec![vec![0.0; fl]; 2]);
     let mut best = Apart {
         apart_ms: f64::INFINITY,
@@ -62,7 +62,7 @@ pub fn measure(encoders: &[Mutex<Box<dyn PairEncoder>>], threads: usize, rounds:
         {
             let mut e = encoders[0].lock().expect("encoder");
             for (p, f) in refs.iter().zip(together.iter_mut()) {
-                e.encode(p, f, threads)?;
+                e.encode(*p, f, threads)?;
             }
         }
         best.together_ms = best.together_ms.min(t0.elapsed().as_secs_f64() * 500.0);

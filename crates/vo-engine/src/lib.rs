@@ -23,5 +23,5 @@ pub use error::{Error, Result};
 pub use impls::{CnnImpl, LstmImpl};
 pub use model::{DeepVo, is_encoder_tensor, is_lstm_tensor, load_encoder, load_lstm};
 pub use stream::{Pairing, Step, Stream, next_pose};
-pub use vo_cnn::{PairEncoder, encode_apart};
+pub use vo_cnn::{Pair, PairEncoder, encode_apart};
 pub use vo_lstm::PoseRegressor;

@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::time::{Duration, Instant};
-use vo_cnn::PairEncoder;
+use vo_cnn::{Pair, PairEncoder};
 use vo_io::Se3;
 use vo_io::frame::FrameDecoder;
 use vo_io::poses::format_kitti_row;
@@ -131,8 +131,8 @@ impl Chunk {
         self.held.saturating_sub(1)
     }
 
-    fn pair(&self, i: usize) -> &[f32] {
-        &self.frames[i * self.frame_len..(i + 2) * self.frame_len]
+    fn pair(&self, i: usize) -> Pair<'_> {
+        Pair::stacked(&self.frames[i * self.frame_len..(i + 2) * self.frame_len])
     }
 
     /// Keeps the last frame as the first of the next chunk.
@@ -160,7 +160,7 @@ fn encode_chunk(
         }
         return Ok(());
     }
-    let pairs: Vec<&[f32]> = (0..chunk.pairs()).map(|i| chunk.pair(i)).collect();
+    let pairs: Vec<Pair<'_>> = (0..chunk.pairs()).map(|i| chunk.pair(i)).collect();
     Ok(vo_cnn::encode_apart(
         encoders,
         &pairs,

@@ -3,16 +3,21 @@
 //! the same numbers.
 
 use crate::{Error, Result};
-use vo_cnn::PairEncoder;
+use vo_cnn::{Pair, PairEncoder};
 use vo_io::Se3;
 use vo_io::geometry::PoseVector;
 use vo_lstm::{LstmState, PoseRegressor};
 
-/// The last good frame and the stacked pair buffer.
+/// A stream's last three good frames, in a ring: the last pair is the two newest where they
+/// lie (one copy per frame, none per pair), and the pair before it stays readable until the
+/// next push (the CNN stage encodes a held pair beside the next one).
 pub struct Pairing {
     frame_len: usize,
-    prev: Option<Vec<f32>>,
-    pair: Vec<f32>,
+    ring: [Vec<f32>; 3],
+    /// Where the newest frame is.
+    newest: usize,
+    /// Frames since the stream (re)started, up to three.
+    held: usize,
 }
 
 impl Pairing {
@@ -20,8 +25,9 @@ impl Pairing {
     pub fn new(frame_len: usize) -> Self {
         Self {
             frame_len,
-            prev: None,
-            pair: vec![0.0; 2 * frame_len],
+            ring: std::array::from_fn(|_| vec![0.0; frame_len]),
+            newest: 0,
+            held: 0,
         }
     }
 
@@ -29,14 +35,19 @@ impl Pairing {
         self.frame_len
     }
 
-    /// The pair the last [`Pairing::push`] returned.
-    pub fn last_pair(&self) -> &[f32] {
-        &self.pair
+    /// The last pair (`back` 0) or the one before it (`back` 1), if the frames since the
+    /// stream (re)started make it.
+    pub fn pair(&self, back: usize) -> Option<Pair<'_>> {
+        if back > 1 || self.held < back + 2 {
+            return None;
+        }
+        let next = (self.newest + 3 - back) % 3;
+        Some(Pair::new(&self.ring[(next + 2) % 3], &self.ring[next]))
     }
 
     /// Whether the next frame makes a pair.
     pub fn has_prev(&self) -> bool {
-        self.prev.is_some()
+        self.held > 0
     }
 
     fn check(&self, frame: &[f32], index: u64) -> Result<()> {
@@ -54,25 +65,22 @@ impl Pairing {
     /// Makes `frame` the previous frame without a pair (a resumed stream's context).
     pub fn set_context(&mut self, frame: &[f32], index: u64) -> Result<()> {
         self.check(frame, index)?;
-        match &mut self.prev {
-            Some(p) => p.copy_from_slice(frame),
-            None => self.prev = Some(frame.to_vec()),
-        }
+        self.held = 0;
+        self.keep(frame);
         Ok(())
     }
 
-    /// `frame` stacked after the previous one (`None` for the first frame of the stream).
-    pub fn push(&mut self, frame: &[f32], index: u64) -> Result<Option<&[f32]>> {
+    /// `frame` paired after the previous one (`None` for the first frame of the stream).
+    pub fn push(&mut self, frame: &[f32], index: u64) -> Result<Option<Pair<'_>>> {
         self.check(frame, index)?;
-        let Some(prev) = self.prev.as_mut() else {
-            self.prev = Some(frame.to_vec());
-            return Ok(None);
-        };
-        let n = self.frame_len;
-        self.pair[..n].copy_from_slice(prev);
-        self.pair[n..].copy_from_slice(frame);
-        prev.copy_from_slice(frame);
-        Ok(Some(&self.pair))
+        self.keep(frame);
+        Ok(self.pair(0))
+    }
+
+    fn keep(&mut self, frame: &[f32]) {
+        self.newest = (self.newest + 1) % 3;
+        self.ring[self.newest].copy_from_slice(frame);
+        self.held = (self.held + 1).min(3);
     }
 }
 
@@ -154,5 +162,36 @@ impl Stream {
 
     pub fn cnn_name(&self) -> &'static str {
         self.cnn.name()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(v: f32) -> Vec<f32> {
+        vec![v; 6]
+    }
+
+    fn frames(p: Option<Pair<'_>>) -> Option<(f32, f32)> {
+        p.map(|p| (p.prev()[0], p.next()[5]))
+    }
+
+    #[test]
+    fn the_ring_pairs_the_newest_and_keeps_the_pair_before() {
+        let mut p = Pairing::new(6);
+        assert_eq!(frames(p.push(&frame(1.0), 0).unwrap()), None);
+        assert_eq!(frames(p.push(&frame(2.0), 1).unwrap()), Some((1.0, 2.0)));
+        assert_eq!(frames(p.pair(1)), None, "no pair before the first");
+        for k in 3..9 {
+            let v = k as f32;
+            assert_eq!(frames(p.push(&frame(v), k).unwrap()), Some((v - 1.0, v)));
+            assert_eq!(frames(p.pair(1)), Some((v - 2.0, v - 1.0)), "frame {k}");
+        }
+        p.set_context(&frame(20.0), 9).unwrap();
+        assert_eq!((frames(p.pair(0)), frames(p.pair(1))), (None, None));
+        assert_eq!(frames(p.push(&frame(21.0), 10).unwrap()), Some((20.0, 21.0)));
+        assert!(matches!(p.push(&[0.0; 5], 11), Err(Error::FrameLen { frame: 11, .. })));
+        assert_eq!(frames(p.pair(0)), Some((20.0, 21.0)), "a refused frame changes nothing");
     }
 }

@@ -10,7 +10,7 @@ mod planes;
 use crate::chw::ChwRef;
 use crate::conv::{Conv2d, epilogue};
 use crate::kernels::bf16::{Bf16Kernel, PackedA16, PairsB};
-use crate::{Encoder, Error, PairEncoder, Result};
+use crate::{Encoder, Error, Pair, PairEncoder, Result};
 use planes::Geometry;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -88,11 +88,10 @@ impl Bf16Encoder {
     /// Layer `l` into `out`, on `threads` threads: the input's pair planes,
     /// then work items of a tile of [`TN`] columns and a part of the output channels (one
     /// part, unless there are fewer tiles than threads, as in conv6).
-    fn layer(&mut self, l: usize, input: &[f32], out: &mut [f32], threads: usize) {
+    fn layer(&mut self, l: usize, x: ChwRef<'_>, out: &mut [f32], threads: usize) {
         let layer = &self.layers[l];
-        let (conv, g, (h, w)) = (&layer.conv, layer.g, layer.input);
+        let (conv, g) = (&layer.conv, layer.g);
         self.planes.resize(g.len(), 0);
-        let x = ChwRef::new(input, conv.cin, h, w);
         planes::fill(self.kernel, x, conv.padding, g, &mut self.planes, threads);
         let rows_at = &layer.rows_at;
         let (n, cols) = (g.oh * g.ow, g.columns());
@@ -134,7 +133,7 @@ impl Bf16Encoder {
     /// per-layer error against f32).
     pub fn encode_each(
         &mut self,
-        pair: &[f32],
+        pair: Pair<'_>,
         feature: &mut [f32],
         threads: usize,
         mut each: impl FnMut(usize, &[f32]),
@@ -148,18 +147,17 @@ impl Bf16Encoder {
         let last = shapes.len() - 1;
         for (l, &(c, oh, ow)) in shapes.iter().enumerate() {
             let [a, b] = &mut acts;
-            let (src, dst): (&[f32], &mut [f32]) = match (l, l % 2) {
-                (0, _) => (pair, &mut a[..c * oh * ow]),
-                (_, 1) => (&a[..], &mut b[..c * oh * ow]),
-                _ => (&b[..], &mut a[..c * oh * ow]),
+            let ((h, w), cin) = (self.layers[l].input, self.layers[l].conv.cin);
+            let (x, dst): (ChwRef<'_>, &mut [f32]) = match (l, l % 2) {
+                (0, _) => (pair.chw(h, w), &mut a[..c * oh * ow]),
+                (_, 1) => (ChwRef::new(&a[..cin * h * w], cin, h, w), &mut b[..c * oh * ow]),
+                _ => (ChwRef::new(&b[..cin * h * w], cin, h, w), &mut a[..c * oh * ow]),
             };
-            let (h, w) = self.layers[l].input;
-            let src = &src[..self.layers[l].conv.cin * h * w];
             if l == last {
-                self.layer(l, src, feature, threads);
+                self.layer(l, x, feature, threads);
                 each(l, feature);
             } else {
-                self.layer(l, src, dst, threads);
+                self.layer(l, x, dst, threads);
                 each(l, dst);
             }
         }
@@ -203,7 +201,7 @@ impl PairEncoder for Bf16Encoder {
         *self.shapes.last().expect("layers")
     }
 
-    fn encode(&mut self, pair: &[f32], feature: &mut [f32], threads: usize) -> Result<()> {
+    fn encode(&mut self, pair: Pair<'_>, feature: &mut [f32], threads: usize) -> Result<()> {
         self.encode_each(pair, feature, threads, |_, _| {})
     }
 
@@ -266,8 +264,8 @@ mod tests {
         let (enc, pair) = small(64, 128);
         let mut r = Bf16Encoder::new(&enc, Bf16Kernel::Reference).unwrap();
         let (mut one, mut two) = (vec![0.0; r.feature_len()], vec![0.0; r.feature_len()]);
-        r.encode(&pair, &mut one, 1).unwrap();
-        r.fork().encode(&pair, &mut two, 2).unwrap();
+        r.encode(Pair::stacked(&pair), &mut one, 1).unwrap();
+        r.fork().encode(Pair::stacked(&pair), &mut two, 2).unwrap();
         assert_eq!(bits(&one), bits(&two));
         if !Bf16Kernel::Avx512Bf16.available() {
             vo_testkit::cpu_lacks("bf16::the_same_bits_on_any_thread_count_and_kernel", "AVX512-BF16");
@@ -278,7 +276,7 @@ mod tests {
         }
         let mut fast = Bf16Encoder::new(&enc, Bf16Kernel::Avx512Bf16).unwrap();
         let mut three = vec![0.0; fast.feature_len()];
-        fast.encode(&pair, &mut three, 2).unwrap();
+        fast.encode(Pair::stacked(&pair), &mut three, 2).unwrap();
         assert_eq!(bits(&one), bits(&three), "VDPBF16PS gives the reference's bits");
     }
 
@@ -289,14 +287,14 @@ mod tests {
         let mut f32s = Vec::new();
         let mut scratch = enc.scratch();
         let mut feature = vec![0.0; enc.feature_len()];
-        enc.forward_each(&pair, &mut feature, &mut scratch, 2, |_, _, out| {
+        enc.forward_each(Pair::stacked(&pair), &mut feature, &mut scratch, 2, |_, _, out| {
             f32s.push(out.to_vec())
         })
         .unwrap();
         let mut b = Bf16Encoder::new(&enc, Bf16Kernel::best()).unwrap();
         let mut errs = Vec::new();
         let mut out = vec![0.0; b.feature_len()];
-        b.encode_each(&pair, &mut out, 2, |l, got| {
+        b.encode_each(Pair::stacked(&pair), &mut out, 2, |l, got| {
             let want = &f32s[l];
             let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
             let diff = want.iter().zip(got).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));

@@ -99,19 +99,12 @@ impl Conv2d {
     }
 
     /// `input`: `cin x h x w`; `out`: `cout x oh x ow`.
-    pub fn forward(
-        &self,
-        input: &[f32],
-        h: usize,
-        w: usize,
-        out: &mut [f32],
-        scratch: &mut ConvScratch,
-        threads: usize,
-    ) {
+    pub fn forward(&self, input: ChwRef<'_>, out: &mut [f32], scratch: &mut ConvScratch, threads: usize) {
+        let (h, w) = (input.h(), input.w());
         let (oh, ow) = self.out_hw(h, w);
         let n = oh * ow;
         let kk = self.depth();
-        assert_eq!(input.len(), self.cin * h * w, "conv input length");
+        assert_eq!(input.c(), self.cin, "conv input channels");
         assert_eq!(out.len(), self.cout * n, "conv output length");
         let threads = threads.max(1);
         let tile = (tile_floats() / kk).clamp(16, 4096) / 16 * 16;
@@ -120,9 +113,9 @@ impl Conv2d {
         }
         let tiles = n.div_ceil(tile);
         if tiles >= 2 * threads || threads == 1 {
-            self.forward_tiles(input, (h, w), out, scratch, threads, tile);
+            self.forward_tiles(input, out, scratch, threads, tile);
         } else {
-            self.forward_rows(input, (h, w), out, scratch, threads);
+            self.forward_rows(input, out, scratch, threads);
         }
     }
 
@@ -132,14 +125,13 @@ impl Conv2d {
     /// output does not depend on the schedule.
     fn forward_tiles(
         &self,
-        input: &[f32],
-        (h, w): (usize, usize),
+        input: ChwRef<'_>,
         out: &mut [f32],
         scratch: &mut ConvScratch,
         threads: usize,
         tile: usize,
     ) {
-        let (oh, ow) = self.out_hw(h, w);
+        let (oh, ow) = self.out_hw(input.h(), input.w());
         let (n, kk) = (oh * ow, self.depth());
         let tiles = n.div_ceil(tile);
         let weight = MatRef::from_row_major_slice(&self.weight, self.cout, kk);
@@ -151,7 +143,6 @@ impl Conv2d {
             col.resize(kk * tile, 0.0);
         }
         let cols = vo_threads::Disjoint::new(&mut scratch.cols[..threads]);
-        let input = ChwRef::new(input, self.cin, h, w);
         vo_threads::run(threads, &|t| {
             // SAFETY: column buffer t is thread t's alone.
             let col = unsafe { cols.item_mut(t) };
@@ -179,19 +170,12 @@ impl Conv2d {
     }
 
     /// Few pixels: one column matrix, output channels split across threads.
-    fn forward_rows(
-        &self,
-        input: &[f32],
-        (h, w): (usize, usize),
-        out: &mut [f32],
-        scratch: &mut ConvScratch,
-        threads: usize,
-    ) {
-        let (oh, ow) = self.out_hw(h, w);
+    fn forward_rows(&self, input: ChwRef<'_>, out: &mut [f32], scratch: &mut ConvScratch, threads: usize) {
+        let (oh, ow) = self.out_hw(input.h(), input.w());
         let (n, kk) = (oh * ow, self.depth());
         let col = &mut scratch.cols[0];
         col.resize(kk * n, 0.0);
-        self.im2col(ChwRef::new(input, self.cin, h, w), 0..n, &mut col[..kk * n]);
+        self.im2col(input, 0..n, &mut col[..kk * n]);
         let col = &scratch.cols[0][..kk * n];
         let rhs = MatRef::from_row_major_slice(col, kk, n);
         let rows_per = self.cout.div_ceil(threads);

@@ -121,7 +121,12 @@ fn matches_direct_convolution_for_odd_shapes() {
         for threads in [1, 2, 3] {
             let (oh, ow) = c.out_hw(h, w);
             let mut out = vec![f32::NAN; cout * oh * ow];
-            c.forward(&x, h, w, &mut out, &mut ConvScratch::default(), threads);
+            c.forward(
+                crate::ChwRef::new(&x, c.cin, h, w),
+                &mut out,
+                &mut ConvScratch::default(),
+                threads,
+            );
             let worst = worst(&out, &want);
             assert!(
                 worst < 1e-5,
@@ -150,7 +155,12 @@ fn threads_share_the_output_soundly() {
         let x = random(&mut rng, cin * h * w, 1.0);
         let want = naive(&c, &x, h, w);
         let mut out = vec![f32::NAN; want.len()];
-        c.forward(&x, h, w, &mut out, &mut ConvScratch::default(), 2);
+        c.forward(
+            crate::ChwRef::new(&x, c.cin, h, w),
+            &mut out,
+            &mut ConvScratch::default(),
+            2,
+        );
         assert!(worst(&out, &want) < 1e-4, "{cin}->{cout} {h}x{w}");
     }
 }

@@ -130,7 +130,7 @@ impl ConvLayer for DirectConv {
 
     fn forward(&self, isa: Isa, input: ChwRef<'_>, out: ChwMut<'_>, scratch: &mut DirectScratch, threads: usize) {
         let x = input;
-        let (_, (h, w), out) = unpack(self, self.geom.cin, input, out);
+        let ((h, w), out) = unpack(self, self.geom.cin, input, out);
         let (oh, ow) = self.out_hw(h, w);
         let n = oh * ow;
         let threads = threads.max(1);

@@ -26,17 +26,17 @@ pub trait ConvLayer {
     }
 }
 
-/// The input's data and (H, W) and the output's data, for a layer of `cin` input channels;
-/// panics unless `out` is what `layer` makes of `input` (a caller's bug, not bad data).
-pub(crate) fn unpack<'a, 'b, L: ConvLayer + ?Sized>(
+/// The input's (H, W) and the output's data, for a layer of `cin` input channels; panics
+/// unless `out` is what `layer` makes of `input` (a caller's bug, not bad data).
+pub(crate) fn unpack<'b, L: ConvLayer + ?Sized>(
     layer: &L,
     cin: usize,
-    input: ChwRef<'a>,
+    input: ChwRef<'_>,
     out: ChwMut<'b>,
-) -> (&'a [f32], (usize, usize), &'b mut [f32]) {
+) -> ((usize, usize), &'b mut [f32]) {
     assert_eq!(input.c(), cin, "input channels");
     let (h, w) = (input.h(), input.w());
     let (oh, ow) = layer.out_hw(h, w);
     assert_eq!(out.shape(), (layer.cout(), oh, ow), "output shape");
-    (input.data(), (h, w), out.into_data())
+    ((h, w), out.into_data())
 }

@@ -12,7 +12,7 @@ pub mod winograd;
 
 use crate::chw::{ChwMut, ChwRef};
 use crate::kernels::{AlignedBuf, Isa};
-use crate::{Encoder, PairEncoder, Result};
+use crate::{Encoder, Pair, PairEncoder, Result};
 use direct::{DirectConv, DirectScratch};
 use layer::ConvLayer;
 use phased::{PhasedConv, PhasedScratch};
@@ -114,7 +114,7 @@ impl FastEncoder {
     /// the per-layer comparison with the reference).
     pub fn encode_each(
         &mut self,
-        pair: &[f32],
+        pair: Pair<'_>,
         feature: &mut [f32],
         threads: usize,
         mut each: impl FnMut(usize, f64, &[f32]),
@@ -141,16 +141,16 @@ impl FastEncoder {
         for (i, (layer, &(c, oh, ow))) in layers.iter().zip(shapes.iter()).enumerate() {
             let len = c * oh * ow;
             let cin = if i == 0 { 6 } else { shapes[i - 1].0 };
-            let (src, dst): (&[f32], &mut [f32]) = match (i, i + 1 == n) {
-                (0, true) => (pair, &mut feature[..]),
-                (0, false) => (pair, &mut a[..len]),
-                (_, true) if i % 2 == 1 => (&a[..cin * h * w], &mut feature[..]),
-                (_, true) => (&b[..cin * h * w], &mut feature[..]),
-                _ if i % 2 == 1 => (&a[..cin * h * w], &mut b[..len]),
-                _ => (&b[..cin * h * w], &mut a[..len]),
+            let (x, dst): (ChwRef<'_>, &mut [f32]) = match (i, i + 1 == n) {
+                (0, true) => (pair.chw(h, w), &mut feature[..]),
+                (0, false) => (pair.chw(h, w), &mut a[..len]),
+                (_, true) if i % 2 == 1 => (ChwRef::new(&a[..cin * h * w], cin, h, w), &mut feature[..]),
+                (_, true) => (ChwRef::new(&b[..cin * h * w], cin, h, w), &mut feature[..]),
+                _ if i % 2 == 1 => (ChwRef::new(&a[..cin * h * w], cin, h, w), &mut b[..len]),
+                _ => (ChwRef::new(&b[..cin * h * w], cin, h, w), &mut a[..len]),
             };
             let t0 = std::time::Instant::now();
-            let (x, y) = (ChwRef::new(src, cin, h, w), ChwMut::new(dst, c, oh, ow));
+            let y = ChwMut::new(dst, c, oh, ow);
             match layer {
                 Layer::Direct(d) => d.forward(*isa, x, y, direct, threads),
                 Layer::Phased(p) => p.forward(*isa, x, y, phased, threads),
@@ -186,7 +186,7 @@ impl PairEncoder for FastEncoder {
         *self.shapes.last().expect("nine layers")
     }
 
-    fn encode(&mut self, pair: &[f32], feature: &mut [f32], threads: usize) -> Result<()> {
+    fn encode(&mut self, pair: Pair<'_>, feature: &mut [f32], threads: usize) -> Result<()> {
         self.encode_each(pair, feature, threads, |_, _, _| {})
     }
 

@@ -153,7 +153,7 @@ impl ConvLayer for PhasedConv {
 
     fn forward(&self, isa: Isa, input: ChwRef<'_>, out: ChwMut<'_>, scratch: &mut PhasedScratch, threads: usize) {
         let x = input;
-        let (_, (h, w), out) = unpack(self, self.cin, input, out);
+        let ((h, w), out) = unpack(self, self.cin, input, out);
         assert!(
             matches!(isa, Isa::Avx512 | Isa::Avx2) && isa.available(),
             "the phased kernel is AVX-512 or AVX2"

@@ -26,10 +26,10 @@ struct Cnn {
     threads: usize,
     shape: [u32; 4],
     out: Output<f32>,
+    /// A camera's last frames: its pair before last is still there while the next is
+    /// computed beside it.
     pairings: Vec<Pairing>,
     frame_len: usize,
-    /// The first pair while the second is stacked.
-    held: Vec<f32>,
 }
 
 /// A received frame sample (its payload is the decoded frame).
@@ -98,7 +98,6 @@ impl Cnn {
             out,
             pairings: Vec::new(),
             frame_len,
-            held: vec![0.0; 2 * frame_len],
         };
         Ok((s, input))
     }
@@ -120,10 +119,7 @@ impl Cnn {
             send_marker(&self.out, hdr)?;
             return Ok(None);
         }
-        let pair = self.pairings[cam]
-            .push(sample.payload(), hdr.frame)?
-            .expect("a previous frame");
-        self.held.copy_from_slice(pair);
+        self.pairings[cam].push(sample.payload(), hdr.frame)?;
         drop(sample);
         let next = if self.encoders.len() > 1 {
             input.next(Duration::ZERO)?
@@ -136,11 +132,11 @@ impl Cnn {
                 let cam2 = self.camera(&h2)?;
                 self.pairings[cam2].push(n.payload(), h2.frame)?;
                 drop(n);
-                self.two([hdr, h2], cam2, t0)?;
+                self.two([hdr, h2], [cam, cam2], t0)?;
                 Ok(None)
             }
             n => {
-                self.one(hdr, t0)?;
+                self.one(hdr, cam, t0)?;
                 Ok(n)
             }
         }
@@ -164,15 +160,16 @@ impl Cnn {
         hdr.kind() == Some(Kind::Data) && self.pairings.get(hdr.camera as usize).is_some_and(Pairing::has_prev)
     }
 
-    /// The held pair on all threads.
-    fn one(&mut self, mut hdr: FrameHeader, t0: Instant) -> Result<()> {
+    /// Camera `cam`'s last pair on all threads.
+    fn one(&mut self, mut hdr: FrameHeader, cam: usize, t0: Instant) -> Result<()> {
         let mut o = self
             .out
             .publisher
             .loan_slice(self.out_len())
             .map_err(|e| anyhow!("loan on features: {e:?}"))?;
         let mut enc = self.encoders[0].lock().expect("encoder");
-        enc.encode(&self.held, o.payload_mut(), self.threads)?;
+        let pair = self.pairings[cam].pair(0).expect("a pair just pushed");
+        enc.encode(pair, o.payload_mut(), self.threads)?;
         hdr.shape = self.shape;
         hdr.stamp(Stage::Cnn, self.name, t0.elapsed().as_nanos() as u64);
         *o.user_header_mut() = hdr;
@@ -181,9 +178,9 @@ impl Cnn {
         Ok(())
     }
 
-    /// The held pair and camera `cam2`'s last pair at once, one encoder and thread each;
-    /// published in their order.
-    fn two(&mut self, mut hdrs: [FrameHeader; 2], cam2: usize, t0: Instant) -> Result<()> {
+    /// Camera `cam`'s pair before `cam2`'s frame came and `cam2`'s last pair at once, one
+    /// encoder and thread each; published in their order.
+    fn two(&mut self, mut hdrs: [FrameHeader; 2], [cam, cam2]: [usize; 2], t0: Instant) -> Result<()> {
         let len = self.out_len();
         let loan = || {
             self.out
@@ -195,7 +192,8 @@ impl Cnn {
         {
             // Samples stay on this thread; their payloads go to the workers.
             let [a, b] = &mut outs;
-            let pairs = [&self.held[..], self.pairings[cam2].last_pair()];
+            let first = self.pairings[cam].pair(usize::from(cam == cam2));
+            let pairs = [first, self.pairings[cam2].pair(0)].map(|p| p.expect("pairs just pushed"));
             vo_engine::encode_apart(&self.encoders, &pairs, vec![a.payload_mut(), b.payload_mut()])?;
         }
         let ns = t0.elapsed().as_nanos() as u64;

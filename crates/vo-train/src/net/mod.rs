@@ -128,7 +128,7 @@ impl TrainNet {
         for (l, (c, &(co, oh, ow))) in self.convs.iter().zip(&shapes).enumerate() {
             let mut out = vec![0.0; co * oh * ow];
             let input: &[f32] = if l == 0 { pair } else { &acts[l - 1] };
-            c.forward(input, h, w, &mut out, scratch, 1);
+            c.forward(vo_cnn::ChwRef::new(input, c.cin, h, w), &mut out, scratch, 1);
             acts.push(out);
             (h, w) = (oh, ow);
         }

@@ -300,9 +300,10 @@ impl ConvLayer for WinogradConv {
     /// With AVX-512 the input transform gathers the patches from the input itself; the others
     /// read them from a zero-padded copy (AVX2 loads whole patch rows).
     fn forward(&self, isa: Isa, input: ChwRef<'_>, out: ChwMut<'_>, scratch: &mut WinogradScratch, threads: usize) {
-        let (input, (h, w), out) = unpack(self, self.cin, input, out);
+        let ((h, w), out) = unpack(self, self.cin, input, out);
         let unpadded = cfg!(target_arch = "x86_64") && isa == Isa::Avx512;
-        self.forward_with(isa, unpadded, (input, h, w), out, scratch, threads)
+        let input = input.contiguous();
+        self.forward_with(isa, unpadded, (&input[..], h, w), out, scratch, threads)
     }
 }
 
