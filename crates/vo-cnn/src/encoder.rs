@@ -242,14 +242,7 @@ impl Encoder {
         for (i, (layer, &(c, oh, ow))) in self.layers.iter().zip(&shapes).enumerate() {
             let (len, cin) = (c * oh * ow, layer.cin);
             let EncoderScratch { a, b, conv } = scratch;
-            let (x, dst): (ChwRef<'_>, &mut [f32]) = match (i, i + 1 == n) {
-                (0, true) => (pair.chw(h, w), &mut feature[..]),
-                (0, false) => (pair.chw(h, w), &mut a[..len]),
-                (_, true) if i % 2 == 1 => (ChwRef::new(&a[..cin * h * w], cin, h, w), &mut feature[..]),
-                (_, true) => (ChwRef::new(&b[..cin * h * w], cin, h, w), &mut feature[..]),
-                _ if i % 2 == 1 => (ChwRef::new(&a[..cin * h * w], cin, h, w), &mut b[..len]),
-                _ => (ChwRef::new(&b[..cin * h * w], cin, h, w), &mut a[..len]),
-            };
+            let (x, dst) = layer_io((i, n), pair, [a, b], &mut feature[..], (cin, h, w), len);
             let t0 = std::time::Instant::now();
             layer.forward(x, dst, conv, threads);
             each(i, t0.elapsed(), dst);
@@ -257,6 +250,27 @@ impl Encoder {
         }
         Ok(())
     }
+}
+
+/// Where layer `i` of `n` reads (`cin x h x w`) and writes (`len` floats): conv1 reads the
+/// pair, the last layer writes the feature, and the layers between take turns on the two
+/// activation buffers (`a` holds the even layers' outputs).
+pub(crate) fn layer_io<'a>(
+    (i, n): (usize, usize),
+    pair: Pair<'a>,
+    [a, b]: [&'a mut [f32]; 2],
+    feature: &'a mut [f32],
+    (cin, h, w): (usize, usize, usize),
+    len: usize,
+) -> (ChwRef<'a>, &'a mut [f32]) {
+    let (src, dst) = if i % 2 == 1 { (a, b) } else { (b, a) };
+    let src: &'a [f32] = src;
+    let x = if i == 0 {
+        pair.chw(h, w)
+    } else {
+        ChwRef::new(&src[..cin * h * w], cin, h, w)
+    };
+    (x, if i + 1 == n { feature } else { &mut dst[..len] })
 }
 
 /// The pair and feature buffers an encoder is given have the lengths it needs.

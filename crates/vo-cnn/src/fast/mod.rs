@@ -10,7 +10,7 @@ pub mod layer;
 pub mod phased;
 pub mod winograd;
 
-use crate::chw::{ChwMut, ChwRef};
+use crate::chw::ChwMut;
 use crate::kernels::{AlignedBuf, Isa};
 use crate::{Encoder, Pair, PairEncoder, Result};
 use direct::{DirectConv, DirectScratch};
@@ -141,14 +141,7 @@ impl FastEncoder {
         for (i, (layer, &(c, oh, ow))) in layers.iter().zip(shapes.iter()).enumerate() {
             let len = c * oh * ow;
             let cin = if i == 0 { 6 } else { shapes[i - 1].0 };
-            let (x, dst): (ChwRef<'_>, &mut [f32]) = match (i, i + 1 == n) {
-                (0, true) => (pair.chw(h, w), &mut feature[..]),
-                (0, false) => (pair.chw(h, w), &mut a[..len]),
-                (_, true) if i % 2 == 1 => (ChwRef::new(&a[..cin * h * w], cin, h, w), &mut feature[..]),
-                (_, true) => (ChwRef::new(&b[..cin * h * w], cin, h, w), &mut feature[..]),
-                _ if i % 2 == 1 => (ChwRef::new(&a[..cin * h * w], cin, h, w), &mut b[..len]),
-                _ => (ChwRef::new(&b[..cin * h * w], cin, h, w), &mut a[..len]),
-            };
+            let (x, dst) = crate::encoder::layer_io((i, n), pair, [a, b], &mut feature[..], (cin, h, w), len);
             let t0 = std::time::Instant::now();
             let y = ChwMut::new(dst, c, oh, ow);
             match layer {
