@@ -32,10 +32,13 @@
 #           3.5 m right of the road's centre by seed (`vo-synth --keep-right`), as KITTI's car
 #           does (the mirror adds the left lane); grid and validation drives in the middle
 #   lanes-grid `lanes` with the odd-seed grid drives keeping right too, 1.5 to 3 m by seed
-#           (`vo-synth --keep-right` in the grid); the even ones and validation in the middle:
-#           the bundled model since 2026-12-24 (seed 1, best epoch 5, stopped at 11)
-# PATIENCE=N overrides the early stop's patience (6), SEED=N the training seed (1); AVERAGE=D
-# validates and keeps the weights' moving average with decay D per step (`vo-train --average`).
+#           (`vo-synth --keep-right` in the grid); the even ones and validation in the middle;
+#           by default seed 2 and the weights' moving average (AVERAGE=0.999): the bundled
+#           model since 2026-12-24 (best epoch 8 of 12); seed 1 without the average was
+#           bundled earlier that day (`SEED=1 AVERAGE= `)
+# PATIENCE=N overrides the early stop's patience (6), SEED=N the training seed (1; lanes-grid
+# 2); AVERAGE=D validates and keeps the weights' moving average with decay D per step
+# (`vo-train --average`; lanes-grid 0.999 unless AVERAGE is set, to nothing for none).
 # Every drive has KITTI's intrinsics scaled to 384 x 128 (the decoder resizes to 192 x 64).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -106,12 +109,14 @@ epochs=24 warmup=6 patience=6 extra=()
 [ "$variant" = more ] && epochs=36
 case $variant in mirror | trees | textures | lanes | lanes-grid) epochs=12 warmup=3 extra=(--mirror) ;; esac
 patience=${PATIENCE:-$patience}
-[ -n "${AVERAGE:-}" ] && extra+=(--average "$AVERAGE")
+seed=${SEED:-1} average=${AVERAGE:-}
+[ "$variant" = lanes-grid ] && seed=${SEED:-2} average=${AVERAGE-0.999}
+[ -n "$average" ] && extra+=(--average "$average")
 rm -rf "$work/model"
 "$bin/vo-train" --train "$train" --val "$val" \
   --height 64 --width 192 --hidden 64 --channel-div 4 \
   --optimizer adam --lr 0.0001 --dropout 0 --batch 8 --seq-len 5-7 --stride 3 \
-  --warmup-epochs "$warmup" --carry 100 --epochs "$epochs" --patience "$patience" --seed "${SEED:-1}" \
+  --warmup-epochs "$warmup" --carry 100 --epochs "$epochs" --patience "$patience" --seed "$seed" \
   "${extra[@]}" --out "$work/model" 2>&1 | tee "$work/train.log"
 dest=${DEST:-}
 [ -z "$dest" ] && [ "$variant" = lanes-grid ] && dest=models/deepvo-synth
