@@ -7,7 +7,10 @@
 #     t_rel of each model and of the mean-motion predictor (the grid training drives' mean
 #     step, tools/eval/mean_motion.py), then the mean and the worst;
 #  3. the demo's drive (seed 2026, 600 frames at 384 x 128, what `vo-daemon demo` renders):
-#     t_rel, as the demo prints it.
+#     t_rel, as the demo prints it;
+#  4. the second check the bundled model's training holds KITTI 01 back for: a drive along
+#     01's ground truth (the highway, 250 frames from frame 0, seed 4001), t_rel of each model
+#     and of the mean-motion predictor (not in the mean of 2: faster than anything trained on).
 #
 #   tools/eval/sim_to_real.sh NAME=MODEL_DIR [NAME=MODEL_DIR ...]
 set -euo pipefail
@@ -76,4 +79,14 @@ echo; echo "The demo drive (seed 2026, 600 frames), t_rel (%):"
 for m in "$@"; do
   "$bin/vo-infer" --model "${m#*=}" --images "$demo/image_2" --out "$demo/${m%%=*}.txt" >/dev/null 2>&1
   echo "  ${m%%=*}: $(t_rel "$demo/poses.txt" "$demo/${m%%=*}.txt")"
+done
+held=$work/held-kitti01
+[ -f "$held/poses.txt" ] || "$bin/vo-synth" --out "$held" --frames 250 --width 384 --height 128 --seed 4001 \
+  --poses "$data/kitti-poses/poses/01.txt" --quiet >/dev/null 2>&1
+"$py" tools/eval/mean_motion.py --train "$train" --frames 250 --out "$held/mean.txt"
+echo; echo "Along KITTI 01's path (held back from training; 250 frames), t_rel (%):"
+echo "  mean motion: $(t_rel "$held/poses.txt" "$held/mean.txt")"
+for m in "$@"; do
+  "$bin/vo-infer" --model "${m#*=}" --images "$held/image_2" --out "$held/${m%%=*}.txt" >/dev/null 2>&1
+  echo "  ${m%%=*}: $(t_rel "$held/poses.txt" "$held/${m%%=*}.txt")"
 done
