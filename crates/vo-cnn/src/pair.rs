@@ -51,11 +51,6 @@ impl<'a> Pair<'a> {
         );
         ChwRef::stacked(self.prev, self.next, h, w)
     }
-
-    /// Both frames in one buffer (tests, and oracles that take one tensor).
-    pub fn to_vec(&self) -> Vec<f32> {
-        [self.prev, self.next].concat()
-    }
 }
 
 #[cfg(test)]
@@ -75,6 +70,7 @@ mod tests {
         }
         assert_eq!(&*split.contiguous(), &stacked[..]);
         assert!(matches!(one.contiguous(), std::borrow::Cow::Borrowed(_)));
-        assert_eq!(Pair::stacked(&stacked).to_vec(), stacked);
+        let back = Pair::stacked(&stacked);
+        assert_eq!((back.prev(), back.next()), (&a[..], &b[..]));
     }
 }

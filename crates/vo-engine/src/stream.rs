@@ -12,7 +12,6 @@ use vo_lstm::{LstmState, PoseRegressor};
 /// lie (one copy per frame, none per pair), and the pair before it stays readable until the
 /// next push (the CNN stage encodes a held pair beside the next one).
 pub struct Pairing {
-    frame_len: usize,
     ring: [Vec<f32>; 3],
     /// Where the newest frame is.
     newest: usize,
@@ -24,7 +23,6 @@ impl Pairing {
     /// For frames of `frame_len` floats (`3 x H x W`).
     pub fn new(frame_len: usize) -> Self {
         Self {
-            frame_len,
             ring: std::array::from_fn(|_| vec![0.0; frame_len]),
             newest: 0,
             held: 0,
@@ -32,7 +30,7 @@ impl Pairing {
     }
 
     pub fn frame_len(&self) -> usize {
-        self.frame_len
+        self.ring[0].len()
     }
 
     /// The last pair (`back` 0) or the one before it (`back` 1), if the frames since the
@@ -51,12 +49,12 @@ impl Pairing {
     }
 
     fn check(&self, frame: &[f32], index: u64) -> Result<()> {
-        if frame.len() == self.frame_len {
+        if frame.len() == self.frame_len() {
             Ok(())
         } else {
             Err(Error::FrameLen {
                 frame: index,
-                expected: self.frame_len,
+                expected: self.frame_len(),
                 found: frame.len(),
             })
         }
