@@ -43,8 +43,8 @@ fn compare(what: &str, images: &Path, gt: &[Se3]) -> Vec<(String, f64)> {
     let tb = t_rel(gt, &base.poses);
     let mut out = Vec::new();
     for cnn in CnnImpl::ALL {
-        if !cnn.available() {
-            vo_testkit::cpu_lacks(&format!("impl_accuracy::{cnn}"), "AVX512-BF16");
+        if let Some(feature) = cnn.missing() {
+            vo_testkit::cpu_lacks(&format!("impl_accuracy::{cnn}"), feature);
             continue;
         }
         for lstm in LstmImpl::ALL {
@@ -61,7 +61,7 @@ fn compare(what: &str, images: &Path, gt: &[Se3]) -> Vec<(String, f64)> {
             );
             if let (Some(a), Some(b)) = (t, tb) {
                 // bf16 may move t_rel by half a point (the bar); f32 kernels by 0.05.
-                let points = if *cnn == CnnImpl::Bf16 { 0.5 } else { 0.05 };
+                let points = if cnn.is_bf16() { 0.5 } else { 0.05 };
                 assert!((a - b).abs() < points, "{what} {cnn}+{lstm}: t_rel {a} vs {b}");
             }
             out.push((format!("{cnn}+{lstm}"), dv));

@@ -151,8 +151,8 @@ fn every_impl_against_ort(model: &DeepVo, pairs: &[f32], (ort_feat, ort_pose): (
     let (preset, height, width, hidden) = (c.preset, c.height, c.width, c.hidden);
     let (n, f) = (model.encoder.input_len(), model.encoder.feature_len());
     for imp in CnnImpl::ALL {
-        if !imp.available() {
-            vo_testkit::cpu_lacks(&format!("onnx_crosscheck::{imp}"), "AVX512-BF16");
+        if let Some(feature) = imp.missing() {
+            vo_testkit::cpu_lacks(&format!("onnx_crosscheck::{imp}"), feature);
             continue;
         }
         let mut cnn = imp.build(model.encoder.clone()).unwrap();
@@ -174,11 +174,7 @@ fn every_impl_against_ort(model: &DeepVo, pairs: &[f32], (ort_feat, ort_pose): (
         // bf16 keeps 8 bits of each weight and input: measured (Zen 4) features within 1.1e-2
         // at every size, poses within 4.9e-2 at 1280 x 384 hidden 1000 (random weights, which
         // a 1000-unit LSTM amplifies); the bars are about twice that.
-        let (bar_f, bar_p) = if *imp == CnnImpl::Bf16 {
-            (3e-2, 1e-1)
-        } else {
-            (1e-4, 1e-4)
-        };
+        let (bar_f, bar_p) = if imp.is_bf16() { (3e-2, 1e-1) } else { (1e-4, 1e-4) };
         assert!(worst_f <= bar_f, "{imp}: features differ by {worst_f:e}");
         assert!(worst_p <= bar_p, "{imp}: poses differ by {worst_p:e}");
     }

@@ -9,7 +9,7 @@
 #    graph over the 59 pairs in one call.
 # Installs `openvino` into the venv (tools/requirements-bench.txt) if it is not there.
 # OpenVINO's bf16 hint runs where its CPU plugin reports BF16 (AMX or AVX512-BF16); ours where
-# `--cnn-impl bf16` is available (AVX512-BF16).
+# `--cnn-impl bf16` is available (AVX512-BF16), and `bf16-amx` where the CPU has AMX.
 #   tools/bench/vs_openvino.sh
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -30,7 +30,8 @@ echo "flags: $(grep -o -w -E 'avx2|fma|avx512f|avx512bw|avx512_bf16|amx_tile|amx
 # bf16 where this CPU runs it (the engine bench lists the implementations it could build).
 cnns="fast"
 probe=$("$bench" "$work/cnn" 2 1 2>/dev/null)
-case $probe in *"encoder bf16"*) cnns="fast bf16" ;; esac
+case $probe in *"encoder bf16 "*) cnns="$cnns bf16" ;; esac
+case $probe in *"encoder bf16-amx "*) cnns="$cnns bf16-amx" ;; esac
 ratio() { echo "$1 $2" | awk '{printf "%.2f", $1 / $2}'; }
 for r in $(seq "$rounds"); do
   ours=$("$bench" "$work/cnn" 2 10)

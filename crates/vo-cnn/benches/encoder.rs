@@ -5,6 +5,7 @@
 //! `tools/bench/engine_vs_ort.sh`.
 
 use std::time::Instant;
+use vo_cnn::kernels::bf16::Bf16Kernel;
 use vo_cnn::{Encoder, FastEncoder, Pair, PairEncoder, ReferenceEncoder, flops};
 use vo_io::rng::SplitMix64;
 use vo_io::tensors::{Tensor, TensorMap};
@@ -90,29 +91,33 @@ fn main() {
             &layer_flops,
             (w, h, th),
         );
-        bf16_line(
-            reference.encoder(),
-            &mut fast,
-            Pair::stacked(&input),
-            &layer_flops,
-            (w, h, th),
-        );
+        for kernel in [Bf16Kernel::Avx512Bf16, Bf16Kernel::Amx] {
+            bf16_line(
+                reference.encoder(),
+                &mut fast,
+                Pair::stacked(&input),
+                &layer_flops,
+                (w, h, th),
+                kernel,
+            );
+        }
     }
 }
 
-/// The bf16 encoder (where the CPU has AVX512-BF16: the portable reference elsewhere is a
-/// numerics oracle, 60x slower, not a contender) against `fast`, alternated, medians;
-/// its per-layer table (each layer's time from the previous layer's output to its own).
+/// A bf16 encoder (`kernel`, where the CPU has it: the portable kernels are numerics
+/// oracles, 60x slower, not contenders) against `fast`, alternated, medians; its per-layer
+/// table (each layer's time from the previous layer's output to its own).
 fn bf16_line(
     enc: &vo_cnn::Encoder,
     fast: &mut FastEncoder,
     input: Pair<'_>,
     layer_flops: &[f64],
     (w, h, th): (usize, usize, usize),
+    kernel: Bf16Kernel,
 ) {
-    let Ok(mut b) = vo_cnn::Bf16Encoder::new(enc, vo_cnn::kernels::bf16::Bf16Kernel::Avx512Bf16) else {
-        println!("bf16: this CPU has no AVX512-BF16");
-        return;
+    let mut b = match vo_cnn::Bf16Encoder::new(enc, kernel) {
+        Ok(b) => b,
+        Err(e) => return println!("bf16 {kernel:?}: {e}"),
     };
     let mut out = vec![0.0; fast.feature_len()];
     let (mut tb, mut tf) = (Vec::new(), Vec::new());
@@ -134,14 +139,14 @@ fn bf16_line(
             tf.push(t1.elapsed().as_secs_f64() * 1e3);
         }
     }
-    println!("{w}x{h}, {th} thread(s): layer      bf16 ms  GFLOP/s");
+    println!("{w}x{h}, {th} thread(s), bf16 {kernel:?}: layer      ms  GFLOP/s");
     for (i, spec) in vo_cnn::TABLE_I.iter().enumerate() {
         let t = median(per[i].clone());
         println!("  {:>8}  {t:>9.2} {:>8.1}", spec.name, layer_flops[i] / t / 1e6);
     }
     let (b, f) = (median(tb), median(tf));
     println!(
-        "encoder {w}x{h} threads {th}: bf16 {b:.2} ms, fast {f:.2} ms, bf16/fast {:.2}",
+        "encoder {w}x{h} threads {th}: bf16 {kernel:?} {b:.2} ms, fast {f:.2} ms, bf16/fast {:.2}",
         b / f
     );
 }

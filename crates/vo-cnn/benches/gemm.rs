@@ -150,8 +150,12 @@ fn shape(name: &str, m: usize, k: usize, n: usize) {
         let fc = faer::MatMut::from_row_major_slice_mut(&mut c, m, n);
         faer::linalg::matmul::matmul(fc, faer::Accum::Replace, fa, fb, 1.0f32, faer::Par::Seq);
     }
-    let bf = vo_cnn::kernels::bf16::Bf16Kernel::Avx512Bf16;
-    if bf.available() {
+    let faer_rate = flops * reps as f64 / t0.elapsed().as_secs_f64() / 1e9;
+    use vo_cnn::kernels::bf16::Bf16Kernel;
+    for bf in [Bf16Kernel::Avx512Bf16, Bf16Kernel::Amx]
+        .into_iter()
+        .filter(|k| k.available())
+    {
         let (qa, qb) = (
             vo_cnn::kernels::bf16::PackedA16::new(&a, m, k),
             vo_cnn::kernels::bf16::PackedB16::new(&b, k, n),
@@ -161,12 +165,12 @@ fn shape(name: &str, m: usize, k: usize, n: usize) {
         for _ in 0..reps {
             bf.gemm(&qa, &qb, &mut c);
         }
-        line += &format!("  bf16 {:.0}", flops * reps as f64 / t0.elapsed().as_secs_f64() / 1e9);
+        line += &format!(
+            "  bf16 {bf:?} {:.0}",
+            flops * reps as f64 / t0.elapsed().as_secs_f64() / 1e9
+        );
     }
-    line += &format!(
-        "  faer {:.0} GFLOP/s",
-        flops * reps as f64 / t0.elapsed().as_secs_f64() / 1e9
-    );
+    line += &format!("  faer {faer_rate:.0} GFLOP/s");
     // Two threads, each its own C (and the same A, B): does the machine scale?
     let isa = Isa::selected();
     let reps = ((2e9 / flops) as usize).max(3);

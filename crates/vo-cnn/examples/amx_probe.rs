@@ -1,13 +1,14 @@
-//! What an AMX tile's `TDPBF16PS` computes, bit for bit, before an AMX kernel is written:
-//! its reference must sum as the tile does, and the SDM's pseudo-code (even product first)
-//! is not what `VDPBF16PS` does (odd product first, each sum rounded: probed on a Zen 4).
+//! What an AMX tile's `TDPBF16PS` computes, bit for bit: the AMX kernel (`Bf16Kernel::Amx`)
+//! is tested against a model of the tile unit that sums as the Bochs emulator does (the
+//! fifth candidate below), and the SDM's pseudo-code (even product first) is neither that
+//! nor what `VDPBF16PS` does (odd product first, each sum rounded: probed on a Zen 4).
 //!
 //!   cargo run --release -p vo-cnn --example amx_probe
 //!
 //! Random 16 x 16 tiles of bf16 pairs (no subnormals anywhere: AMX flushes them) through
 //! one `TDPBF16PS`, each lane compared with four candidate orders computed here in plain
 //! Rust; prints how many lanes each matches. On a CPU without AMX-BF16 (or a kernel that
-//! refuses the tile state) it says so and exits 0. Written on a CPU without AMX: not yet run.
+//! refuses the tile state) it says so and exits 0. Written on CPUs without AMX: not yet run.
 
 #[cfg(target_arch = "x86_64")]
 mod amx {
@@ -18,24 +19,11 @@ mod amx {
     pub const KP: usize = 16;
     pub const N: usize = 16;
 
-    /// Why the tiles cannot be used here, if they cannot.
+    /// Why the tiles cannot be used here, if they cannot (vo-cnn asks Linux for them).
     pub fn unavailable() -> Option<String> {
-        // SAFETY: CPUID leaf 7 exists on every x86_64 CPU this code targets. (Safe to call
-        // from Rust 1.94 on; the workspace's MSRV, 1.89, needs the block.)
-        #[allow(unused_unsafe)]
-        let edx = unsafe { std::arch::x86_64::__cpuid_count(7, 0) }.edx;
-        if edx & (1 << 24) == 0 || edx & (1 << 22) == 0 {
-            return Some("this CPU has no AMX-TILE / AMX-BF16 (CPUID.(7,0):EDX bits 24, 22)".into());
-        }
-        // arch_prctl(ARCH_REQ_XCOMP_PERM, XFEATURE_XTILEDATA): Linux hands out the tile
-        // state only to a process that asks for it.
-        let ret: isize;
-        // SAFETY: a plain system call; rcx and r11 are clobbered by `syscall`.
-        unsafe {
-            asm!("syscall", inlateout("rax") 158isize => ret, in("rdi") 0x1023usize, in("rsi") 18usize,
-                 lateout("rcx") _, lateout("r11") _, options(nostack));
-        }
-        (ret != 0).then(|| format!("the kernel refused the AMX tile state (arch_prctl returned {ret})"))
+        vo_cnn::kernels::bf16::Bf16Kernel::Amx
+            .missing()
+            .map(|f| format!("this machine lacks {f}"))
     }
 
     /// `c += a · b` by one `TDPBF16PS`: `a` row-major M x 2KP bf16, `b` KP rows of N pairs
@@ -71,26 +59,30 @@ mod amx {
 }
 
 /// The candidate sums of one lane: `acc` and the pairs `(a0, a1) · (b0, b1)` in order of p.
-fn candidates(acc: f32, a: &[(f32, f32)], b: &[(f32, f32)]) -> [f32; 4] {
+fn candidates(acc: f32, a: &[(f32, f32)], b: &[(f32, f32)]) -> [f32; 5] {
     let (mut odd, mut even, mut pair) = (acc, acc, acc);
+    let (mut evens, mut odds) = (0.0f32, 0.0f32);
     for (&(a0, a1), &(b0, b1)) in a.iter().zip(b) {
         odd = (odd + a1 * b1) + a0 * b0; // VDPBF16PS (our reference)
         even = (even + a0 * b0) + a1 * b1; // the SDM's pseudo-code
         pair = (pair as f64 + (a0 * b0) as f64 + (a1 * b1) as f64) as f32; // a pair rounded once
+        evens += a0 * b0; // the Bochs model: even and odd products apart, from zero
+        odds += a1 * b1;
     }
     let exact: f64 = acc as f64
         + a.iter()
             .zip(b)
             .map(|(x, y)| (x.0 * y.0) as f64 + (x.1 * y.1) as f64)
             .sum::<f64>();
-    [odd, even, pair, exact as f32]
+    [odd, even, pair, exact as f32, acc + (evens + odds)]
 }
 
-const NAMES: [&str; 4] = [
+const NAMES: [&str; 5] = [
     "odd product first, each sum rounded (VDPBF16PS, the bf16 reference)",
     "even product first, each sum rounded (the SDM's pseudo-code)",
     "each pair summed exactly, rounded once as it is added",
     "the whole row exact, rounded once",
+    "even and odd products summed apart from zero, joined, then added (Bochs; Bf16Kernel::Tiles)",
 ];
 
 /// One probe: A (M x 2KP bf16, row-major), B (KP rows of N pairs), C's starting values.
@@ -115,7 +107,8 @@ impl Tiles {
         (0..amx::KP).map(|p| (at(p, 0), at(p, 1))).collect()
     }
 
-    /// The first candidate from a zero C is vo-cnn's bf16 reference GEMM, bit for bit.
+    /// From a zero C, the first candidate is vo-cnn's bf16 reference GEMM and the fifth its
+    /// tile model's, bit for bit.
     fn reference_agrees(&self) -> bool {
         use amx::{KP, M, N};
         use vo_cnn::kernels::bf16::{Bf16Kernel, PackedA16, PackedB16, widen};
@@ -124,9 +117,14 @@ impl Tiles {
         let b: Vec<f32> = (0..2 * KP * N)
             .map(|i| widen(self.b[(i / N / 2) * 2 * N + 2 * (i % N) + (i / N) % 2]))
             .collect();
-        let mut c = vec![0.0; M * N];
-        Bf16Kernel::Reference.gemm(&PackedA16::new(&a, M, 2 * KP), &PackedB16::new(&b, 2 * KP, N), &mut c);
-        (0..M * N).all(|i| candidates(0.0, &self.row(i / N), &self.col(i % N))[0].to_bits() == c[i].to_bits())
+        let (pa, pb) = (PackedA16::new(&a, M, 2 * KP), PackedB16::new(&b, 2 * KP, N));
+        let (mut c, mut t) = (vec![0.0; M * N], vec![0.0; M * N]);
+        Bf16Kernel::Reference.gemm(&pa, &pb, &mut c);
+        Bf16Kernel::Tiles.gemm(&pa, &pb, &mut t);
+        (0..M * N).all(|i| {
+            let want = candidates(0.0, &self.row(i / N), &self.col(i % N));
+            want[0].to_bits() == c[i].to_bits() && want[4].to_bits() == t[i].to_bits()
+        })
     }
 }
 
@@ -148,17 +146,17 @@ fn main() {
         .collect();
     assert!(
         tiles.iter().all(Tiles::reference_agrees),
-        "the first candidate is not vo-cnn's bf16 reference: the probe is wrong"
+        "the first or fifth candidate is not vo-cnn's reference or tile model: the probe is wrong"
     );
     println!(
-        "self-check: the first candidate gives vo-cnn's bf16 reference bits on {} tiles",
+        "self-check: the first and fifth candidates give vo-cnn's bf16 reference and tile model bits on {} tiles",
         tiles.len()
     );
     if let Some(why) = amx::unavailable() {
         println!("skipped: {why}; run this on an AMX Xeon (Sapphire Rapids or later)");
         return;
     }
-    let (mut matches, mut lanes) = ([0usize; 4], 0usize);
+    let (mut matches, mut lanes) = ([0usize; 5], 0usize);
     for t in &tiles {
         let mut c = t.c;
         amx::tdpbf16ps(&t.a, &t.b, &mut c);

@@ -51,6 +51,7 @@ named!(CnnImpl, "CNN", {
     Reference => "reference", "tiled im2col + faer GEMM per layer (the oracle of the others)";
     Fast => "fast", "Winograd F(4x4,3x3) for 3x3 stride 1 and (space-to-depth) 5x5 stride 2, packed GEMMs elsewhere, AVX-512/AVX2 kernels";
     Bf16 => "bf16", "weights and each layer's input rounded to bf16 (nearest even), f32 sums, bias and activation in f32: im2col + VDPBF16PS GEMMs; needs AVX512-BF16, refused without";
+    Bf16Amx => "bf16-amx", "bf16 as above, summed on AMX tiles (TDPBF16PS, 32 x 32 blocks; another sum order); needs AMX-BF16, refused without; written on a CPU without AMX, so not yet what bf16 picks";
 });
 
 named!(LstmImpl, "LSTM", {
@@ -84,15 +85,28 @@ impl CnnImpl {
             CnnImpl::Reference => Box::new(ReferenceEncoder::new(encoder)),
             CnnImpl::Fast => Box::new(FastEncoder::new(&encoder)),
             CnnImpl::Bf16 => Box::new(Bf16Encoder::new(&encoder, Bf16Kernel::Avx512Bf16)?),
+            CnnImpl::Bf16Amx => Box::new(Bf16Encoder::new(&encoder, Bf16Kernel::Amx)?),
         })
     }
 
-    /// Whether this CPU runs it (`bf16` needs AVX512-BF16).
+    /// Whether this CPU runs it.
     pub fn available(self) -> bool {
+        self.missing().is_none()
+    }
+
+    /// The feature this CPU lacks for it, if any (`bf16` needs AVX512-BF16, `bf16-amx` the
+    /// AMX tiles).
+    pub fn missing(self) -> Option<&'static str> {
         match self {
-            CnnImpl::Bf16 => Bf16Kernel::Avx512Bf16.available(),
-            _ => true,
+            CnnImpl::Bf16 => Bf16Kernel::Avx512Bf16.missing(),
+            CnnImpl::Bf16Amx => Bf16Kernel::Amx.missing(),
+            CnnImpl::Reference | CnnImpl::Fast => None,
         }
+    }
+
+    /// Whether it rounds to bf16 (the accuracy bars of tests are wider for it).
+    pub fn is_bf16(self) -> bool {
+        matches!(self, CnnImpl::Bf16 | CnnImpl::Bf16Amx)
     }
 }
 

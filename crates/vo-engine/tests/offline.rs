@@ -25,8 +25,8 @@ fn chunks_equal_the_frame_by_frame_stream() {
     ModelDir::write(&mdir, &cfg, &DeepVo::init_tensors(&cfg, 3, true), StoreAs::F32).unwrap();
     let images = vo_io::dataset::list_images(&d.path().join("seq/image_2")).unwrap();
     for &cnn in CnnImpl::ALL {
-        if !cnn.available() {
-            vo_testkit::cpu_lacks(&format!("offline::{cnn}"), "AVX512-BF16");
+        if let Some(feature) = cnn.missing() {
+            vo_testkit::cpu_lacks(&format!("offline::{cnn}"), feature);
             continue;
         }
         for &lstm in LstmImpl::ALL {

@@ -46,10 +46,10 @@ impl Bf16Encoder {
 
     /// The encoder's weights in bf16, computed with `kernel`; refused where the CPU lacks it.
     pub fn new(encoder: &Encoder, kernel: Bf16Kernel) -> Result<Self> {
-        if !kernel.available() {
+        if let Some(feature) = kernel.missing() {
             return Err(Error::Unsupported {
                 what: "the bf16 CNN",
-                feature: "AVX512-BF16",
+                feature,
             });
         }
         let mut input = (encoder.height, encoder.width);
@@ -259,25 +259,36 @@ mod tests {
         v.iter().map(|x| x.to_bits()).collect()
     }
 
+    /// `kernel`'s feature on 1 and on 2 threads, which are the same bits.
+    fn feature(enc: &Encoder, pair: &[f32], kernel: Bf16Kernel) -> Vec<u32> {
+        let mut r = Bf16Encoder::new(enc, kernel).unwrap();
+        let (mut one, mut two) = (vec![0.0; r.feature_len()], vec![0.0; r.feature_len()]);
+        r.encode(Pair::stacked(pair), &mut one, 1).unwrap();
+        r.fork().encode(Pair::stacked(pair), &mut two, 2).unwrap();
+        assert_eq!(bits(&one), bits(&two), "{kernel:?} on 1 and 2 threads");
+        bits(&one)
+    }
+
     #[test]
     fn the_same_bits_on_any_thread_count_and_kernel() {
         let (enc, pair) = small(64, 128);
-        let mut r = Bf16Encoder::new(&enc, Bf16Kernel::Reference).unwrap();
-        let (mut one, mut two) = (vec![0.0; r.feature_len()], vec![0.0; r.feature_len()]);
-        r.encode(Pair::stacked(&pair), &mut one, 1).unwrap();
-        r.fork().encode(Pair::stacked(&pair), &mut two, 2).unwrap();
-        assert_eq!(bits(&one), bits(&two));
-        if !Bf16Kernel::Avx512Bf16.available() {
-            vo_testkit::cpu_lacks("bf16::the_same_bits_on_any_thread_count_and_kernel", "AVX512-BF16");
-            assert!(
-                Bf16Encoder::new(&enc, Bf16Kernel::Avx512Bf16).is_err_and(|e| e.to_string().contains("AVX512-BF16"))
-            );
-            return;
+        let (pairs, tiles) = (
+            feature(&enc, &pair, Bf16Kernel::Reference),
+            feature(&enc, &pair, Bf16Kernel::Tiles),
+        );
+        assert_ne!(pairs, tiles, "two sum orders");
+        for (kernel, want) in [(Bf16Kernel::Avx512Bf16, &pairs), (Bf16Kernel::Amx, &tiles)] {
+            let Some(feature_name) = kernel.missing() else {
+                assert_eq!(
+                    &feature(&enc, &pair, kernel),
+                    want,
+                    "{kernel:?} gives its portable twin's bits"
+                );
+                continue;
+            };
+            vo_testkit::cpu_lacks("bf16::the_same_bits_on_any_thread_count_and_kernel", feature_name);
+            assert!(Bf16Encoder::new(&enc, kernel).is_err_and(|e| e.to_string().contains(feature_name)));
         }
-        let mut fast = Bf16Encoder::new(&enc, Bf16Kernel::Avx512Bf16).unwrap();
-        let mut three = vec![0.0; fast.feature_len()];
-        fast.encode(Pair::stacked(&pair), &mut three, 2).unwrap();
-        assert_eq!(bits(&one), bits(&three), "VDPBF16PS gives the reference's bits");
     }
 
     /// Per layer, the bf16 output against f32 (the reference encoder): printed, and bounded.
@@ -291,21 +302,26 @@ mod tests {
             f32s.push(out.to_vec())
         })
         .unwrap();
-        let mut b = Bf16Encoder::new(&enc, Bf16Kernel::best()).unwrap();
-        let mut errs = Vec::new();
-        let mut out = vec![0.0; b.feature_len()];
-        b.encode_each(Pair::stacked(&pair), &mut out, 2, |l, got| {
-            let want = &f32s[l];
-            let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-            let diff = want.iter().zip(got).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
-            errs.push(diff / scale);
-        })
-        .unwrap();
-        let shown: Vec<String> = errs.iter().map(|e| format!("{e:.1e}")).collect();
-        println!("bf16 vs f32, max|Δ|/max|f32| per layer: {}", shown.join(" "));
-        assert_eq!(errs.len(), 9);
-        // bf16 keeps 8 bits: each layer's rounding is ≈ 2^-9 relative, and it compounds.
-        assert!(errs.iter().all(|e| *e < 0.02), "{errs:?}");
-        assert!(errs[0] < 0.005, "{errs:?}");
+        for kernel in [Bf16Kernel::best(), Bf16Kernel::Tiles] {
+            let mut b = Bf16Encoder::new(&enc, kernel).unwrap();
+            let mut errs = Vec::new();
+            let mut out = vec![0.0; b.feature_len()];
+            b.encode_each(Pair::stacked(&pair), &mut out, 2, |l, got| {
+                let want = &f32s[l];
+                let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+                let diff = want.iter().zip(got).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+                errs.push(diff / scale);
+            })
+            .unwrap();
+            let shown: Vec<String> = errs.iter().map(|e| format!("{e:.1e}")).collect();
+            println!(
+                "bf16 ({kernel:?}) vs f32, max|Δ|/max|f32| per layer: {}",
+                shown.join(" ")
+            );
+            assert_eq!(errs.len(), 9);
+            // bf16 keeps 8 bits: each layer's rounding is ≈ 2^-9 relative, and it compounds.
+            assert!(errs.iter().all(|e| *e < 0.02), "{errs:?}");
+            assert!(errs[0] < 0.005, "{errs:?}");
+        }
     }
 }

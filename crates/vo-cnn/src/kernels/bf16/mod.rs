@@ -6,16 +6,24 @@
 //! every addition rounded to f32 (the products of two bf16 are exact in f32).
 //! `generic/bf16.rs` is that in plain Rust, for every CPU; `x86_64/avx512/bf16.rs` gives its
 //! bits with `VDPBF16PS` wherever the values stay out of f32's subnormal range (where the
-//! instruction flushes to zero). Whether AMX's `TDPBF16PS` sums the same way is what
-//! `examples/amx_probe.rs` finds out on a CPU that has it.
+//! instruction flushes to zero).
+//!
+//! AMX's `TDPBF16PS` sums in another order (per 16 pairs, even and odd products apart:
+//! [`tiled`]), so its kernels are a second family: [`Bf16Kernel::Tiles`], the tile blocking
+//! with the tile unit in plain Rust, and [`Bf16Kernel::Amx`], the same blocking on the tiles.
+//! Whether the hardware sums as the model says is what `examples/amx_probe.rs` and the
+//! tests find out on a CPU that has it.
 //!
 //! Layouts: A (weights, `m x k`) as one u32 per row and k pair (even k in the low half), k
 //! padded to even with zero; B (`k x n`) as one u32 per k pair and column ("VNNI" order), so
 //! one vector load gives 16 columns' pairs.
 
 use super::generic::bf16 as reference;
+use super::generic::tmul::TileModel;
 #[cfg(target_arch = "x86_64")]
-use super::x86_64::avx512::bf16 as avx512;
+use super::x86_64::{amx, avx512::bf16 as avx512};
+
+pub mod tiled;
 
 /// The bf16 bits of `x`, rounded to nearest, ties to even (a NaN stays a quiet NaN).
 pub fn round(x: f32) -> u16 {
@@ -176,15 +184,21 @@ fn pairs_portable(even: &[f32], odd: &[f32], out: &mut [u32]) {
     }
 }
 
-/// The kernels: the portable one everywhere, `VDPBF16PS` where the CPU has AVX512-BF16.
+/// The kernels: two families of one sum order each, a portable kernel in both. `Reference`
+/// and `Avx512Bf16` (`VDPBF16PS`) give each other's bits, as `Tiles` and `Amx` should.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Bf16Kernel {
     Reference,
     Avx512Bf16,
+    /// AMX's blocking and sums, the tile unit in plain Rust.
+    Tiles,
+    /// AMX's blocking and sums on the tiles (`TDPBF16PS`).
+    Amx,
 }
 
 impl Bf16Kernel {
-    /// The fastest this CPU has.
+    /// The fastest this CPU has of the `VDPBF16PS` order (the AMX kernel is chosen by name
+    /// until a CPU with the tiles has proven it).
     pub fn best() -> Self {
         if Self::Avx512Bf16.available() {
             Self::Avx512Bf16
@@ -193,14 +207,31 @@ impl Bf16Kernel {
         }
     }
 
-    /// Whether this CPU runs it; `VO_ISA` below `avx512` rules out `VDPBF16PS` too.
+    /// Whether this CPU runs it; `VO_ISA` below `avx512` rules out `VDPBF16PS` and the
+    /// tiles too.
     pub fn available(self) -> bool {
+        self.missing().is_none()
+    }
+
+    /// The feature this CPU (or `VO_ISA`, or the OS) lacks for it, if any.
+    pub fn missing(self) -> Option<&'static str> {
+        let avx512 = vo_core::Isa::Avx512.enabled();
         match self {
-            Self::Reference => true,
+            Self::Reference | Self::Tiles => None,
             #[cfg(target_arch = "x86_64")]
-            Self::Avx512Bf16 => std::arch::is_x86_feature_detected!("avx512bf16") && vo_core::Isa::Avx512.enabled(),
+            Self::Avx512Bf16 => {
+                (!(std::arch::is_x86_feature_detected!("avx512bf16") && avx512)).then_some("AVX512-BF16")
+            }
+            #[cfg(target_arch = "x86_64")]
+            Self::Amx => match amx::unusable() {
+                None if avx512 => None,
+                None => Some("AMX-BF16"),
+                Some(why) => Some(why),
+            },
             #[cfg(not(target_arch = "x86_64"))]
-            Self::Avx512Bf16 => false,
+            Self::Avx512Bf16 => Some("AVX512-BF16"),
+            #[cfg(not(target_arch = "x86_64"))]
+            Self::Amx => Some("AMX-BF16"),
         }
     }
 
@@ -209,15 +240,15 @@ impl Bf16Kernel {
     pub fn pairs(self, even: &[f32], odd: &[f32], out: &mut [u32]) {
         assert!(even.len() == out.len() && odd.len() == out.len(), "one pair per output");
         match self {
-            Self::Reference => pairs_portable(even, odd, out),
+            Self::Reference | Self::Tiles => pairs_portable(even, odd, out),
             #[cfg(target_arch = "x86_64")]
-            Self::Avx512Bf16 => {
-                assert!(self.available(), "this CPU has no AVX512-BF16");
+            Self::Avx512Bf16 | Self::Amx => {
+                assert!(vo_core::Isa::Avx512.enabled(), "this CPU has no AVX-512F");
                 // SAFETY: the CPU has AVX-512F; lengths checked.
                 unsafe { avx512::pairs(even, odd, out) }
             }
             #[cfg(not(target_arch = "x86_64"))]
-            Self::Avx512Bf16 => unreachable!("not an x86_64 CPU"),
+            Self::Avx512Bf16 | Self::Amx => unreachable!("not an x86_64 CPU"),
         }
     }
 
@@ -240,8 +271,15 @@ impl Bf16Kernel {
                 // SAFETY: the CPU has AVX512-BF16 (and AVX-512F with it); shapes checked.
                 unsafe { avx512::gemm(a, rows, b, c) }
             }
+            Self::Tiles => tiled::gemm(&mut TileModel::new(), a, rows, b, c),
+            #[cfg(target_arch = "x86_64")]
+            Self::Amx => {
+                assert!(self.available(), "no AMX tiles here");
+                // SAFETY: the CPU has the tiles and Linux granted them (`available`).
+                tiled::gemm(&mut unsafe { amx::Tiles::new() }, a, rows, b, c)
+            }
             #[cfg(not(target_arch = "x86_64"))]
-            Self::Avx512Bf16 => unreachable!("not an x86_64 CPU"),
+            Self::Avx512Bf16 | Self::Amx => unreachable!("not an x86_64 CPU"),
         }
     }
 }

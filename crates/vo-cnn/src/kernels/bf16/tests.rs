@@ -71,6 +71,18 @@ proptest! {
     }
 }
 
+/// Every kernel this CPU runs, both sum orders.
+fn kernels() -> impl Iterator<Item = Bf16Kernel> {
+    [
+        Bf16Kernel::Reference,
+        Bf16Kernel::Avx512Bf16,
+        Bf16Kernel::Tiles,
+        Bf16Kernel::Amx,
+    ]
+    .into_iter()
+    .filter(|k| k.available())
+}
+
 /// Any f32 at all: NaNs of both signs and payloads, infinities, subnormals, ties.
 fn any_bits(len: std::ops::Range<usize>) -> impl Strategy<Value = Vec<f32>> {
     prop::collection::vec(any::<u32>().prop_map(f32::from_bits), len)
@@ -102,7 +114,7 @@ proptest! {
     fn some_rows_are_those_rows_of_the_whole((m, k, n) in shapes(), split in (0usize..11, 0usize..11), a in values(10 * 74), b in values(74 * 74)) {
         let (lo, hi) = (split.0.min(split.1).min(m), split.0.max(split.1).min(m));
         let (pa, pb) = (PackedA16::new(&a[..m * k], m, k), PackedB16::new(&b[..k * n], k, n));
-        for kernel in [Bf16Kernel::Reference, Bf16Kernel::best()] {
+        for kernel in kernels() {
             let (mut whole, mut part) = (vec![0.0; m * n], vec![f32::NAN; (hi - lo) * n]);
             kernel.gemm(&pa, &pb, &mut whole);
             kernel.gemm_rows(&pa, lo..hi, pb.view(), &mut part);
@@ -133,7 +145,7 @@ proptest! {
         for (p, &at) in rows.iter().enumerate() {
             buf[base + at..base + at + n].copy_from_slice(&pb.pairs[p * n..(p + 1) * n]);
         }
-        for kernel in [Bf16Kernel::Reference, Bf16Kernel::best()] {
+        for kernel in kernels() {
             let (mut want, mut got) = (vec![0.0; m * n], vec![f32::NAN; m * n]);
             kernel.gemm(&pa, &pb, &mut want);
             kernel.gemm_rows(&pa, 0..m, PairsB::new(&buf, &rows, base, n), &mut got);

@@ -5,4 +5,5 @@
 pub(crate) mod bf16;
 pub(crate) mod gemm;
 pub(crate) mod phased;
+pub(crate) mod tmul;
 pub(crate) mod winograd;

@@ -1,0 +1,133 @@
+//! The bf16 GEMM the way AMX's tile unit computes it, apart from the unit itself: C in
+//! blocks of 32 x 32 (four 16 x 16 f32 tiles), each step adding two tiles of A (16 rows x
+//! 16 pairs) times two of B (16 pairs x 16 columns) into them. The unit is a [`TileUnit`]:
+//! `TDPBF16PS` on a CPU with AMX (`x86_64/amx`), or its twin in plain Rust
+//! (`generic/tmul.rs`), so this blocking, staging and tail handling is tested on every CPU.
+//!
+//! What a step adds to an output (the Bochs model of `TDPBF16PS`, written by Intel's
+//! emulator maintainer): the even and the odd products of its 16 pairs summed apart from
+//! zero, each sum rounded; the two joined, rounded; that added to C, rounded. Zero pairs
+//! pad k to whole tiles (adding them changes no sum), so an output's sum is
+//! `generic/bf16.rs`'s `dot_tiled`, whatever the blocking.
+
+use super::{PackedA16, PairsB};
+
+/// Rows, pairs and columns of a tile.
+pub const T: usize = 16;
+
+/// A tile of pairs in memory: row r is `data[r * stride..][..T]`.
+#[derive(Clone, Copy, Debug)]
+pub struct TileRef<'a> {
+    data: &'a [u32],
+    stride: usize,
+}
+
+impl<'a> TileRef<'a> {
+    /// Panics unless all 16 rows lie in `data`.
+    pub fn new(data: &'a [u32], stride: usize) -> Self {
+        assert!(
+            stride >= T && data.len() >= (T - 1) * stride + T,
+            "a tile's rows lie in its data"
+        );
+        Self { data, stride }
+    }
+
+    pub fn row(&self, r: usize) -> &'a [u32] {
+        &self.data[r * self.stride..][..T]
+    }
+
+    /// The first pair and the distance between rows, in pairs (for the tile loads).
+    pub fn parts(&self) -> (*const u32, usize) {
+        (self.data.as_ptr(), self.stride)
+    }
+}
+
+/// Four f32 tiles of C, `c[2 i + j]` the product of A tile i and B tile j, row-major.
+pub type Accumulators = [[f32; T * T]; 4];
+
+/// What the blocking needs of a tile unit.
+pub trait TileUnit {
+    /// C's four tiles set to zero.
+    fn zero(&mut self);
+    /// `c[2 i + j] += a[i] · b[j]` for i, j in 0..2.
+    fn step(&mut self, a: [TileRef<'_>; 2], b: [TileRef<'_>; 2]);
+    /// C's four tiles out.
+    fn store(&mut self, c: &mut Accumulators);
+}
+
+/// Rows `rows` of `A · B` into `c` (row-major, `rows.len() x n`) with `unit`.
+pub fn gemm(unit: &mut impl TileUnit, a: &PackedA16, rows: std::ops::Range<usize>, b: PairsB<'_>, c: &mut [f32]) {
+    let (n, chunks) = (b.n(), a.kp.div_ceil(T));
+    // B's columns c0 .. c0 + 32 for every chunk of pairs: tile j of chunk q at (2 q + j) T².
+    let mut staged = vec![0u32; 2 * chunks * T * T];
+    let mut a_tail = [[0u32; T * T]; 2];
+    let mut out: Accumulators = [[0.0; T * T]; 4];
+    for c0 in (0..n).step_by(2 * T) {
+        stage_b(b, c0, &mut staged);
+        for r0 in rows.clone().step_by(2 * T) {
+            unit.zero();
+            for q in 0..chunks {
+                let [t0, t1] = &mut a_tail;
+                let at = [tile_a(a, r0, q, t0), tile_a(a, r0 + T, q, t1)];
+                let bt = [0, 1].map(|j| TileRef::new(&staged[(2 * q + j) * T * T..][..T * T], T));
+                unit.step(at, bt);
+            }
+            unit.store(&mut out);
+            scatter(&out, rows.start..rows.end, r0, c0, n, c);
+        }
+    }
+}
+
+/// B's pair rows, columns `c0 .. c0 + 32` (zero past n and past k), as tiles.
+fn stage_b(b: PairsB<'_>, c0: usize, staged: &mut [u32]) {
+    let (n, kp) = (b.n(), b.kp());
+    for (t, tile) in staged.chunks_exact_mut(T * T).enumerate() {
+        let (q, j) = (t / 2, t % 2);
+        let from = c0 + j * T;
+        let w = n.saturating_sub(from).min(T);
+        for (r, row) in tile.chunks_exact_mut(T).enumerate() {
+            let p = q * T + r;
+            let src = if p < kp { &b.row(p)[from.min(n)..][..w] } else { &[] };
+            row[..src.len()].copy_from_slice(src);
+            row[src.len()..].fill(0);
+        }
+    }
+}
+
+/// A's tile of rows `r0 ..` and pairs of chunk q: read where it lies when whole, else
+/// copied into `tail` with zeros past A's rows and pairs.
+fn tile_a<'a>(a: &'a PackedA16, r0: usize, q: usize, tail: &'a mut [u32; T * T]) -> TileRef<'a> {
+    let k0 = q * T;
+    if r0 + T <= a.m && k0 + T <= a.kp {
+        return TileRef::new(&a.pairs[r0 * a.kp + k0..], a.kp);
+    }
+    let w = a.kp.saturating_sub(k0).min(T);
+    for (r, row) in tail.chunks_exact_mut(T).enumerate() {
+        let src = if r0 + r < a.m {
+            &a.pairs[(r0 + r) * a.kp + k0..][..w]
+        } else {
+            &[]
+        };
+        row[..src.len()].copy_from_slice(src);
+        row[src.len()..].fill(0);
+    }
+    TileRef::new(&tail[..], T)
+}
+
+/// The block at rows `r0 ..`, columns `c0 ..` into C, only where C has rows and columns.
+fn scatter(out: &Accumulators, rows: std::ops::Range<usize>, r0: usize, c0: usize, n: usize, c: &mut [f32]) {
+    for (t, tile) in out.iter().enumerate() {
+        let (top, left) = (r0 + (t / 2) * T, c0 + (t % 2) * T);
+        let w = n.saturating_sub(left).min(T);
+        if w == 0 {
+            continue;
+        }
+        for (r, row) in tile.chunks_exact(T).enumerate().take(rows.end.saturating_sub(top)) {
+            let at = (top + r - rows.start) * n + left;
+            c[at..at + w].copy_from_slice(&row[..w]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;
