@@ -46,10 +46,10 @@ impl RunsHere for LstmImpl {}
 
 impl RunsHere for CnnImpl {
     fn runs_here(&self) -> Result<(), String> {
-        match self.available() {
-            true => Ok(()),
-            false => Err(format!(
-                "{self} needs AVX512-BF16, which this CPU does not have (or VO_ISA rules out)"
+        match self.missing() {
+            None => Ok(()),
+            Some(feature) => Err(format!(
+                "{self} needs {feature}, which this CPU does not have (or VO_ISA rules out)"
             )),
         }
     }

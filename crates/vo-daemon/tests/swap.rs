@@ -218,3 +218,28 @@ fn swap_from_fast_to_bf16_cnn_at_a_frame_boundary() {
     }
     swap_builtin_mid_stream("cnn", "fast", "bf16");
 }
+
+/// f32 to the AMX kernel on a running daemon where the CPU has AMX: exact on both sides.
+/// Refused at once, naming AMX, where it has not (and below `VO_ISA=avx512` anywhere).
+#[test]
+fn swap_from_fast_to_bf16_amx_cnn_at_a_frame_boundary() {
+    let d = tempfile::tempdir().unwrap();
+    let m = common::model(d.path(), 64, 128, 16, 9);
+    let o = common::daemon(
+        &d.path().join("cam"),
+        &m,
+        &d.path().join("t.txt"),
+        3.0,
+        &["--cnn-impl", "bf16-amx"],
+    )
+    .env("VO_ISA", "avx2")
+    .output()
+    .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("needs AMX"), "{err}");
+    if let Some(feature) = vo_engine::CnnImpl::Bf16Amx.missing() {
+        vo_testkit::cpu_lacks("swap::fast_to_bf16_amx", feature);
+        return;
+    }
+    swap_builtin_mid_stream("cnn", "fast", "bf16-amx");
+}

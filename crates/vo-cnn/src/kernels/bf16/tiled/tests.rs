@@ -89,7 +89,14 @@ fn amx_gives_the_tile_models_sums() {
     }
     let mut r = vo_core::rng::SplitMix64::new(30);
     let (mut same, mut all) = (0usize, 0usize);
-    for (m, k, n) in [(16, 32, 16), (32, 64, 32), (64, 294, 64), (45, 77, 50), (1, 1, 1), (128, 2304, 40)] {
+    for (m, k, n) in [
+        (16, 32, 16),
+        (32, 64, 32),
+        (64, 294, 64),
+        (45, 77, 50),
+        (1, 1, 1),
+        (128, 2304, 40),
+    ] {
         let a: Vec<f32> = (0..m * k).map(|_| r.range(-2.0, 2.0) as f32).collect();
         let b: Vec<f32> = (0..k * n).map(|_| r.range(-2.0, 2.0) as f32).collect();
         let (pa, pb) = (PackedA16::new(&a, m, k), PackedB16::new(&b, k, n));
@@ -102,8 +109,14 @@ fn amx_gives_the_tile_models_sums() {
             let products = (0..k).map(|j| q(a[row * k + j]) * q(b[j * n + col]));
             let (exact, mag) = products.fold((0.0, 0.0), |(s, m), p| (s + p, m + p.abs()));
             let bound = k as f64 * f32::EPSILON as f64 * mag;
-            assert!((*g as f64 - exact).abs() <= bound, "{m}x{k}x{n} at {i}: AMX {g}, exact {exact}");
-            assert!((*want as f64 - exact).abs() <= bound, "{m}x{k}x{n} at {i}: model {want}, exact {exact}");
+            assert!(
+                (*g as f64 - exact).abs() <= bound,
+                "{m}x{k}x{n} at {i}: AMX {g}, exact {exact}"
+            );
+            assert!(
+                (*want as f64 - exact).abs() <= bound,
+                "{m}x{k}x{n} at {i}: model {want}, exact {exact}"
+            );
             same += usize::from(want.to_bits() == g.to_bits());
         }
         all += m * n;
