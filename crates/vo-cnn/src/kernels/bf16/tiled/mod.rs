@@ -55,27 +55,42 @@ pub trait TileUnit {
     fn store(&mut self, c: &mut Accumulators);
 }
 
-/// Rows `rows` of `A · B` into `c` (row-major, `rows.len() x n`) with `unit`.
+thread_local! {
+    /// B as tiles, kept from call to call (every element is written before it is read).
+    static STAGED: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Rows `rows` of `A · B` into `c` (row-major, `rows.len() x n`) with `unit`. All of B is
+/// staged first, so each block of A's rows is fetched from memory once and reused, from
+/// cache, for every group of 32 columns.
 pub fn gemm(unit: &mut impl TileUnit, a: &PackedA16, rows: std::ops::Range<usize>, b: PairsB<'_>, c: &mut [f32]) {
     let (n, chunks) = (b.n(), a.kp.div_ceil(T));
-    // B's columns c0 .. c0 + 32 for every chunk of pairs: tile j of chunk q at (2 q + j) T².
-    let mut staged = vec![0u32; 2 * chunks * T * T];
-    let mut a_tail = [[0u32; T * T]; 2];
-    let mut out: Accumulators = [[0.0; T * T]; 4];
-    for c0 in (0..n).step_by(2 * T) {
-        stage_b(b, c0, &mut staged);
-        for r0 in rows.clone().step_by(2 * T) {
-            unit.zero();
-            for q in 0..chunks {
-                let [t0, t1] = &mut a_tail;
-                let at = [tile_a(a, r0, q, t0), tile_a(a, r0 + T, q, t1)];
-                let bt = [0, 1].map(|j| TileRef::new(&staged[(2 * q + j) * T * T..][..T * T], T));
-                unit.step(at, bt);
-            }
-            unit.store(&mut out);
-            scatter(&out, rows.start..rows.end, r0, c0, n, c);
-        }
+    if chunks == 0 {
+        return c.fill(0.0);
     }
+    // Group g, chunk q, tile j (columns 32 g + 16 j ..) at ((g chunks + q) 2 + j) T².
+    let group = 2 * chunks * T * T;
+    STAGED.with_borrow_mut(|staged| {
+        staged.resize(n.div_ceil(2 * T) * group, 0);
+        for (g, tiles) in staged.chunks_exact_mut(group).enumerate() {
+            stage_b(b, 2 * T * g, tiles);
+        }
+        let mut a_tail = [[0u32; T * T]; 2];
+        let mut out: Accumulators = [[0.0; T * T]; 4];
+        for r0 in rows.clone().step_by(2 * T) {
+            for (g, tiles) in staged.chunks_exact(group).enumerate() {
+                unit.zero();
+                for q in 0..chunks {
+                    let [t0, t1] = &mut a_tail;
+                    let at = [tile_a(a, r0, q, t0), tile_a(a, r0 + T, q, t1)];
+                    let bt = [0, 1].map(|j| TileRef::new(&tiles[(2 * q + j) * T * T..][..T * T], T));
+                    unit.step(at, bt);
+                }
+                unit.store(&mut out);
+                scatter(&out, rows.start..rows.end, r0, 2 * T * g, n, c);
+            }
+        }
+    });
 }
 
 /// B's pair rows, columns `c0 .. c0 + 32` (zero past n and past k), as tiles.
