@@ -20,25 +20,28 @@ use std::sync::OnceLock;
 /// What the tiles lack here (a feature's name), or `None` where they can be used (asked
 /// once per process).
 pub(crate) fn unusable() -> Option<&'static str> {
-    static WHY: OnceLock<Option<&'static str>> = OnceLock::new();
-    *WHY.get_or_init(|| {
+    static WHY: OnceLock<Option<String>> = OnceLock::new();
+    WHY.get_or_init(|| {
         // SAFETY: CPUID leaf 7 exists on every x86_64 CPU this code targets. (Safe to call
         // from Rust 1.94 on; the workspace's MSRV needs the block.)
         #[allow(unused_unsafe)]
         let edx = unsafe { std::arch::x86_64::__cpuid_count(7, 0) }.edx;
         if edx & (1 << 24) == 0 || edx & (1 << 22) == 0 {
-            return Some("AMX-TILE and AMX-BF16");
+            return Some("AMX-TILE and AMX-BF16".into());
         }
         // arch_prctl(ARCH_REQ_XCOMP_PERM, XFEATURE_XTILEDATA): Linux hands the tile state
-        // only to a process that asks for it (for all its threads).
+        // only to a process that asks for it (for all its threads). It refuses with ENOSPC
+        // while a thread's signal stack is too small for it (std sizes its own from
+        // AT_MINSIGSTKSZ, which counts the tiles), EINVAL where the kernel has no AMX.
         let ret: isize;
         // SAFETY: a plain system call; `syscall` clobbers rcx and r11.
         unsafe {
             asm!("syscall", inlateout("rax") 158isize => ret, in("rdi") 0x1023usize, in("rsi") 18usize,
                  lateout("rcx") _, lateout("r11") _, options(nostack));
         }
-        (ret != 0).then_some("the AMX tile state (arch_prctl: Linux refused it to this process)")
+        (ret != 0).then(|| format!("the AMX tile state (Linux refused it: arch_prctl returned {ret})"))
     })
+    .as_deref()
 }
 
 /// The configured tiles of one thread.
