@@ -193,11 +193,10 @@ fn swap_from_f32_to_f16_lstm_hands_the_state_over() {
     swap_builtin_mid_stream("lstm", "f32", "f16");
 }
 
-/// f32 (`fast`) to bf16 on a running daemon: exact on both sides of the boundary. Where the
-/// CPU has no AVX512-BF16 (or `VO_ISA` rules it out), `--cnn-impl bf16` is refused at once,
-/// naming the feature.
-#[test]
-fn swap_from_fast_to_bf16_cnn_at_a_frame_boundary() {
+/// `fast` to `cnn` (a bf16 implementation) on a running daemon, exact on both sides of the
+/// boundary, where the CPU runs it; refused at once, naming what it `needs`, below
+/// `VO_ISA=avx512` (which rules out both) and where the CPU lacks it.
+fn swap_from_fast_to(cnn: &str, needs: &str) {
     let d = tempfile::tempdir().unwrap();
     let m = common::model(d.path(), 64, 128, 16, 9);
     let o = common::daemon(
@@ -205,41 +204,27 @@ fn swap_from_fast_to_bf16_cnn_at_a_frame_boundary() {
         &m,
         &d.path().join("t.txt"),
         3.0,
-        &["--cnn-impl", "bf16"],
+        &["--cnn-impl", cnn],
     )
     .env("VO_ISA", "avx2")
     .output()
     .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("needs AVX512-BF16"), "{err}");
-    if !vo_engine::CnnImpl::Bf16.available() {
-        vo_testkit::cpu_lacks("swap::fast_to_bf16", "AVX512-BF16");
+    assert!(!o.status.success() && err.contains(&format!("needs {needs}")), "{err}");
+    let imp: vo_engine::CnnImpl = cnn.parse().unwrap();
+    if let Some(feature) = imp.missing() {
+        vo_testkit::cpu_lacks(&format!("swap::fast_to_{cnn}"), feature);
         return;
     }
-    swap_builtin_mid_stream("cnn", "fast", "bf16");
+    swap_builtin_mid_stream("cnn", "fast", cnn);
 }
 
-/// f32 to the AMX kernel on a running daemon where the CPU has AMX: exact on both sides.
-/// Refused at once, naming AMX, where it has not (and below `VO_ISA=avx512` anywhere).
+#[test]
+fn swap_from_fast_to_bf16_cnn_at_a_frame_boundary() {
+    swap_from_fast_to("bf16", "AVX512-BF16");
+}
+
 #[test]
 fn swap_from_fast_to_bf16_amx_cnn_at_a_frame_boundary() {
-    let d = tempfile::tempdir().unwrap();
-    let m = common::model(d.path(), 64, 128, 16, 9);
-    let o = common::daemon(
-        &d.path().join("cam"),
-        &m,
-        &d.path().join("t.txt"),
-        3.0,
-        &["--cnn-impl", "bf16-amx"],
-    )
-    .env("VO_ISA", "avx2")
-    .output()
-    .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("needs AMX"), "{err}");
-    if let Some(feature) = vo_engine::CnnImpl::Bf16Amx.missing() {
-        vo_testkit::cpu_lacks("swap::fast_to_bf16_amx", feature);
-        return;
-    }
-    swap_builtin_mid_stream("cnn", "fast", "bf16-amx");
+    swap_from_fast_to("bf16-amx", "AMX");
 }

@@ -71,6 +71,27 @@ proptest! {
     }
 }
 
+/// B's pair rows shuffled into one buffer with gaps, at a random base (as a convolution's
+/// taps read its input's pair planes): the buffer, each row's offset, the base.
+pub(super) fn scattered(pb: &PackedB16, seed: u64) -> (Vec<u32>, Vec<usize>, usize) {
+    let mut r = vo_core::rng::SplitMix64::new(seed);
+    let (kp, n, base) = (pb.k.div_ceil(2), pb.n, r.range_usize(0, 20));
+    let mut order: Vec<usize> = (0..kp).collect();
+    for i in (1..kp).rev() {
+        order.swap(i, r.range_usize(0, i));
+    }
+    let (mut rows, mut end) = (vec![0; kp], 0);
+    for &p in &order {
+        rows[p] = end + r.range_usize(0, 5);
+        end = rows[p] + n;
+    }
+    let mut buf = vec![u32::MAX; base + end];
+    for (p, &at) in rows.iter().enumerate() {
+        buf[base + at..base + at + n].copy_from_slice(&pb.pairs[p * n..(p + 1) * n]);
+    }
+    (buf, rows, base)
+}
+
 /// Every kernel this CPU runs, both sum orders.
 fn kernels() -> impl Iterator<Item = Bf16Kernel> {
     [
@@ -128,23 +149,7 @@ proptest! {
     #[test]
     fn rows_anywhere_are_the_packed_rows((m, k, n) in shapes(), a in values(10 * 74), b in values(74 * 74), seed in any::<u64>()) {
         let (pa, pb) = (PackedA16::new(&a[..m * k], m, k), PackedB16::new(&b[..k * n], k, n));
-        let mut r = vo_core::rng::SplitMix64::new(seed);
-        let (kp, base) = (k.div_ceil(2), r.range_usize(0, 20));
-        // The pair rows in a shuffled order of slots, each slot n wide plus a random gap.
-        let mut order: Vec<usize> = (0..kp).collect();
-        for i in (1..kp).rev() {
-            order.swap(i, r.range_usize(0, i));
-        }
-        let mut rows = vec![0; kp];
-        let mut end = 0;
-        for &p in &order {
-            rows[p] = end + r.range_usize(0, 5);
-            end = rows[p] + n;
-        }
-        let mut buf = vec![u32::MAX; base + end];
-        for (p, &at) in rows.iter().enumerate() {
-            buf[base + at..base + at + n].copy_from_slice(&pb.pairs[p * n..(p + 1) * n]);
-        }
+        let (buf, rows, base) = scattered(&pb, seed);
         for kernel in kernels() {
             let (mut want, mut got) = (vec![0.0; m * n], vec![f32::NAN; m * n]);
             kernel.gemm(&pa, &pb, &mut want);

@@ -1,4 +1,5 @@
 use super::*;
+use crate::kernels::bf16::tests::scattered;
 use crate::kernels::bf16::{Bf16Kernel, PackedB16};
 use crate::kernels::generic::bf16::gemm_tiled;
 use crate::kernels::generic::tmul::TileModel;
@@ -20,27 +21,6 @@ fn shapes() -> impl Strategy<Value = (usize, usize, usize)> {
         prop_oneof![1usize..100, whole(32)],
         prop_oneof![1usize..80, whole(32)],
     )
-}
-
-/// B's pair rows shuffled into one buffer with gaps, at a random base (as a convolution's
-/// taps read its input's pair planes).
-fn scattered(pb: &PackedB16, seed: u64) -> (Vec<u32>, Vec<usize>, usize) {
-    let mut r = vo_core::rng::SplitMix64::new(seed);
-    let (kp, n, base) = (pb.k.div_ceil(2), pb.n, r.range_usize(0, 20));
-    let mut order: Vec<usize> = (0..kp).collect();
-    for i in (1..kp).rev() {
-        order.swap(i, r.range_usize(0, i));
-    }
-    let (mut rows, mut end) = (vec![0; kp], 0);
-    for &p in &order {
-        rows[p] = end + r.range_usize(0, 5);
-        end = rows[p] + n;
-    }
-    let mut buf = vec![u32::MAX; base + end];
-    for (p, &at) in rows.iter().enumerate() {
-        buf[base + at..base + at + n].copy_from_slice(&pb.pairs[p * n..(p + 1) * n]);
-    }
-    (buf, rows, base)
 }
 
 fn bits(v: &[f32]) -> Vec<u32> {
