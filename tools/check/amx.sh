@@ -19,7 +19,7 @@ bad=0
 step() { echo "== $1"; shift; "$@" || { echo "FAILED: $*"; bad=1; }; }
 step "probe" cargo run --release -q -p vo-cnn --example amx_probe
 step "tile tests" cargo test --release -q -p vo-cnn --lib -- bf16 --nocapture --test-threads 1
-step "tile model's bits (VO_AMX_BITS=1)" env VO_AMX_BITS=1 cargo test --release -q -p vo-cnn --lib -- amx_gives --nocapture
+step "tile model's bits (VO_AMX_BITS=1)" env VO_AMX_BITS=1 cargo test --release -q -p vo-cnn --lib -- amx_gives the_same_bits --nocapture
 step "daemon swap" cargo test --release -q -p vo-daemon --test swap -- bf16
 step "trajectories" cargo test --release -q -p vo-tests --test impl_accuracy -- --nocapture --test-threads 1
 step "against OpenVINO" tools/bench/vs_openvino.sh
