@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Same bits before and after a change: vo-synth's demo drive and vo-infer's trajectories
 # (every --cnn-impl x --lstm-impl, at the detected ISA, at VO_ISA=avx2 below AVX-512, and at
-# VO_ISA=generic; bf16 at the detected ISA where the CPU has AVX512-BF16) on that drive
-# and on the KITTI 06 clip, from two builds' binaries, compared with cmp.
+# VO_ISA=generic; bf16 at the detected ISA where the CPU has AVX512-BF16, bf16-amx where it
+# has AMX) on that drive and on the KITTI 06 clip, from two builds' binaries, compared with cmp.
 #
 #   tools/check/same_trajectories.sh OLD_BIN_DIR NEW_BIN_DIR [MODEL]
 #
@@ -32,6 +32,9 @@ for input in "${inputs[@]}"; do
   for isa in $isas; do
     cnns="fast reference"
     [ $isa = detected ] && grep -q -w avx512_bf16 /proc/cpuinfo && cnns="$cnns bf16"
+    # bf16-amx where the CPU has AMX and both builds know the name.
+    [ $isa = detected ] && grep -q -w amx_bf16 /proc/cpuinfo && "$old/vo-infer" --help 2>&1 | grep -q bf16-amx \
+      && cnns="$cnns bf16-amx"
     for cnn in $cnns; do
       for lstm in f32 f16; do
         for side in old new; do
