@@ -1,14 +1,15 @@
 //! Kernels apart from the layers that use them: a GEMM over operands packed in panels
-//! ([`gemm`](mod@gemm)), the Winograd transforms ([`winograd`]), conv1's phased rows ([`phased`]), the
-//! bf16 GEMM ([`bf16`]), with micro-kernels for AVX-512, AVX2 + FMA and a portable one, chosen
-//! once at run time ([`Isa::selected`]; `VO_ISA=generic|avx2|avx512` lowers it, for tests and
+//! ([`gemm`](mod@gemm)), the Winograd transforms ([`winograd`]), conv1's phased rows
+//! ([`phased`]), the bf16 GEMM ([`bf16`]), with micro-kernels for AVX-512, AVX2 + FMA (and
+//! AMX tiles for bf16) and a portable one, chosen once at run time ([`Isa::selected`]; `VO_ISA=generic|avx2|avx512` lowers it, for tests and
 //! comparisons).
 //!
 //! Laid out as tract lays out its linalg: the operation modules here hold the shapes, the
 //! packing and the dispatch; the kernels live by instruction set, `generic/` (portable) and
-//! `x86_64/{avx2, avx512}/`, each folder with its one `activate`. The portable kernels are
-//! the oracles the others are tested against (`twins.rs`: property tests of every SIMD
-//! kernel against its portable twin; `bf16/tests.rs` for `VDPBF16PS`).
+//! `x86_64/{avx2, avx512, amx}/`, each f32 folder with its one `activate`. The portable
+//! kernels are the oracles the others are tested against (`twins.rs`: property tests of every
+//! SIMD kernel against its portable twin; `bf16/tests.rs` for `VDPBF16PS`; `bf16/tiled` for
+//! the AMX blocking, on the tile unit's portable twin `generic/tmul.rs`).
 
 pub mod aligned;
 pub mod bf16;
