@@ -1,8 +1,8 @@
 //! Kernels apart from the layers that use them: a GEMM over operands packed in panels
 //! ([`gemm`](mod@gemm)), the Winograd transforms ([`winograd`]), conv1's phased rows
 //! ([`phased`]), the bf16 GEMM ([`bf16`]), with micro-kernels for AVX-512, AVX2 + FMA (and
-//! AMX tiles for bf16) and a portable one, chosen once at run time ([`Isa::selected`]; `VO_ISA=generic|avx2|avx512` lowers it, for tests and
-//! comparisons).
+//! AMX tiles for bf16) and a portable one, chosen once at run time ([`Isa::selected`];
+//! `VO_ISA=generic|avx2|avx512` lowers it, for tests and comparisons).
 //!
 //! Laid out as tract lays out its linalg: the operation modules here hold the shapes, the
 //! packing and the dispatch; the kernels live by instruction set, `generic/` (portable) and
