@@ -9,8 +9,10 @@
 //! compiler never allocates them). Every tile load and store stays inside the slices a
 //! [`TileRef`] or an [`Accumulators`] checked.
 //!
-//! Written on a CPU without AMX: the blocking above it is tested on every CPU with the unit's
-//! twin in plain Rust; this file is proven only where the tests find AMX.
+//! Written on CPUs without AMX: the blocking above it is tested on every CPU with the unit's
+//! twin in plain Rust, and this file against that twin in an emulator
+//! (`tools/check/amx_bochs`: Bochs's Sapphire Rapids, bit for bit); on silicon only where the
+//! tests find AMX.
 
 use crate::kernels::bf16::tiled::{Accumulators, T, TileRef, TileUnit};
 use std::arch::asm;
