@@ -9,7 +9,8 @@
 #   3. the trajectory difference it makes (impl_accuracy: demo drive and KITTI 06 clip);
 #   4. tools/bench/vs_openvino.sh (ROUNDS, default 3): its speed against OpenVINO's bf16.
 # If the probe finds another order than the model's, the model (kernels/generic/tmul.rs)
-# and the plain tiled sum (kernels/generic/bf16.rs, dot_tiled) are what to change.
+# and the plain tiled sum (kernels/generic/bf16.rs, dot_tiled) are what to change. (Where
+# there is no AMX at all, tools/check/amx_bochs runs the tile unit in Bochs's emulation.)
 #   tools/check/amx.sh
 set -uo pipefail
 cd "$(dirname "$0")/../.."
