@@ -1,4 +1,5 @@
-# Boot sector for run.sh: real mode -> long mode (1 GB identity-mapped in 2 MB pages), XCR0
+# Boot sector for run.sh: real mode -> long mode (1 GB identity-mapped in 2 MB pages; BSS at
+# 1 MB, the stack below 24 MB of the 32 the emulator has), XCR0
 # with x87/SSE/AVX/AVX-512 and the AMX tile state, BSS cleared, then main() (payload.rs, read
 # from the sectors after this one), then the Bochs shutdown port.
     .section .boot, "ax"
@@ -83,7 +84,7 @@ long64:
     mov %ax, %ds
     mov %ax, %es
     mov %ax, %ss
-    mov $0x90000, %rsp
+    mov $0x1800000, %rsp
     # XCR0: x87, SSE, AVX, opmask/ZMM, XTILECFG, XTILEDATA.
     xor %ecx, %ecx
     mov $0x600e7, %eax

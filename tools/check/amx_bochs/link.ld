@@ -6,6 +6,7 @@ SECTIONS {
   .text : { *(.text.entry) *(.text*) }
   .rodata : { *(.rodata*) *(.data.rel.ro*) *(.got*) }
   .data : { *(.data*) }
-  .bss : { __bss_start = .; *(.bss*) *(COMMON) __bss_end = .; }
+  /* Above the first MB (the BIOS, VGA memory and ROMs live below it). */
+  .bss 0x100000 (NOLOAD) : { __bss_start = .; *(.bss*) *(COMMON) __bss_end = .; }
   /DISCARD/ : { *(.note*) *(.comment) *(.eh_frame) }
 }

@@ -1,13 +1,22 @@
 // Bare-metal payload (run.sh): vo-cnn's own tile unit (kernels/x86_64/amx/mod.rs) against
-// its own tile model (kernels/generic/tmul.rs), the crate's files included (gen/, made by
-// run.sh). `std` paths the files use are core's here; the heap only feeds `unusable`'s String,
-// which is never called (there is no OS to ask for the tile state: boot.S set XCR0).
+// its own tile model (kernels/generic/tmul.rs), then the whole tiled GEMM (kernels/bf16/tiled)
+// on each, the crate's files included (gen/, made by run.sh). `std` paths the files use are
+// core's and alloc's here, `thread_local!` a plain static (one CPU, no threads); the heap is a
+// bump allocator. `unusable` is never called: there is no OS to ask for the tile state (boot.S
+// set XCR0).
 #![no_std]
 #![allow(dead_code, unused_imports, clippy::all)]
 extern crate alloc;
 
+/// One thread: a `thread_local!` static is a plain one.
+macro_rules! thread_local {
+    ($(#[$m:meta])* static $name:ident: $t:ty = const { $init:expr };) => {
+        static $name: crate::shim::Local<$t> = crate::shim::Local($init);
+    };
+}
+
 mod std {
-    pub use core::{arch, cell, marker};
+    pub use core::{arch, cell, marker, ops};
     pub mod sync {
         pub use crate::shim::OnceLock;
     }
@@ -16,6 +25,13 @@ mod std {
 mod shim {
     pub struct OnceLock<T>(core::cell::UnsafeCell<Option<T>>);
     unsafe impl<T> Sync for OnceLock<T> {}
+    pub struct Local<T>(pub T);
+    unsafe impl<T> Sync for Local<T> {}
+    impl<V> Local<core::cell::RefCell<V>> {
+        pub fn with_borrow_mut<R>(&self, f: impl FnOnce(&mut V) -> R) -> R {
+            f(&mut self.0.borrow_mut())
+        }
+    }
     impl<T> OnceLock<T> {
         pub const fn new() -> Self { Self(core::cell::UnsafeCell::new(None)) }
         pub fn get_or_init(&self, f: impl FnOnce() -> T) -> &T {
@@ -25,7 +41,7 @@ mod shim {
 }
 
 struct Bump;
-static mut HEAP: [u8; 1 << 16] = [0; 1 << 16];
+static mut HEAP: [u8; 1 << 23] = [0; 1 << 23];
 static mut TOP: usize = 0;
 unsafe impl core::alloc::GlobalAlloc for Bump {
     unsafe fn alloc(&self, l: core::alloc::Layout) -> *mut u8 {
@@ -42,12 +58,18 @@ static A: Bump = Bump;
 
 pub mod kernels {
     pub mod bf16 {
-        /// vo-cnn's `widen`.
-        pub fn widen(h: u16) -> f32 {
-            f32::from_bits((h as u32) << 16)
+        mod operands {
+            use alloc::vec::Vec;
+            include!("gen/bf16_operands.rs");
         }
+        pub use operands::{PackedA16, PairsB, round, widen};
         pub mod tiled {
-            include!("gen/bf16_tiled_unit.rs");
+            use crate::std;
+            use alloc::vec::Vec;
+            mod unit {
+                include!("gen/bf16_tiled_unit.rs");
+            }
+            include!("gen/bf16_tiled_mod.rs");
         }
     }
     pub mod generic {
@@ -64,7 +86,8 @@ pub mod kernels {
 }
 
 use kernels::amx::Tiles;
-use kernels::bf16::tiled::{Accumulators, T, TileRef, TileUnit};
+use kernels::bf16::tiled::{Accumulators, T, TileRef, TileUnit, gemm};
+use kernels::bf16::{PackedA16, PairsB};
 use kernels::generic::tmul::TileModel;
 
 fn out(s: &str) {
@@ -136,10 +159,52 @@ pub extern "C" fn main() {
     out(" outputs bit-equal; trials with a difference: ");
     num(bad);
     out("\n");
+    let (same, all) = whole_gemms(&mut rng);
+    out("vo-cnn tiled GEMM on Tiles (AMX) vs on TileModel: ");
+    num(same);
+    out(" of ");
+    num(all);
+    out(" outputs bit-equal; trials with a difference: ");
+    num(u64::from(same != all));
+    out("\n");
+}
+
+/// The tiled GEMM on both units over shapes across its edges (conv1's 147 pairs, tails
+/// everywhere, whole blocks, A read in place at 256 pairs a row), some rows and all.
+fn whole_gemms(rng: &mut Rng) -> (u64, u64) {
+    use alloc::vec::Vec;
+    let (mut same, mut all) = (0u64, 0u64);
+    for (m, k, n, lo) in [(64, 294, 64, 0), (45, 77, 50, 7), (32, 64, 32, 0), (128, 512, 40, 33), (1, 1, 1, 0)] {
+        let mut value = || ((rng.next() >> 40) as f32 / (1u64 << 24) as f32) * 4.0 - 2.0;
+        let a: Vec<f32> = (0..m * k).map(|_| value()).collect();
+        let pa = PackedA16::new(&a, m, k);
+        let kp = k.div_ceil(2);
+        let pairs: Vec<u32> = (0..kp * n).map(|_| rng.pair()).collect();
+        let rows: Vec<usize> = (0..kp).map(|p| p * n).collect();
+        let b = PairsB::new(&pairs, &rows, 0, n);
+        let (mut got, mut want) = (alloc::vec![f32::NAN; (m - lo) * n], alloc::vec![0.0f32; (m - lo) * n]);
+        // SAFETY: the boot code enabled the tiles in XCR0.
+        gemm(&mut unsafe { Tiles::new() }, &pa, lo..m, b, &mut got);
+        gemm(&mut TileModel::new(), &pa, lo..m, b, &mut want);
+        same += got.iter().zip(&want).filter(|(g, w)| g.to_bits() == w.to_bits()).count() as u64;
+        all += ((m - lo) * n) as u64;
+    }
+    (same, all)
 }
 
 #[panic_handler]
-fn panic(_: &core::panic::PanicInfo) -> ! {
-    out("panic\n");
+fn panic(info: &core::panic::PanicInfo) -> ! {
+    out("panic");
+    if let Some(at) = info.location() {
+        out(" at ");
+        out(at.file());
+        out(":");
+        num(at.line() as u64);
+    }
+    out("\n");
     loop {}
 }
+
+/// The prebuilt `alloc` names the unwinder's personality; nothing unwinds here (panic=abort).
+#[unsafe(no_mangle)]
+pub extern "C" fn rust_eh_personality() {}

@@ -5,7 +5,8 @@
 # way to run the tile instructions. Bochs emulates no XFD, so Linux will not hand it the tile
 # state: boot.S goes from the boot sector to long mode, sets XCR0 with the tile state itself,
 # and calls payload.rs, which prints over port 0xe9 how many outputs of 40 random tile products
-# (1-3 steps summed, A read at strides of 16-40 pairs) the two give bit for bit.
+# (1-3 steps summed, A read at strides of 16-40 pairs) the two give bit for bit, then the same
+# for the whole tiled GEMM (kernels/bf16/tiled, the encoder's bf16-amx path) on each unit.
 #
 #   tools/check/amx_bochs/run.sh BOCHS
 #
@@ -21,9 +22,10 @@ here=$(cd "$(dirname "$0")" && pwd)
 src=$here/../../../crates/vo-cnn/src/kernels
 work=$(mktemp -d); trap 'rm -rf "$work"' EXIT
 mkdir -p "$work/gen"
-# include! takes items only: the files as they are, their inner doc comments dropped.
-for f in bf16/tiled/unit.rs generic/tmul.rs x86_64/amx/mod.rs; do
-  sed '/^\/\/!/d' "$src/$f" >"$work/gen/$(echo "$f" | tr / _)"
+# include! takes items only: the files as they are, their inner doc comments dropped (and
+# tiled's `mod unit;`, which payload.rs includes in place).
+for f in bf16/operands.rs bf16/tiled/unit.rs bf16/tiled/mod.rs generic/tmul.rs x86_64/amx/mod.rs; do
+  sed -e '/^\/\/!/d' -e '/^mod unit;$/d' "$src/$f" >"$work/gen/$(echo "$f" | tr / _)"
 done
 cp "$here/payload.rs" "$here/boot.S" "$here/link.ld" "$here/mem.c" "$work/"
 cd "$work"
@@ -50,5 +52,5 @@ log: $work/bochs.log
 clock: sync=none
 RC
 timeout 300 "$bochs" -q -f bochsrc >run.out 2>&1 || true
-grep -a "vo-cnn Tiles" run.out || { echo "no result; the end of Bochs's log:"; tail -20 bochs.log; exit 1; }
-grep -a -q "trials with a difference: 0$" run.out
+grep -a "vo-cnn" run.out || { echo "no result; the end of Bochs's log:"; tail -20 bochs.log; exit 1; }
+[ "$(grep -a -c "trials with a difference: 0$" run.out)" = 2 ]
