@@ -33,7 +33,9 @@ mod shim {
         }
     }
     impl<T> OnceLock<T> {
-        pub const fn new() -> Self { Self(core::cell::UnsafeCell::new(None)) }
+        pub const fn new() -> Self {
+            Self(core::cell::UnsafeCell::new(None))
+        }
         pub fn get_or_init(&self, f: impl FnOnce() -> T) -> &T {
             unsafe { (*self.0.get()).get_or_insert_with(f) }
         }
@@ -102,17 +104,27 @@ fn num(mut n: u64) {
         i -= 1;
         b[i] = b'0' + (n % 10) as u8;
         n /= 10;
-        if n == 0 { break; }
+        if n == 0 {
+            break;
+        }
     }
     out(core::str::from_utf8(&b[i..]).unwrap());
 }
 
 struct Rng(u64);
 impl Rng {
-    fn next(&mut self) -> u64 { self.0 ^= self.0 << 13; self.0 ^= self.0 >> 7; self.0 ^= self.0 << 17; self.0 }
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
     /// A normal bf16 pair, each over 2^-8 .. 2^8 of either sign.
     fn pair(&mut self) -> u32 {
-        let mut h = || { let r = self.next(); (((r >> 20) & 1) << 15 | (119 + r % 16) << 7 | (r >> 8) & 0x7f) as u32 };
+        let mut h = || {
+            let r = self.next();
+            (((r >> 20) & 1) << 15 | (119 + r % 16) << 7 | (r >> 8) & 0x7f) as u32
+        };
         h() | h() << 16
     }
 }
@@ -147,7 +159,12 @@ pub extern "C" fn main() {
         unit.store(got);
         model.store(want);
         drop(unit);
-        let ok = got.iter().flatten().zip(want.iter().flatten()).filter(|(g, w)| g.to_bits() == w.to_bits()).count() as u64;
+        let ok = got
+            .iter()
+            .flatten()
+            .zip(want.iter().flatten())
+            .filter(|(g, w)| g.to_bits() == w.to_bits())
+            .count() as u64;
         same += ok;
         all += (4 * T * T) as u64;
         bad += u64::from(ok != (4 * T * T) as u64);
@@ -174,7 +191,13 @@ pub extern "C" fn main() {
 fn whole_gemms(rng: &mut Rng) -> (u64, u64) {
     use alloc::vec::Vec;
     let (mut same, mut all) = (0u64, 0u64);
-    for (m, k, n, lo) in [(64, 294, 64, 0), (45, 77, 50, 7), (32, 64, 32, 0), (128, 512, 40, 33), (1, 1, 1, 0)] {
+    for (m, k, n, lo) in [
+        (64, 294, 64, 0),
+        (45, 77, 50, 7),
+        (32, 64, 32, 0),
+        (128, 512, 40, 33),
+        (1, 1, 1, 0),
+    ] {
         let mut value = || ((rng.next() >> 40) as f32 / (1u64 << 24) as f32) * 4.0 - 2.0;
         let a: Vec<f32> = (0..m * k).map(|_| value()).collect();
         let pa = PackedA16::new(&a, m, k);
@@ -186,7 +209,11 @@ fn whole_gemms(rng: &mut Rng) -> (u64, u64) {
         // SAFETY: the boot code enabled the tiles in XCR0.
         gemm(&mut unsafe { Tiles::new() }, &pa, lo..m, b, &mut got);
         gemm(&mut TileModel::new(), &pa, lo..m, b, &mut want);
-        same += got.iter().zip(&want).filter(|(g, w)| g.to_bits() == w.to_bits()).count() as u64;
+        same += got
+            .iter()
+            .zip(&want)
+            .filter(|(g, w)| g.to_bits() == w.to_bits())
+            .count() as u64;
         all += ((m - lo) * n) as u64;
     }
     (same, all)
