@@ -16,8 +16,9 @@ fn rounding_is_to_nearest_even() {
     }
 }
 
-/// A matrix of `len` values in 0.01..4 in magnitude (no value near f32's subnormal range).
-fn values(len: usize) -> impl Strategy<Value = Vec<f32>> {
+/// A matrix of `len` values in 0.01..4 in magnitude (no value near f32's subnormal range,
+/// which `VDPBF16PS` and the tiles flush).
+pub(super) fn values(len: usize) -> impl Strategy<Value = Vec<f32>> {
     prop::collection::vec((0.01f32..4.0, any::<bool>()), len)
         .prop_map(|v| v.into_iter().map(|(x, s)| if s { -x } else { x }).collect())
 }
@@ -66,9 +67,13 @@ proptest! {
         let (mut want, mut got) = (vec![0.0; m * n], vec![f32::NAN; m * n]);
         Bf16Kernel::Reference.gemm(&pa, &pb, &mut want);
         Bf16Kernel::Avx512Bf16.gemm(&pa, &pb, &mut got);
-        let (w, g): (Vec<u32>, Vec<u32>) = (want.iter().map(|v| v.to_bits()).collect(), got.iter().map(|v| v.to_bits()).collect());
-        prop_assert_eq!(w, g);
+        prop_assert_eq!(bits(&want), bits(&got));
     }
+}
+
+/// The bit patterns, for comparing sums exactly.
+pub(super) fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
 }
 
 /// B's pair rows shuffled into one buffer with gaps, at a random base (as a convolution's
@@ -139,7 +144,6 @@ proptest! {
             let (mut whole, mut part) = (vec![0.0; m * n], vec![f32::NAN; (hi - lo) * n]);
             kernel.gemm(&pa, &pb, &mut whole);
             kernel.gemm_rows(&pa, lo..hi, pb.view(), &mut part);
-            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             prop_assert_eq!(bits(&whole[lo * n..hi * n]), bits(&part));
         }
     }
@@ -154,7 +158,6 @@ proptest! {
             let (mut want, mut got) = (vec![0.0; m * n], vec![f32::NAN; m * n]);
             kernel.gemm(&pa, &pb, &mut want);
             kernel.gemm_rows(&pa, 0..m, PairsB::new(&buf, &rows, base, n), &mut got);
-            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             prop_assert_eq!(bits(&want), bits(&got));
         }
     }

@@ -29,7 +29,7 @@ pub fn gemm(a: &PackedA16, rows: std::ops::Range<usize>, b: PairsB<'_>, c: &mut 
 }
 
 #[cfg(test)]
-/// One output summed as AMX's tiles sum it (`kernels/bf16/tiled.rs`): per 16 pairs, the
+/// One output summed as AMX's tiles sum it (`kernels/bf16/tiled`): per 16 pairs, the
 /// even and the odd products apart from zero, then joined, then added.
 pub fn dot_tiled(a: &[u32], b: impl Iterator<Item = u32>) -> f32 {
     let (mut acc, mut even, mut odd) = (0.0f32, 0.0f32, 0.0f32);

@@ -1,5 +1,5 @@
 //! AMX's tile unit in plain Rust: four C tiles and `TDPBF16PS` as the Bochs model computes
-//! it (`kernels/bf16/tiled.rs`), so the tile blocking is tested on every CPU. (Subnormals
+//! it (`kernels/bf16/tiled`), so the tile blocking is tested on every CPU. (Subnormals
 //! are not flushed as the unit flushes them: the tests keep clear of them, as for
 //! `VDPBF16PS`.)
 

@@ -63,9 +63,7 @@ fn stage_b(b: PairsB<'_>, c0: usize, staged: &mut [u32]) {
         let w = n.saturating_sub(from).min(T);
         for (r, row) in tile.chunks_exact_mut(T).enumerate() {
             let p = q * T + r;
-            let src = if p < kp { &b.row(p)[from.min(n)..][..w] } else { &[] };
-            row[..src.len()].copy_from_slice(src);
-            row[src.len()..].fill(0);
+            copy_padded(row, if p < kp { &b.row(p)[from.min(n)..][..w] } else { &[] });
         }
     }
 }
@@ -79,15 +77,22 @@ fn tile_a<'a>(a: &'a PackedA16, r0: usize, q: usize, tail: &'a mut [u32; T * T])
     }
     let w = a.kp.saturating_sub(k0).min(T);
     for (r, row) in tail.chunks_exact_mut(T).enumerate() {
-        let src = if r0 + r < a.m {
-            &a.pairs[(r0 + r) * a.kp + k0..][..w]
-        } else {
-            &[]
-        };
-        row[..src.len()].copy_from_slice(src);
-        row[src.len()..].fill(0);
+        copy_padded(
+            row,
+            if r0 + r < a.m {
+                &a.pairs[(r0 + r) * a.kp + k0..][..w]
+            } else {
+                &[]
+            },
+        );
     }
     TileRef::new(&tail[..], T)
+}
+
+/// `src` at the start of a tile row, zeros after it.
+fn copy_padded(row: &mut [u32], src: &[u32]) {
+    row[..src.len()].copy_from_slice(src);
+    row[src.len()..].fill(0);
 }
 
 /// The block at rows `r0 ..`, columns `c0 ..` into C, only where C has rows and columns.

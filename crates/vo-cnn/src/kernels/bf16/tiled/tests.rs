@@ -1,15 +1,9 @@
 use super::*;
-use crate::kernels::bf16::tests::scattered;
+use crate::kernels::bf16::tests::{bits, scattered, values};
 use crate::kernels::bf16::{Bf16Kernel, PackedB16};
 use crate::kernels::generic::bf16::gemm_tiled;
 use crate::kernels::generic::tmul::TileModel;
 use proptest::prelude::*;
-
-/// Values 0.01..4 in magnitude, either sign (far from f32's subnormals, which the tiles flush).
-fn values(len: usize) -> impl Strategy<Value = Vec<f32>> {
-    prop::collection::vec((0.01f32..4.0, any::<bool>()), len)
-        .prop_map(|v| v.into_iter().map(|(x, s)| if s { -x } else { x }).collect())
-}
 
 /// Shapes across the blocking's edges: up to 3 row blocks of 32, 3 chunks of 16 pairs and 3
 /// column groups of 32, with tails, and as often whole blocks (where A's tiles are read in
@@ -21,10 +15,6 @@ fn shapes() -> impl Strategy<Value = (usize, usize, usize)> {
         prop_oneof![1usize..100, whole(32)],
         prop_oneof![1usize..80, whole(32)],
     )
-}
-
-fn bits(v: &[f32]) -> Vec<u32> {
-    v.iter().map(|x| x.to_bits()).collect()
 }
 
 proptest! {

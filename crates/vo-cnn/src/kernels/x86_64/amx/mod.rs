@@ -1,10 +1,10 @@
-//! AMX: the tile unit for `kernels/bf16/tiled.rs`, `TDPBF16PS` on eight 16 x 64-byte tiles
+//! AMX: the tile unit for `kernels/bf16/tiled`, `TDPBF16PS` on eight 16 x 64-byte tiles
 //! (C in tmm0-3, A in tmm4-5, B in tmm6-7). Stable Rust has no AMX intrinsics, so the tile
 //! instructions are `asm!`, here only.
 //!
-//! SAFETY story: a [`Tiles`] exists only where [`usable`] said yes (the CPU has AMX-TILE and
-//! AMX-BF16, and Linux granted this process the tile state); it configures the tiles when
-//! made and releases them when dropped, on one thread (it is not `Send`), so the tile
+//! SAFETY story: a [`Tiles`] exists only where [`unusable`] returned `None` (the CPU has
+//! AMX-TILE and AMX-BF16, and Linux granted this process the tile state); it configures the
+//! tiles when made and releases them when dropped, on one thread (it is not `Send`), so the tile
 //! registers are its own while it lives: nothing else in this program touches them (the
 //! compiler never allocates them). Every tile load and store stays inside the slices a
 //! [`TileRef`] or an [`Accumulators`] checked.
